@@ -1,0 +1,52 @@
+"""spas: one ament_python package, installable with `pip install .` or `colcon build`."""
+
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = "spas"
+
+# Node executables carry the node's name (DESIGN.md); tools are spas-*.
+# Only what exists is listed: an entry point is added with its module.
+NODES = {
+    "sim_bridge": "spas_sim.bridge_node:main",
+    "wrench_compensator": "spas_control.nodes.wrench_compensator:main",
+}
+TOOLS = {
+    "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",
+}
+
+
+def tree(src, dst):
+    """data_files entries that install directory `src` under share/spas/`dst`, keeping layout."""
+    entries = []
+    for root, _dirs, files in os.walk(src):
+        files = [os.path.join(root, f) for f in files if not f.endswith((".pyc", ".py"))]
+        if files:
+            rel = os.path.relpath(root, src)
+            entries.append((os.path.normpath(os.path.join("share", PACKAGE, dst, rel)), files))
+    return entries
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["spas_msgs_py*", "spas_control*", "spas_sim*"]),
+    package_data={"spas_sim": ["urdf/*.urdf"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        *tree("config", "config"),
+        *tree("spas_sim/urdf", "urdf"),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="spas developers",
+    maintainer_email="spas@example.org",
+    description="SPAS robot control stack: tissue HMM, Kalman fulcrum fusion, force-position control",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in {**NODES, **TOOLS}.items()],
+    },
+)

@@ -1,0 +1,1 @@
+"""One module per rclpy node: parameters, subscriptions, publishing. No math."""
