@@ -43,7 +43,7 @@ setup(
     zip_safe=True,
     maintainer="spas developers",
     maintainer_email="spas@example.org",
-    description="SPAS robot control stack: tissue HMM, Kalman fulcrum fusion, force-position control",
+    description="SPAS robot control: tissue HMM, Kalman fulcrum fusion, force-position control",
     license="Apache-2.0",
     python_requires=">=3.10",
     entry_points={

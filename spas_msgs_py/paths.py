@@ -22,7 +22,7 @@ def share_dir() -> Path:
 
         try:
             candidates.append(Path(get_package_share_directory(PACKAGE)))
-        except (PackageNotFoundError, KeyError, ValueError, LookupError):
+        except (PackageNotFoundError, LookupError, ValueError, OSError):
             pass
     except ImportError:
         pass
