@@ -1,0 +1,145 @@
+"""What every spas node shares: declared-and-validated parameters and the Jazzy main loop.
+
+Parameters (STYLE.md, after ros2_controllers' generate_parameter_library): each node lists its
+parameters once as `ParamSpec`s (name, default, description, range or choices); `declare_all`
+declares them with a typed `ParameterDescriptor` and validates every value before the first
+cycle. A bad value raises `ConfigError` naming the parameter and the allowed range, and
+`run_node` turns that into a one-line message and exit code 2, before any motion.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.executors import ExternalShutdownException
+
+EXIT_CONFIG = 2
+
+
+class ConfigError(ValueError):
+    """A parameter, config file or model file is unusable; the node must not start."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter. The type is the default's type (float, int, bool, str, list)."""
+
+    name: str
+    default: Any
+    description: str
+    min: float | None = None
+    max: float | None = None
+    choices: Sequence[Any] | None = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(name=self.name, description=self.description,
+                                type=_ros_type(self.default))
+        constraints = []
+        if isinstance(self.default, float) and (self.min is not None or self.max is not None):
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(self.min if self.min is not None else -math.inf),
+                to_value=float(self.max if self.max is not None else math.inf), step=0.0)]
+        elif (isinstance(self.default, int) and not isinstance(self.default, bool)
+              and (self.min is not None or self.max is not None)):
+            d.integer_range = [IntegerRange(
+                from_value=int(self.min if self.min is not None else -(2**62)),
+                to_value=int(self.max if self.max is not None else 2**62), step=1)]
+        if self.choices is not None:
+            constraints.append(f"one of {list(self.choices)}")
+        d.additional_constraints = "; ".join(constraints)
+        return d
+
+    def check(self, value: Any) -> Any:
+        """Validate one value; returns it (ints accepted for float parameters)."""
+        where = f"parameter '{self.name}'"
+        if isinstance(self.default, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{where}: expected a float, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ConfigError(f"{where}: must be finite, got {value}")
+        if self.min is not None and value < self.min:
+            raise ConfigError(f"{where} = {value} is below its minimum {self.min} "
+                              f"(allowed [{self.min}, {self.max}]): {self.description}")
+        if self.max is not None and value > self.max:
+            raise ConfigError(f"{where} = {value} is above its maximum {self.max} "
+                              f"(allowed [{self.min}, {self.max}]): {self.description}")
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(f"{where} = {value!r} is not one of {list(self.choices)}")
+        return value
+
+
+def _ros_type(default: Any) -> int:
+    if isinstance(default, bool):
+        return ParameterType.PARAMETER_BOOL
+    if isinstance(default, int):
+        return ParameterType.PARAMETER_INTEGER
+    if isinstance(default, float):
+        return ParameterType.PARAMETER_DOUBLE
+    if isinstance(default, str):
+        return ParameterType.PARAMETER_STRING
+    if isinstance(default, (list, tuple)):
+        if default and all(isinstance(v, float) for v in default):
+            return ParameterType.PARAMETER_DOUBLE_ARRAY
+        if default and all(isinstance(v, int) and not isinstance(v, bool) for v in default):
+            return ParameterType.PARAMETER_INTEGER_ARRAY
+        if default and all(isinstance(v, str) for v in default):
+            return ParameterType.PARAMETER_STRING_ARRAY
+        raise TypeError(f"list parameter default {default!r}: use a non-empty homogeneous list")
+    raise TypeError(f"unsupported parameter default {default!r}")
+
+
+def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Declare every parameter with its descriptor, validate all, return {name: value}."""
+    values = {}
+    for spec in specs:
+        try:
+            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except Exception as exc:  # rclpy raises several types for a bad override
+            raise ConfigError(f"parameter '{spec.name}': {exc}") from exc
+        values[spec.name] = spec.check(param.value)
+    return values
+
+
+def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
+    """Jazzy node main: init, spin, shut down cleanly; exit 2 on a configuration error."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = _executor()
+        executor.add_node(node)
+        executor.spin()
+    except ConfigError as exc:
+        print(f"[{getattr(node, 'get_name', lambda: 'spas')()}] configuration error: {exc}",
+              file=sys.stderr)
+        return EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _executor():
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - Jazzy has it
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
