@@ -3,11 +3,61 @@ transforms, eq. (4), and rotations about an axis through a point.
 
 Convention (eq. 1): {A} = (x, y, z, φ, θ, ψ) with R = Rz(φ)·Ry(θ)·Rz(ψ). The paper writes
 positions in mm; on the wire and in the code everything is SI (m, rad), converted here.
+
+All transforms are 4x4 homogeneous float64 arrays ^B0 T_A (columns of the rotation block are
+{A}'s axes expressed in {B0}); points are 3-vectors in metres. Every function checks its input
+(shape, finiteness) and raises ValueError naming the argument.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+_ORTHONORMAL_TOL = 1e-6
+
+
+def _vector3(value, name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
+    return v
+
+
+def _scalar(value, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    return x
+
+
+def _rotation(value, name: str) -> np.ndarray:
+    R = np.asarray(value, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ValueError(f"{name}: expected a finite 3x3 rotation matrix, got shape {R.shape}")
+    if np.max(np.abs(R.T @ R - np.eye(3))) > _ORTHONORMAL_TOL or np.linalg.det(R) < 0.0:
+        raise ValueError(f"{name}: not a proper rotation (RᵀR ≠ I or det R < 0)")
+    return R
+
+
+def _transform(value, name: str) -> np.ndarray:
+    T = np.asarray(value, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"{name}: expected a finite 4x4 homogeneous transform, shape {T.shape}")
+    if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"{name}: last row must be [0, 0, 0, 1], got {T[3]}")
+    _rotation(T[:3, :3], f"{name} (rotation block)")
+    return T
+
+
+def _unit(value, name: str) -> np.ndarray:
+    v = _vector3(value, name)
+    n = np.linalg.norm(v)
+    if n < 1e-12:
+        raise ValueError(f"{name}: zero-length axis")
+    return v / n
 
 
 def rot_z(angle_rad: float) -> np.ndarray:
@@ -25,6 +75,32 @@ def zyz_to_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     return rot_z(phi) @ rot_y(theta) @ rot_z(psi)
 
 
+def matrix_to_zyz(R) -> tuple[float, float, float]:
+    """ZYZ angles (φ, θ, ψ) in rad of eq. (1), with R = Rz(φ)·Ry(θ)·Rz(ψ), θ ∈ [0, π].
+
+    θ = atan2(√(R02² + R12²), R22) and φ = atan2(R12, R02) (R02 = cos φ·sin θ, R12 = sin φ·sin θ);
+    ψ comes from the sum or difference angle, whichever is well conditioned:
+    R00 + R11 = (1 + cos θ)·cos(φ + ψ), R10 − R01 = (1 + cos θ)·sin(φ + ψ),
+    R11 − R00 = (1 − cos θ)·cos(φ − ψ), −(R10 + R01) = (1 − cos θ)·sin(φ − ψ).
+    At θ = 0 only φ + ψ is defined and at θ = π only φ − ψ; the split is then arbitrary (the
+    angles are not unique there), and the returned angles reproduce R to rounding, also near
+    the singular cases. φ, ψ are wrapped to (−π, π].
+    """
+    R = _rotation(R, "R")
+    theta = float(np.arctan2(np.hypot(R[0, 2], R[1, 2]), R[2, 2]))
+    phi = float(np.arctan2(R[1, 2], R[0, 2]))
+    if R[2, 2] >= 0.0:
+        psi = float(np.arctan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])) - phi  # (φ + ψ) − φ
+    else:
+        psi = phi - float(np.arctan2(-(R[1, 0] + R[0, 1]), R[1, 1] - R[0, 0]))  # φ − (φ − ψ)
+
+    def wrap(a: float) -> float:
+        w = (a + np.pi) % (2.0 * np.pi) - np.pi
+        return float(np.pi if w == -np.pi else w)
+
+    return wrap(phi), theta, wrap(psi)
+
+
 def transform(R: np.ndarray, p: np.ndarray) -> np.ndarray:
     """4x4 homogeneous transform from a 3x3 rotation and a 3-vector translation."""
     T = np.eye(4)
@@ -39,3 +115,74 @@ def pose_mm_zyz_to_transform(pose) -> np.ndarray:
     if pose.shape != (6,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"pose: expected 6 finite numbers (mm, mm, mm, rad, rad, rad), got {pose}")
     return transform(zyz_to_matrix(*pose[3:]), pose[:3] / 1000.0)
+
+
+def transform_to_pose_mm_zyz(T) -> np.ndarray:
+    """SI 4x4 ^B0 T_A → the paper's tuple (x, y, z in mm; φ, θ, ψ in rad; eq. 1).
+
+    Inverse of `pose_mm_zyz_to_transform` (angles as `matrix_to_zyz`, θ ∈ [0, π]).
+    """
+    T = _transform(T, "T")
+    return np.concatenate([T[:3, 3] * 1000.0, matrix_to_zyz(T[:3, :3])])
+
+
+def point_along_z(T, distance_m: float) -> np.ndarray:
+    """Eq. (4): the point at `distance_m` along the z axis of frame T, i.e. T·[0, 0, d, 1] (m)."""
+    T = _transform(T, "T")
+    d = _scalar(distance_m, "distance_m")
+    return T[:3, 3] + d * T[:3, 2]
+
+
+def rotation_about_axis(axis, angle_rad: float) -> np.ndarray:
+    """3x3 rotation by `angle_rad` (right hand) about `axis` (any non-zero 3-vector; Rodrigues):
+    R = I + sin α·[k]× + (1 − cos α)·[k]×²."""
+    k = _unit(axis, "axis")
+    a = _scalar(angle_rad, "angle_rad")
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
+def rotate_about_axis_through_point(T, axis, angle_rad: float, point_m) -> np.ndarray:
+    """Frame T moved rigidly by a rotation of `angle_rad` about the line through `point_m` (m)
+    with direction `axis`, both in T's reference frame — e.g. a rotation about the fulcrum."""
+    T = _transform(T, "T")
+    c = _vector3(point_m, "point_m")
+    R = rotation_about_axis(axis, angle_rad)
+    return transform(R, c - R @ c) @ T
+
+
+def axis_point_distance(T, point_m) -> tuple[float, float]:
+    """(distance of `point_m` from the z axis of frame T, signed distance along that axis from
+    T's origin to the foot of the perpendicular), both in m."""
+    T = _transform(T, "T")
+    v = _vector3(point_m, "point_m") - T[:3, 3]
+    z = T[:3, 2]
+    along = float(v @ z)
+    return float(np.linalg.norm(v - along * z)), along
+
+
+def aim_z_at(T, point_m) -> np.ndarray:
+    """Keep T's position and re-aim its z axis at `point_m` (m) by the minimal rotation (about
+    z_old × z_new, through T's origin) — "keep H2's position and roll and re-aim its shaft at F".
+
+    If the point is straight behind (z antiparallel to the direction), the half turn is taken
+    about T's own x axis. Raises ValueError if the point is at T's origin.
+    """
+    T = _transform(T, "T")
+    v = _vector3(point_m, "point_m") - T[:3, 3]
+    n = np.linalg.norm(v)
+    if n < 1e-12:
+        raise ValueError("point_m: coincides with T's origin, no direction to aim at")
+    z_new = v / n
+    z_old = T[:3, 2]
+    cross = np.cross(z_old, z_new)
+    angle = np.arctan2(np.linalg.norm(cross), float(z_old @ z_new))
+    if angle < 1e-15:
+        R_min = np.eye(3)
+    elif np.linalg.norm(cross) < 1e-12:
+        R_min = rotation_about_axis(T[:3, 0], np.pi)
+    else:
+        R_min = rotation_about_axis(cross, angle)
+    out = T.copy()
+    out[:3, :3] = R_min @ T[:3, :3]
+    return out
