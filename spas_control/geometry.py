@@ -16,14 +16,16 @@ import numpy as np
 _ORTHONORMAL_TOL = 1e-6
 
 
-def _vector3(value, name: str) -> np.ndarray:
+def as_vector3(value, name: str) -> np.ndarray:
+    """`value` as a finite float 3-vector, else ValueError naming `name`."""
     v = np.asarray(value, dtype=float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
     return v
 
 
-def _scalar(value, name: str) -> float:
+def as_scalar(value, name: str) -> float:
+    """`value` as a finite float, else ValueError naming `name`."""
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -33,7 +35,8 @@ def _scalar(value, name: str) -> float:
     return x
 
 
-def _rotation(value, name: str) -> np.ndarray:
+def as_rotation(value, name: str) -> np.ndarray:
+    """`value` as a 3x3 proper rotation (orthonormal to 1e-6, det +1), else ValueError."""
     R = np.asarray(value, dtype=float)
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
         raise ValueError(f"{name}: expected a finite 3x3 rotation matrix, got shape {R.shape}")
@@ -42,18 +45,20 @@ def _rotation(value, name: str) -> np.ndarray:
     return R
 
 
-def _transform(value, name: str) -> np.ndarray:
+def as_transform(value, name: str) -> np.ndarray:
+    """`value` as a finite 4x4 homogeneous transform with a proper rotation, else ValueError."""
     T = np.asarray(value, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
         raise ValueError(f"{name}: expected a finite 4x4 homogeneous transform, shape {T.shape}")
     if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
         raise ValueError(f"{name}: last row must be [0, 0, 0, 1], got {T[3]}")
-    _rotation(T[:3, :3], f"{name} (rotation block)")
+    as_rotation(T[:3, :3], f"{name} (rotation block)")
     return T
 
 
-def _unit(value, name: str) -> np.ndarray:
-    v = _vector3(value, name)
+def as_unit(value, name: str) -> np.ndarray:
+    """`value` (a non-zero 3-vector) normalised to unit length, else ValueError."""
+    v = as_vector3(value, name)
     n = np.linalg.norm(v)
     if n < 1e-12:
         raise ValueError(f"{name}: zero-length axis")
@@ -86,7 +91,7 @@ def matrix_to_zyz(R) -> tuple[float, float, float]:
     angles are not unique there), and the returned angles reproduce R to rounding, also near
     the singular cases. φ, ψ are wrapped to (−π, π].
     """
-    R = _rotation(R, "R")
+    R = as_rotation(R, "R")
     theta = float(np.arctan2(np.hypot(R[0, 2], R[1, 2]), R[2, 2]))
     phi = float(np.arctan2(R[1, 2], R[0, 2]))
     if R[2, 2] >= 0.0:
@@ -122,22 +127,22 @@ def transform_to_pose_mm_zyz(T) -> np.ndarray:
 
     Inverse of `pose_mm_zyz_to_transform` (angles as `matrix_to_zyz`, θ ∈ [0, π]).
     """
-    T = _transform(T, "T")
+    T = as_transform(T, "T")
     return np.concatenate([T[:3, 3] * 1000.0, matrix_to_zyz(T[:3, :3])])
 
 
 def point_along_z(T, distance_m: float) -> np.ndarray:
     """Eq. (4): the point at `distance_m` along the z axis of frame T, i.e. T·[0, 0, d, 1] (m)."""
-    T = _transform(T, "T")
-    d = _scalar(distance_m, "distance_m")
+    T = as_transform(T, "T")
+    d = as_scalar(distance_m, "distance_m")
     return T[:3, 3] + d * T[:3, 2]
 
 
 def rotation_about_axis(axis, angle_rad: float) -> np.ndarray:
     """3x3 rotation by `angle_rad` (right hand) about `axis` (any non-zero 3-vector; Rodrigues):
     R = I + sin α·[k]× + (1 − cos α)·[k]×²."""
-    k = _unit(axis, "axis")
-    a = _scalar(angle_rad, "angle_rad")
+    k = as_unit(axis, "axis")
+    a = as_scalar(angle_rad, "angle_rad")
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
@@ -145,8 +150,8 @@ def rotation_about_axis(axis, angle_rad: float) -> np.ndarray:
 def rotate_about_axis_through_point(T, axis, angle_rad: float, point_m) -> np.ndarray:
     """Frame T moved rigidly by a rotation of `angle_rad` about the line through `point_m` (m)
     with direction `axis`, both in T's reference frame — e.g. a rotation about the fulcrum."""
-    T = _transform(T, "T")
-    c = _vector3(point_m, "point_m")
+    T = as_transform(T, "T")
+    c = as_vector3(point_m, "point_m")
     R = rotation_about_axis(axis, angle_rad)
     return transform(R, c - R @ c) @ T
 
@@ -154,8 +159,8 @@ def rotate_about_axis_through_point(T, axis, angle_rad: float, point_m) -> np.nd
 def axis_point_distance(T, point_m) -> tuple[float, float]:
     """(distance of `point_m` from the z axis of frame T, signed distance along that axis from
     T's origin to the foot of the perpendicular), both in m."""
-    T = _transform(T, "T")
-    v = _vector3(point_m, "point_m") - T[:3, 3]
+    T = as_transform(T, "T")
+    v = as_vector3(point_m, "point_m") - T[:3, 3]
     z = T[:3, 2]
     along = float(v @ z)
     return float(np.linalg.norm(v - along * z)), along
@@ -168,8 +173,8 @@ def aim_z_at(T, point_m) -> np.ndarray:
     If the point is straight behind (z antiparallel to the direction), the half turn is taken
     about T's own x axis. Raises ValueError if the point is at T's origin.
     """
-    T = _transform(T, "T")
-    v = _vector3(point_m, "point_m") - T[:3, 3]
+    T = as_transform(T, "T")
+    v = as_vector3(point_m, "point_m") - T[:3, 3]
     n = np.linalg.norm(v)
     if n < 1e-12:
         raise ValueError("point_m: coincides with T's origin, no direction to aim at")
