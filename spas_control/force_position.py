@@ -1,0 +1,545 @@
+"""Parallel force-position control law of section IV (Fig. 5 and Fig. 6), one arm, one cycle.
+
+Pure numpy (no rclpy, no pinocchio): the kinematics come in as arrays, computed by the caller
+(`kinematics.py` through the node). One `ForcePositionController` per arm keeps the force loop's
+state (ΔP_F and the trend filter); `step` is called once per control cycle (dt = 15 ms).
+
+Symbols (world = the paper's {B0}; the sensor frame {H'} has z = shaft axis into the body)
+-----------------------------------------------------------------------------------------
+    R, p_H          orientation and origin of the sensor frame, T_world_sensor (m)
+    z = R[:, 2]     shaft axis, into the body
+    p̂_F             estimated fulcrum (m, world): Kalman fusion of eqs. (6)-(7), or the arm's
+                    own eq. (3)-(4) measurement when the fusion is disabled (the caller decides)
+    d_HF            |H'D_F''| of eqs. (3)-(4): distance (m) along z from the sensor origin of the
+                    shaft point where the caller evaluated J
+    J               6x6 Jacobian of that shaft point, LOCAL_WORLD_ALIGNED: J·θ̇ = (Ṗ, ω) with Ṗ
+                    the point's linear velocity and ω the angular velocity, both in world axes
+    R_ref, δ_ref    reference: desired orientation of the sensor frame (its z is the desired
+                    shaft direction) and insertion depth δ_ref (m, tip beyond the fulcrum)
+    L_tip           distance (m) from the sensor origin to the tip along z
+    ΔP_F            force-feedback increment of the pivot (m, world, perpendicular to the shaft)
+    K_J             position-loop gain (1/s): first-order closed loop, time constant 1/K_J [19]
+
+Position loop (Fig. 6)
+----------------------
+Current frame {F''}: the shaft point nearest p̂_F, s = zᵀ(p̂_F − p_H) from the sensor origin,
+P_F'' = p_H + s·z, with the sensor orientation R. Desired frame {F'}: position p̂_F + ΔP_F,
+orientation R_ref. The pose error of {F''} is
+
+    e_p = (I − z zᵀ)(p̂_F + ΔP_F − P_F'') + (δ_ref − (L_tip − s))·z        (m)
+    e_ω = log(R_ref·Rᵀ)                                                   (rad, world axes)
+
+(the lateral part moves the shaft onto the desired pivot; the axial part is the insertion
+error, because the tip lies L_tip − s beyond the pivot). The twist of the point {F''} is
+
+    ṙ = (Ṗ, ω) = K_d·(e_p, e_ω) + (δ̇_ref·z, ω_ref)       K_d = (1 − exp(−K_J·dt)) / dt
+
+K_d is the zero-order-hold equivalent of K_J: on a plant that executes the commanded velocity for
+one cycle the error is multiplied by exactly exp(−K_J·dt) per cycle, i.e. the sampled first-order
+system of time constant 1/K_J (K_d → K_J as K_J·dt → 0; 0.93·K_J at K_J = 10 1/s, dt = 15 ms).
+The second term is the optional feed-forward of the trajectory's reference velocity (angular
+velocity ω_ref in world, insertion rate δ̇_ref); with it a constant-rate reference is tracked
+without the lag ω_ref/K_J. The twist is carried from {F''} to J's point (d_HF along z):
+Ṗ_J = Ṗ + ω × ((d_HF − s)·z); zero when the caller evaluates J at d_HF = s, as it should.
+
+Inverse Jacobian with damped least squares (singularity robust; the common σ_min-based
+schedule, e.g. Chiaverini 1997): with the SVD J = U·diag(σ)·Vᵀ and σ_min its smallest
+singular value,
+
+    λ² = 0                               if σ_min ≥ ε
+    λ² = (1 − (σ_min/ε)²)·λ_max²         if σ_min < ε
+    θ̇ = V·diag(σ_i / (σ_i² + λ²))·Uᵀ·ṙ
+
+(λ² = 0 is the exact inverse J⁻¹; the damping rises smoothly from 0 at σ_min = ε to λ_max at a
+singularity, where |θ̇| ≤ |ṙ|/(2·λ_max)). σ and λ are in J's mixed units (m per rad for the
+linear rows, 1 for the angular rows). Joint velocity limits: if any |θ̇_i| > θ̇max_i the whole
+vector is divided by max_i |θ̇_i|/θ̇max_i, so the direction of motion is kept.
+
+Force loop (parallel), with the fuzzy gain tuner of ref. [19]
+-------------------------------------------------------------
+The compensated wrench is the external wrench on the instrument in the sensor frame
+(docs/CONVENTIONS.md), so its force in world, F = R·f, away from tissue is the force the
+abdominal wall exerts on the instrument: K_a·r_m of eq. (2) pointing from the shaft towards the
+true fulcrum (beyond the channel clearance). Its lateral part F_lat = (I − z zᵀ)·F drives the
+pivot towards the true fulcrum by integral action,
+
+    ΔP_F ← bound((I − z zᵀ)·(ΔP_F + g·F_lat·dt), ΔP_max)       g in m/(N·s)
+
+so the steady lateral force goes to the clearance band even when p̂_F is wrong (bound scales
+the vector to |ΔP_F| ≤ ΔP_max). The gain g comes from a zero-order Sugeno tuner on the
+magnitude |F_lat| (N) and its trend D = d|F_lat|/dt (N/s), the latter a filtered derivative
+D = s/(τ_D·s + 1)·|F_lat| (τ_D = `trend_filter_s`). Membership functions (each input's three
+sets sum to 1, so the weighted average needs no normalisation):
+
+    |F_lat| (N)   Small   1 for |F| ≤ F_small, linear to 0 at F_medium         (trapezoid)
+                  Medium  0 at F_small, 1 at F_medium, 0 at F_large           (triangle)
+                  Large   0 at F_medium, linear to 1 at F_large, 1 beyond    (trapezoid)
+    D (N/s)       Decr.   1 for D ≤ −D_0, linear to 0 at 0                     (trapezoid)
+                  Steady  0 at −D_0, 1 at 0, 0 at +D_0                         (triangle)
+                  Incr.   0 at 0, linear to 1 at +D_0, 1 beyond              (trapezoid)
+
+Rule base (singleton outputs g, m/(N·s); firing strength = product of the two memberships,
+g = Σ μ_F·μ_D·g_rule):
+
+    |F_lat| \\ D     Decreasing    Steady        Increasing
+    Small           g_small       g_small       g_small       dead band (noise, clearance
+                                                              hysteresis): no chatter, g = 0
+    Medium          g_moderate    g_moderate    g_high
+    Large           g_moderate    g_high        g_high        growing error: act hard;
+                                                              shrinking: do not overshoot
+
+Defaults (`ControllerParams`): F_small = 0.2 N, F_medium = 1 N, F_large = 3 N, D_0 = 2 N/s,
+g_small, g_moderate, g_high = 0, 4, 10 mm/(N·s). The force loop's rate K_a·g is at most
+3.5 1/s at K_a = 350 N/m (10 1/s at 1000 N/m), not faster than the position loop's K_J = 10 1/s,
+so the two do not fight; a pivot error growing at v (m/s) during a motion is followed with a
+lateral force ≈ v/g_high. The price of the dead band: the steady lateral force ends near
+F_small (about 0.2-0.3 N), not at 0. The defaults were chosen on the floating-instrument model
+of test/test_force_position.py (35 mm error, π/6 in 1.5 s, K_a = 200-1000 N/m; also with one
+extra cycle of delay, a 30 ms actuator lag and a 10 ms sensor low-pass), not on the PyBullet
+scene: retune there if its lags are larger.
+
+Switches: `force_feedback=False` (Table III's "force feedback disabled") keeps ΔP_F = 0. While
+`touching` (the tissue detector's state TT) the lateral force is not the abdomen's, so ΔP_F is
+frozen: the last increment stays applied and nothing is integrated. `reset()` clears ΔP_F and
+the trend filter.
+
+Invalid inputs: a wrong shape raises ValueError naming the argument; a non-finite value (NaN,
+Inf, or a non-positive dt) returns a zero joint velocity, `valid=False` and the argument's name
+in `invalid_input`, and leaves the state untouched. The output is never non-finite.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
+
+import numpy as np
+
+N_JOINTS = 6
+
+
+def _p(default, lo, hi, unit: str, description: str):
+    return field(default=default,
+                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Every parameter of the law, with its unit and allowed range (module docstring).
+
+    Construction validates each field and raises ValueError naming the field and its range.
+    `PARAMETER_SPEC` lists the same table for the node's ROS parameter declarations.
+    """
+
+    K_J: float = _p(10.0, 0.1, 60.0, "1/s",
+                    "position-loop gain: first-order closed loop with time constant 1/K_J "
+                    "(Fig. 6, ref. [19])")
+    force_feedback: bool = _p(True, None, None, "",
+                              "apply the force-feedback increment ΔP_F (Table III column)")
+    feed_forward: bool = _p(True, None, None, "",
+                            "add the reference velocity (ω_ref, dδ_ref/dt) to the twist")
+    dls_sigma_threshold: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                                    "damped least squares: damping starts when the smallest "
+                                    "singular value of J falls below this ε")
+    dls_lambda_max: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                               "damped least squares: damping λ at a singularity (σ_min = 0)")
+    delta_P_max_m: float = _p(0.04, 0.0, 0.2, "m",
+                              "bound on |ΔP_F|, the force loop's pivot correction")
+    F_small_n: float = _p(0.2, 0.0, 20.0, "N",
+                          "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
+    F_medium_n: float = _p(1.0, 0.0, 20.0, "N",
+                           "fuzzy tuner: |F_lat| where the force is fully Medium")
+    F_large_n: float = _p(3.0, 0.0, 50.0, "N",
+                          "fuzzy tuner: |F_lat| from which the force is fully Large")
+    trend_n_per_s: float = _p(2.0, 1e-3, 1000.0, "N/s",
+                              "fuzzy tuner: |d|F_lat|/dt| from which the force is fully "
+                              "Increasing or Decreasing")
+    trend_filter_s: float = _p(0.1, 0.0, 5.0, "s",
+                               "time constant τ_D of the filtered derivative d|F_lat|/dt")
+    g_small_m_per_n_s: float = _p(0.0, 0.0, 0.1, "m/(N·s)",
+                                  "fuzzy tuner output for Small forces (clearance band)")
+    g_moderate_m_per_n_s: float = _p(0.004, 0.0, 0.1, "m/(N·s)",
+                                     "fuzzy tuner output for decreasing or medium forces")
+    g_high_m_per_n_s: float = _p(0.01, 0.0, 0.1, "m/(N·s)",
+                                 "fuzzy tuner output for large or increasing forces")
+    dt_max_s: float = _p(0.1, 1e-3, 1.0, "s",
+                         "a longer cycle is integrated as this long, so a stall does not "
+                         "throw the pivot")
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
+            if lo is None:
+                if not isinstance(value, (bool, np.bool_)):
+                    raise ValueError(f"{f.name}: expected true or false, got {value!r}")
+                object.__setattr__(self, f.name, bool(value))
+                continue
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                    value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{f.name}: expected a number in [{lo}, {hi}] {unit}, "
+                                 f"got {value!r}")
+            value = float(value)
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"{f.name} = {value} is outside the allowed range "
+                                 f"[{lo}, {hi}] {unit}")
+            object.__setattr__(self, f.name, value)
+        if not self.F_small_n < self.F_medium_n < self.F_large_n:
+            raise ValueError(
+                f"F_small_n < F_medium_n < F_large_n required, got {self.F_small_n}, "
+                f"{self.F_medium_n}, {self.F_large_n} N")
+        if not self.g_small_m_per_n_s <= self.g_moderate_m_per_n_s <= self.g_high_m_per_n_s:
+            raise ValueError(
+                "g_small_m_per_n_s <= g_moderate_m_per_n_s <= g_high_m_per_n_s required, got "
+                f"{self.g_small_m_per_n_s}, {self.g_moderate_m_per_n_s}, "
+                f"{self.g_high_m_per_n_s} m/(N·s)")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> ControllerParams:
+        """Build from {name: value} (e.g. the node's declared parameters); unknown names are
+        refused with a ValueError naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown controller parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**dict(values))
+
+
+class ParameterSpec(NamedTuple):
+    """One row of the parameter table: the node declares a ROS parameter from it."""
+
+    name: str
+    default: Any
+    min: float | None
+    max: float | None
+    unit: str
+    description: str
+
+
+PARAMETER_SPEC: tuple[ParameterSpec, ...] = tuple(
+    ParameterSpec(f.name, f.default, f.metadata["min"], f.metadata["max"], f.metadata["unit"],
+                  f.metadata["description"])
+    for f in fields(ControllerParams))
+"""(name, default, min, max, unit, description) of every `ControllerParams` field; min/max are
+None for the booleans."""
+
+
+# --------------------------------------------------------------------------- fuzzy gain tuner
+
+
+def _ramp(x: float, x0: float, x1: float) -> float:
+    """0 for x ≤ x0, 1 for x ≥ x1, linear between (x0 < x1)."""
+    if x <= x0:
+        return 0.0
+    if x >= x1:
+        return 1.0
+    return (x - x0) / (x1 - x0)
+
+
+def fuzzy_gain(F_lat_n: float, trend_n_per_s: float, params: ControllerParams) -> float:
+    """Sugeno gain g (m/(N·s)) of the force loop from |F_lat| (N) and d|F_lat|/dt (N/s).
+
+    Membership functions and rule base: the table in the module docstring (ref. [19]).
+    """
+    p = params
+    mu_large = _ramp(F_lat_n, p.F_medium_n, p.F_large_n)
+    mu_small = 1.0 - _ramp(F_lat_n, p.F_small_n, p.F_medium_n)
+    mu_medium = 1.0 - mu_small - mu_large
+    mu_incr = _ramp(trend_n_per_s, 0.0, p.trend_n_per_s)
+    mu_decr = _ramp(-trend_n_per_s, 0.0, p.trend_n_per_s)
+    mu_steady = 1.0 - mu_incr - mu_decr
+    g_s, g_m, g_h = p.g_small_m_per_n_s, p.g_moderate_m_per_n_s, p.g_high_m_per_n_s
+    return (mu_small * g_s
+            + mu_medium * ((mu_decr + mu_steady) * g_m + mu_incr * g_h)
+            + mu_large * (mu_decr * g_m + (mu_steady + mu_incr) * g_h))
+
+
+# --------------------------------------------------------------------------- rotation error
+
+
+def rotation_log(R) -> np.ndarray:
+    """Rotation vector ω (rad) with exp([ω]×) = R, |ω| ∈ [0, π]: the SO(3) logarithm used for
+    the orientation error e_ω = log(R_ref·Rᵀ) of Fig. 6 (R a proper 3x3 rotation)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=float).tolist()
+    return np.array(_log3(r00, r01, r02, r10, r11, r12, r20, r21, r22))
+
+
+def _log3(r00, r01, r02, r10, r11, r12, r20, r21, r22) -> tuple[float, float, float]:
+    c = max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
+    vx, vy, vz = r21 - r12, r02 - r20, r10 - r01        # 2·sin θ · axis
+    theta = math.acos(c)
+    if theta < 1e-4:
+        k = 0.5 + theta * theta / 12.0                   # θ / (2 sin θ), series
+        return k * vx, k * vy, k * vz
+    if theta < math.pi - 1e-3:
+        k = theta / (2.0 * math.sin(theta))
+        return k * vx, k * vy, k * vz
+    # Near π the antisymmetric part vanishes: the axis comes from the symmetric part,
+    # a·aᵀ = ((R + Rᵀ)/2 − cos θ·I) / (1 − cos θ); the sign from sin θ·a.
+    inv = 1.0 / (1.0 - c)
+    b00, b11, b22 = (r00 - c) * inv, (r11 - c) * inv, (r22 - c) * inv
+    b01, b02, b12 = 0.5 * (r01 + r10) * inv, 0.5 * (r02 + r20) * inv, 0.5 * (r12 + r21) * inv
+    if b00 >= b11 and b00 >= b22:
+        ax = math.sqrt(max(b00, 0.0))
+        ay, az = b01 / ax, b02 / ax
+    elif b11 >= b22:
+        ay = math.sqrt(max(b11, 0.0))
+        ax, az = b01 / ay, b12 / ay
+    else:
+        az = math.sqrt(max(b22, 0.0))
+        ax, ay = b02 / az, b12 / az
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    if ax * vx + ay * vy + az * vz < 0.0:
+        n = -n
+    return theta * ax / n, theta * ay / n, theta * az / n
+
+
+# --------------------------------------------------------------------------- the law
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    """One cycle's command and diagnostics (fresh arrays, safe to keep)."""
+
+    qdot_rad_s: np.ndarray
+    """Joint velocity command (6), rad/s; zeros when the input was invalid."""
+    valid: bool
+    """False when an input was non-finite: the command is zero and the state was not changed."""
+    invalid_input: str
+    """Name of the first non-finite argument ('' when valid)."""
+    e_p_m: np.ndarray
+    """Position error of {F''} (3, world, m): lateral to the desired pivot + insertion."""
+    e_omega_rad: np.ndarray
+    """Orientation error log(R_ref·Rᵀ) (3, world, rad)."""
+    insertion_error_m: float
+    """δ_ref − (L_tip − s), m (positive: go deeper)."""
+    twist: np.ndarray
+    """Commanded twist (Ṗ, ω) of J's point before DLS and limits (6, world, m/s and rad/s)."""
+    delta_P_F_m: np.ndarray
+    """Force-feedback pivot increment ΔP_F after this cycle (3, world, m)."""
+    F_lat_n: float
+    """|F_lat|, lateral force at the fulcrum (N)."""
+    F_lat_trend_n_per_s: float
+    """Filtered d|F_lat|/dt (N/s)."""
+    gain_m_per_n_s: float
+    """Fuzzy gain g used this cycle (0 while the force loop is off or frozen), m/(N·s)."""
+    sigma_min: float
+    """Smallest singular value of J."""
+    damping_lambda: float
+    """DLS damping λ applied (0 = exact inverse)."""
+    velocity_scale: float
+    """Factor (≤ 1) applied to θ̇ by the joint velocity limits; 1 when within limits."""
+    velocity_limited: bool
+    """True when the limits scaled the command."""
+
+
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _perp(v, z) -> tuple[float, float, float]:
+    """(I − z zᵀ)·v for a unit z: the part of v perpendicular to the shaft."""
+    k = v[0] * z[0] + v[1] * z[1] + v[2] * z[2]
+    return v[0] - k * z[0], v[1] - k * z[1], v[2] - k * z[2]
+
+
+def _cross(a, b) -> tuple[float, float, float]:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def _as_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers of shape {shape}, got {value!r}") from None
+    if arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    return arr
+
+
+def _as_scalar(value, name: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+
+
+class ForcePositionController:
+    """Per-arm parallel force-position law (Fig. 5, Fig. 6). See the module docstring.
+
+    Args:
+        params: the law's parameters.
+        qdot_max_rad_s: joint velocity limits θ̇max (6, rad/s, > 0), e.g. from the URDF.
+    """
+
+    def __init__(self, params: ControllerParams | None = None, qdot_max_rad_s=None):
+        self.params = params if params is not None else ControllerParams()
+        if not isinstance(self.params, ControllerParams):
+            raise ValueError(f"params: expected ControllerParams, got {type(params).__name__}")
+        if qdot_max_rad_s is None:
+            raise ValueError("qdot_max_rad_s: the 6 joint velocity limits (rad/s) are required")
+        self._qdot_max = self._limits(qdot_max_rad_s)
+        self._delta_P_F = (0.0, 0.0, 0.0)
+        self._F_filt = 0.0            # low-passed |F_lat| (N), state of the trend's filter
+        self._has_F = False
+        self._trend = 0.0
+        self._zero3 = np.zeros(3)
+
+    @staticmethod
+    def _limits(value) -> np.ndarray:
+        q = _as_array(value, (N_JOINTS,), "qdot_max_rad_s")
+        if not (np.all(np.isfinite(q)) and np.all(q > 0.0)):
+            raise ValueError(f"qdot_max_rad_s: must be finite and > 0 rad/s, got {q.tolist()}")
+        return q.copy()
+
+    @property
+    def delta_P_F_m(self) -> np.ndarray:
+        """Current force-feedback increment ΔP_F (3, world, m), a copy."""
+        return np.array(self._delta_P_F)
+
+    def reset(self) -> None:
+        """Clear ΔP_F and the trend filter (new run, new fulcrum estimate, re-homing)."""
+        self._delta_P_F = (0.0, 0.0, 0.0)
+        self._F_filt = 0.0
+        self._has_F = False
+        self._trend = 0.0
+
+    def step(self, T_world_sensor, J, d_HF_m, p_F_hat, R_ref, delta_ref_m, L_tip_m,
+             wrench_sensor, touching: bool, dt_s, omega_ref_rad_s=None,
+             delta_dot_ref_m_s=0.0, qdot_max_rad_s=None) -> ControlOutput:
+        """One control cycle: joint velocities θ̇ (rad/s) for the arm, and diagnostics.
+
+        Args:
+            T_world_sensor: 4x4 pose of the sensor frame {H'} in world (m).
+            J: 6x6 LOCAL_WORLD_ALIGNED Jacobian of the shaft point d_HF_m along z.
+            d_HF_m: distance (m) from the sensor origin to J's point (the fulcrum estimate).
+            p_F_hat: estimated fulcrum p̂_F (3, world, m).
+            R_ref: 3x3 desired orientation of the sensor frame (z = shaft direction).
+            delta_ref_m: desired insertion δ_ref (m, tip beyond the fulcrum).
+            L_tip_m: tip distance from the sensor origin along z (m).
+            wrench_sensor: compensated wrench [F; M] (6, sensor frame, N and N·m).
+            touching: tissue detector says the tip touches tissue (freezes ΔP_F).
+            dt_s: control period (s, > 0).
+            omega_ref_rad_s: optional reference angular velocity (3, world, rad/s).
+            delta_dot_ref_m_s: optional reference insertion rate (m/s).
+            qdot_max_rad_s: optional per-call joint velocity limits (6, rad/s).
+        """
+        p = self.params
+        T = _as_array(T_world_sensor, (4, 4), "T_world_sensor")
+        J = _as_array(J, (6, 6), "J")
+        p_F = _as_array(p_F_hat, (3,), "p_F_hat")
+        R_ref = _as_array(R_ref, (3, 3), "R_ref")
+        w = _as_array(wrench_sensor, (6,), "wrench_sensor")
+        d = _as_scalar(d_HF_m, "d_HF_m")
+        delta_ref = _as_scalar(delta_ref_m, "delta_ref_m")
+        L_tip = _as_scalar(L_tip_m, "L_tip_m")
+        dt = _as_scalar(dt_s, "dt_s")
+        delta_dot = _as_scalar(delta_dot_ref_m_s, "delta_dot_ref_m_s")
+        omega_ref = (self._zero3 if omega_ref_rad_s is None
+                     else _as_array(omega_ref_rad_s, (3,), "omega_ref_rad_s"))
+        qdot_max = self._qdot_max if qdot_max_rad_s is None else self._limits(qdot_max_rad_s)
+
+        # One sum detects any NaN/Inf; the slow path only names the culprit.
+        T_rows, p_F_l, w_l, omega_ref_l = T.tolist(), p_F.tolist(), w.tolist(), omega_ref.tolist()
+        total = (sum(T_rows[0]) + sum(T_rows[1]) + sum(T_rows[2]) + sum(T_rows[3])
+                 + float(J.sum()) + float(R_ref.sum()) + sum(p_F_l) + sum(w_l) + sum(omega_ref_l)
+                 + d + delta_ref + L_tip + dt + delta_dot)
+        if not (math.isfinite(total) and dt > 0.0):
+            return self._invalid(self._first_invalid(
+                (("T_world_sensor", T), ("J", J), ("d_HF_m", d), ("p_F_hat", p_F),
+                 ("R_ref", R_ref), ("delta_ref_m", delta_ref), ("L_tip_m", L_tip),
+                 ("wrench_sensor", w), ("dt_s", dt), ("omega_ref_rad_s", omega_ref),
+                 ("delta_dot_ref_m_s", delta_dot))))
+        dt = min(dt, p.dt_max_s)
+
+        # 3-vectors as float tuples: numpy's per-call overhead would dominate the cycle.
+        (r00, r01, zx, px), (r10, r11, zy, py), (r20, r21, zz, pz), _ = T_rows
+        z = (zx, zy, zz)
+        r = (p_F_l[0] - px, p_F_l[1] - py, p_F_l[2] - pz)  # p̂_F − p_H
+        s = _dot(r, z)                        # {F''} = p_H + s·z, the shaft point nearest p̂_F
+        lateral = _perp(r, z)                 # p̂_F − P_F'', perpendicular to z
+
+        # Force loop: lateral force at the fulcrum, fuzzy gain, integral into ΔP_F.
+        fx, fy, fz = w_l[0], w_l[1], w_l[2]
+        F = (r00 * fx + r01 * fy + zx * fz, r10 * fx + r11 * fy + zy * fz,
+             r20 * fx + r21 * fy + zz * fz)  # R·f, world
+        F_lat = _perp(F, z)
+        F_lat_n = math.sqrt(_dot(F_lat, F_lat))
+        tau = p.trend_filter_s
+        if not self._has_F:
+            self._F_filt, self._trend, self._has_F = F_lat_n, 0.0, True
+        elif tau > 0.0:                       # filtered derivative s/(τ_D·s + 1)
+            self._F_filt += dt / (tau + dt) * (F_lat_n - self._F_filt)
+            self._trend = (F_lat_n - self._F_filt) / tau
+        else:
+            self._trend = (F_lat_n - self._F_filt) / dt
+            self._F_filt = F_lat_n
+        gain = 0.0
+        dP = self._delta_P_F
+        if p.force_feedback and not touching:
+            gain = fuzzy_gain(F_lat_n, self._trend, p)
+            k = gain * dt
+            dP = _perp((dP[0] + k * F_lat[0], dP[1] + k * F_lat[1], dP[2] + k * F_lat[2]), z)
+            norm = math.sqrt(_dot(dP, dP))
+            if norm > p.delta_P_max_m:
+                k = p.delta_P_max_m / norm
+                dP = (k * dP[0], k * dP[1], k * dP[2])
+            self._delta_P_F = dP
+
+        # Position loop (Fig. 6): pose error of {F''} against {F'} = (p̂_F + ΔP_F, R_ref).
+        insertion_error = delta_ref - (L_tip - s)
+        dP_lat = _perp(dP, z)
+        e_p = tuple(lateral[i] + dP_lat[i] + insertion_error * z[i] for i in range(3))
+        E = (R_ref @ T[:3, :3].T).tolist()
+        e_w = _log3(*E[0], *E[1], *E[2])
+        K_d = -math.expm1(-p.K_J * dt) / dt
+        v = [K_d * e for e in e_p]
+        omega = [K_d * e for e in e_w]
+        if p.feed_forward:
+            v = [v[i] + delta_dot * z[i] for i in range(3)]
+            omega = [omega[i] + omega_ref_l[i] for i in range(3)]
+        lever = d - s                         # carry the twist from {F''} to J's point
+        if lever != 0.0:
+            c = _cross(omega, z)
+            v = [v[i] + lever * c[i] for i in range(3)]
+        twist = np.array(v + omega)
+
+        # θ̇ = J⁻¹·ṙ, damped near singularities, then uniform scaling into the limits.
+        U, sigma, Vt = np.linalg.svd(J)
+        sigma_min = float(sigma[-1])
+        eps = p.dls_sigma_threshold
+        lam2 = 0.0 if sigma_min >= eps else (1.0 - (sigma_min / eps) ** 2) * p.dls_lambda_max ** 2
+        coeff = U.T @ twist
+        coeff *= sigma / (sigma * sigma + lam2)
+        qdot = Vt.T @ coeff
+        ratio = max(abs(q) / m for q, m in zip(qdot.tolist(), qdot_max.tolist()))
+        scale = 1.0
+        if ratio > 1.0:
+            scale = 1.0 / ratio
+            qdot *= scale
+        if not math.isfinite(ratio):          # cannot happen with λ_max > 0; never emit it
+            return self._invalid("internal")
+
+        return ControlOutput(
+            qdot_rad_s=qdot, valid=True, invalid_input="", e_p_m=np.array(e_p),
+            e_omega_rad=np.array(e_w), insertion_error_m=insertion_error, twist=twist,
+            delta_P_F_m=np.array(dP), F_lat_n=F_lat_n, F_lat_trend_n_per_s=self._trend,
+            gain_m_per_n_s=gain, sigma_min=sigma_min, damping_lambda=math.sqrt(lam2),
+            velocity_scale=scale, velocity_limited=scale < 1.0)
+
+    @staticmethod
+    def _first_invalid(named) -> str:
+        for name, value in named:
+            if not np.all(np.isfinite(value)):
+                return name
+        return "dt_s"                         # finite but not > 0
+
+    def _invalid(self, name: str) -> ControlOutput:
+        return ControlOutput(
+            qdot_rad_s=np.zeros(N_JOINTS), valid=False, invalid_input=name,
+            e_p_m=np.zeros(3), e_omega_rad=np.zeros(3), insertion_error_m=0.0,
+            twist=np.zeros(6), delta_P_F_m=np.array(self._delta_P_F), F_lat_n=0.0,
+            F_lat_trend_n_per_s=0.0, gain_m_per_n_s=0.0, sigma_min=0.0, damping_lambda=0.0,
+            velocity_scale=0.0, velocity_limited=False)
