@@ -379,7 +379,7 @@ def test_damped_least_squares_schedule_near_a_singularity():
         out = ctl.step(J=J, **args)
         bound = np.linalg.norm(out.twist) / (2 * p.dls_lambda_max)
         print(f"  σ_min = {sigma_min}: λ = {out.damping_lambda:.5f} (expected "
-              f"{lam_expected:.5f} = λ_max·sqrt(1 − (σ_min/ε)²)), |θ̇| = "
+              f"{lam_expected:.5f}: 0 for σ_min ≥ ε, else λ_max·sqrt(1 − (σ_min/ε)²)), |θ̇| = "
               f"{np.linalg.norm(out.qdot_rad_s):.3f} rad/s (damped bound |ṙ|/(2λ_max) = "
               f"{bound:.3f})")
         assert out.damping_lambda == pytest.approx(lam_expected, abs=1e-12)
