@@ -1,0 +1,175 @@
+"""wrench_compensator (one per arm, namespace /armN): the raw F/T reading minus bias and the
+instrument's weight, i.e. the external wrench on the instrument (spas_control.wrench; the
+paper's gravity filter, section V.A, ref. [21]).
+
+Subscribes `ft_sensor/wrench_raw` and `joint_states`; publishes `ft_sensor/wrench` with the raw
+sample's stamp and frame. The sensor orientation comes from FK of the joint state with the SAME
+stamp (the bridge publishes joint_states before wrench_raw for each sample; the last
+`joint_state_buffer` joint states are kept by stamp, and a wrench that overtakes its joint state
+waits for it in a buffer of the same size). A wrench whose joint state is missing,
+non-finite input, a wrong frame and a non-finite result are rejected and counted, never
+published; each burst of rejects is logged once and reported on `/diagnostics` when it starts
+and when it ends.
+
+Parameters (validated before the first sample; a bad value exits with code 2):
+- `arm` (int >= 1): which arm; its model, instrument and frames come from config/platform.yaml.
+- `calibration_file` (str): YAML written by spas-calibrate-ft (bias, mass_kg, com_sensor_m);
+  a relative path is taken under the package's config/ directory (`ft_calibration/arm1.yaml`).
+  Empty: zero bias and the nominal instrument mass/COM of config/platform.yaml.
+- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
+- `joint_state_buffer` (int): joint states kept for stamp matching.
+- `use_sim_time` (bool): declared by rclpy itself; outputs carry the input stamp either way.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.wrench import CompensationParams, compensate
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.enums import DiagnosticLevel
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+
+PARAMS = (
+    ParamSpec("arm", 1, "1-based index of the arm this compensator serves (namespace /armN)",
+              min=1, max=64),
+    ParamSpec("calibration_file", "", "calibration YAML from spas-calibrate-ft (relative: "
+              "under the package config/); empty: nominal mass/COM of config/platform.yaml, "
+              "zero bias"),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the streams: lockstep (reliable) or realtime "
+              "(best effort)", choices=qos.MODES),
+    ParamSpec("joint_state_buffer", 32, "joint states kept to match a wrench's stamp",
+              min=1, max=10000),
+)
+
+
+def resolve_calibration_file(value: str) -> Path:
+    """An absolute path as given; a relative one under the package's config/ directory."""
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else config_path(value)
+
+
+def load_arm(arm: int, calibration_file: str):
+    """(ArmModel, CompensationParams, where the parameters came from) of one arm."""
+    from spas_sim.platform import load_platform
+
+    platform = load_platform()
+    name = topics.arm_name(arm)
+    if name not in platform.arms:
+        raise ConfigError(f"parameter 'arm' = {arm}: config/platform.yaml has only "
+                          f"{list(platform.arms)}")
+    setup = platform.arms[name]
+    if calibration_file:
+        path = resolve_calibration_file(calibration_file)
+        try:
+            params = CompensationParams.load(path)
+        except ValueError as exc:
+            raise ConfigError(f"parameter 'calibration_file': {exc}") from exc
+        return setup.model, params, str(path)
+    params = CompensationParams.nominal(setup.instrument.mass_kg, setup.instrument.com_m)
+    return setup.model, params, "nominal (config/platform.yaml)"
+
+
+class WrenchCompensator(Node):
+    def __init__(self, **kwargs):
+        super().__init__("wrench_compensator", **kwargs)
+        p = declare_all(self, PARAMS)
+        if self.get_parameter("use_sim_time").type_ != Parameter.Type.BOOL:
+            raise ConfigError("parameter 'use_sim_time': expected a bool")
+        self.model, self.params, source = load_arm(p["arm"], p["calibration_file"])
+        self.frame_id = frames.ft_sensor_frame(p["arm"])
+        self.joint_names = frames.arm_joint_names(p["arm"])
+        self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
+        self.waiting: OrderedDict[int, object] = OrderedDict()  # stamp ns -> raw wrench msg
+        self.buffer = p["joint_state_buffer"]
+        self.rejected = {}  # cause -> count since start
+        self.burst = 0  # rejects since the last published sample
+        sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
+        status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
+        wrench_type = message_class(topics.WRENCH_TYPE)
+        self.pub = self.create_publisher(wrench_type, topics.WRENCH, sensor)
+        self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
+                                              topics.DIAGNOSTICS, status)
+        self.create_subscription(message_class(topics.JOINT_STATE_TYPE), topics.JOINT_STATES,
+                                 self.on_joint_state, sensor)
+        self.create_subscription(wrench_type, topics.WRENCH_RAW, self.on_wrench_raw, sensor)
+        self.get_logger().info(
+            f"arm {p['arm']}: mass {self.params.mass_kg:.4f} kg, COM "
+            f"{[round(float(c), 5) for c in self.params.com_sensor_m]} m, bias "
+            f"{[round(float(b), 4) for b in self.params.bias]} from {source}")
+
+    def on_joint_state(self, msg) -> None:
+        try:
+            js = convert.joint_state_from_msg(msg)
+            q = js.position[[js.names.index(n) for n in self.joint_names]]
+        except ValueError as exc:
+            return self.reject("joint_state", exc)
+        self.q_by_stamp[js.stamp_ns] = q
+        while len(self.q_by_stamp) > self.buffer:
+            self.q_by_stamp.popitem(last=False)
+        waiting = self.waiting.pop(js.stamp_ns, None)
+        if waiting is not None:
+            self.on_wrench_raw(waiting)
+
+    def on_wrench_raw(self, msg) -> None:
+        try:
+            raw = convert.wrench_from_msg(msg)
+        except ValueError as exc:
+            return self.reject("wrench_raw", exc)
+        if raw.frame_id != self.frame_id:
+            return self.reject("frame", f"frame_id {raw.frame_id!r}, expected {self.frame_id!r}")
+        q = self.q_by_stamp.get(raw.stamp_ns)
+        if q is None:
+            if self.q_by_stamp and raw.stamp_ns < next(reversed(self.q_by_stamp)):
+                return self.reject("no_joint_state",
+                                   f"no joint state with stamp {raw.stamp_ns} ns")
+            self.waiting[raw.stamp_ns] = msg  # its joint state has not arrived yet
+            while len(self.waiting) > self.buffer:
+                stamp_ns, _ = self.waiting.popitem(last=False)
+                self.reject("no_joint_state", f"no joint state with stamp {stamp_ns} ns")
+            return None
+        R_world_sensor = self.model.sensor_pose(q)[:3, :3]
+        try:
+            out = convert.wrench_to_msg(compensate(raw.wrench, R_world_sensor, self.params),
+                                        raw.frame_id, msg.header.stamp)
+        except ValueError as exc:
+            return self.reject("output", exc)
+        self.pub.publish(out)
+        while self.q_by_stamp and next(iter(self.q_by_stamp)) < raw.stamp_ns:
+            self.q_by_stamp.popitem(last=False)  # older samples will not be asked for
+        if self.burst:
+            self.get_logger().info(f"accepting input again after {self.burst} rejected")
+            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs",
+                        msg.header.stamp)
+            self.burst = 0
+
+    def reject(self, cause: str, reason) -> None:
+        """Count a rejected input; log and report only the first of a burst."""
+        self.rejected[cause] = self.rejected.get(cause, 0) + 1
+        self.burst += 1
+        if self.burst == 1:
+            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
+                                      f"burst are counted, not logged)")
+            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
+                        self.get_clock().now())
+
+    def report(self, level, message: str, stamp) -> None:
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
+        values["burst"] = str(self.burst)
+        entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/wrench_compensator",
+                                        level, message, values, self.frame_id)
+        self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
+
+
+def main(args=None) -> int:
+    return run_node(WrenchCompensator, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
