@@ -388,6 +388,8 @@ TO_MESSAGE = [
     (lambda: convert.gripper_command_to_msg(1.5), "gripper_command.data: 1.5 is outside"),
     (lambda: convert.gripper_command_to_msg(NAN), "gripper_command.data is NaN"),
     (lambda: convert.duration_to_msg(INF, "time_from_start"), "time_from_start is Inf"),
+    (lambda: convert.rotation_to_quaternion(2 * np.eye(3)), "rotation: rotation not orthonormal"),
+    (lambda: convert.quaternion_to_rotation(NAN, 0, 0, 1), "quaternion: quaternion (nan"),
 ]
 
 
