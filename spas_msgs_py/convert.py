@@ -15,8 +15,8 @@ conversion of non-finite or malformed content raises the same way, so a node can
 by catching ValueError. Quaternions read from messages may be off unit norm by up to 1e-3 (values
 typed by hand) and are normalised; further off raises.
 
-Cost (they run every cycle): one conversion is ~2-25 us on this machine, mostly the message
-constructors; no imports or numpy temporaries beyond the result arrays on the way.
+Cost (they run every cycle): one conversion is ~1-15 us on this machine (a 2-point goal ~30 us),
+mostly the message constructors; no per-call imports, few temporaries.
 
 Encodings
 ---------
