@@ -1,0 +1,760 @@
+"""The PyBullet scene of the single-port platform (DESIGN.md "Simulation model"; issue 3 items
+3–5): two (or `arm_count`) PowerCube-like arms under joint speed control, each with an F/T
+sensor and an instrument through one port on a compliant abdominal wall (eq. 2), and a tissue
+surface inside the abdomen. Pure of rclpy; `spas_sim.bridge_node` puts it on the graph.
+
+Physics: PyBullet in its own client (p.DIRECT, or p.GUI on request; every call carries the
+client id, so several scenes coexist in one process), gravity (0, 0, −9.81), fixed bases at
+their `world` poses, URDF inertias, no link damping (PyBullet's default 0.04 would be a drag
+force on the instrument the sensor reads), no sleeping. The arms are velocity-controlled with a
+large motor force: the instrument does not yield to the port and tissue loads, which reach the
+arm only through the F/T joint. The motors are solved by PyBullet's MLCP Dantzig solver, exact
+where the default iterative solver leaves the arm sagging under gravity by ~0.6 mrad/s.
+
+Per physics step (dt = 1 ms by default), in this order:
+
+1. joint speed servo (`JointSpeedServo`: first-order, clamped, stopped at the limits) → motors;
+2. port (`PortModel`, eq. 2) and tissue (`TissueContact`) forces from the link states after the
+   previous step, applied with p.applyExternalForce in WORLD_FRAME (PyBullet clears them after
+   every step): the abdominal force on each instrument at the shaft point nearest the port
+   centre (the reaction stays in the massless port), the tissue force at the tip;
+3. p.stepSimulation();
+4. joint states, link states (forward kinematics recomputed: PyBullet's cached link poses are
+   one step old) and the F/T joint reaction of each arm, which feeds the sensor model
+   (`FTSensorModel`: internal low-pass, bias, noise) in the convention of docs/CONVENTIONS.md
+   (`ft_wrench_map`).
+
+Time is the integer step count: `sim_time_ns` = steps × dt_ns exactly, `sim_time_s` =
+steps × dt. Two scenes with the same config and the same call sequence are bit-identical.
+
+Arms are numbered 1 … arm_count everywhere (`arm` arguments), as in the frame names `armN_*`.
+Ground truth (never for the control stack): `true_fulcrum`, `port_position`,
+`abdominal_force`, `tip_contact`, `tip_force`, `instrument_inertial`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from spas_sim.scene_models import (
+    FTSensorModel,
+    JointSpeedServo,
+    PortModel,
+    TissueContact,
+    ft_wrench_map,
+)
+
+URDF_DIR = Path(__file__).resolve().parent / "urdf"
+GRAVITY_WORLD = (0.0, 0.0, -9.81)
+FULCRUM_M = (0.433, 0.0634, -0.4153)
+"""The paper's F = (433, 63.4, −415.3) mm in `world` (docs/CONVENTIONS.md)."""
+ARM_DOF = 6
+MOTOR_FORCE = 1.0e5
+"""Velocity motor force bound (N·m): large, so the arm never yields (not a PowerCube figure)."""
+
+# ------------------------------------------------------------------------------ configuration
+
+_KEYS = {
+    # field: (scenario key, meaning for the error message)
+    "arm_count": ("sim.arm_count", "an integer >= 1"),
+    "fulcrum_m": ("scenario.fulcrum", "[x, y, z] in m, finite"),
+    "K_a": ("scenario.abdomen_stiffness", "a finite number > 0 (N/m)"),
+    "abdomen_damping": ("scenario.abdomen_damping", "a finite number >= 0 (N·s/m)"),
+    "channel_clearance_m": ("scenario.channel_clearance",
+                            "a number >= 0 (m) or one per arm"),
+    "channel_stiffness": ("scenario.channel_stiffness", "a finite number > 0 (N/m)"),
+    "breathing_amplitude_m": ("scenario.breathing.amplitude", "a finite number >= 0 (m)"),
+    "breathing_frequency_hz": ("scenario.breathing.frequency", "a finite number >= 0 (Hz)"),
+    "seed": ("scenario.seed", "an integer >= 0"),
+    "tissue_enabled": ("tissue.enabled", "true or false"),
+    "tissue_stiffness": ("tissue.stiffness", "a finite number > 0 (N/m)"),
+    "tissue_depth_m": ("tissue.depth", "a finite number > 0 (m)"),
+    "tissue_damping": ("tissue.damping", "a finite number >= 0 (N·s/m)"),
+    "tissue_friction": ("tissue.friction", "a finite number >= 0 (Coulomb μ)"),
+    "grasp_stiffness": ("tissue.grasp_stiffness", "a finite number > 0 (N/m)"),
+    "sensor_bias": ("sensor.bias", "null or one [Fx, Fy, Fz, Mx, My, Mz] (N, N·m) per arm"),
+    "sensor_bias_random_force_n": ("sensor.bias_random.force_n", "a finite number >= 0 (N)"),
+    "sensor_bias_random_torque_nm": ("sensor.bias_random.torque_nm",
+                                     "a finite number >= 0 (N·m)"),
+    "sensor_noise_force_n": ("sensor.noise_force_n", "a finite number >= 0 (N)"),
+    "sensor_noise_torque_nm": ("sensor.noise_torque_nm", "a finite number >= 0 (N·m)"),
+    "sensor_time_constant_s": ("sensor.time_constant_s", "a finite number >= 0 (s)"),
+    "physics_dt_s": ("sim.physics_dt_s", "a finite number in (0, 0.01] (s)"),
+    "joint_time_constant_s": ("sim.joint_time_constant_s", "a finite number >= 0 (s)"),
+    "gripper_time_constant_s": ("sim.gripper_time_constant_s", "a finite number >= 0 (s)"),
+    "base_poses": ("sim.base_poses", "null or one 4x4 T_world_base per arm"),
+    "start_q_rad": ("sim.start_q", "null or one list of 6 joint angles (rad) per arm"),
+}
+_FIELD_OF_KEY = {key: field for field, (key, _) in _KEYS.items()}
+_STRICT_SECTIONS = ("tissue", "sensor")
+"""Sections owned by the scene: an unknown key there is an error (a typo would be silent)."""
+
+
+def _bad(field: str, value) -> ValueError:
+    key, meaning = _KEYS[field]
+    return ValueError(f"{key}: expected {meaning}, got {value!r}")
+
+
+def _number(field, value, lo=None, lo_open=False, hi=None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise _bad(field, value)
+    x = float(value)
+    if not math.isfinite(x) or (lo is not None and (x < lo or (lo_open and x == lo))) or (
+            hi is not None and x > hi):
+        raise _bad(field, value)
+    return x
+
+
+def _integer(field, value, lo) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+        raise _bad(field, value)
+    return int(value)
+
+
+def _array(field, value, shape):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise _bad(field, value) from None
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise _bad(field, value)
+    return arr
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    """Scene parameters; the scenario key of each field is in `SceneConfig.KEYS` (DESIGN.md
+    "Experiments"). Defaults run the paper's set-up: fulcrum F, K_a = 350 N/m, 0.5 mm
+    clearance, tissue 0.15 m below F, no bias, no noise, breathing off. Invalid values raise
+    ValueError naming the scenario key."""
+
+    arm_count: int = 2
+    fulcrum_m: tuple = FULCRUM_M
+    K_a: float = 350.0
+    """Abdominal wall stiffness K_a of eq. (2), N/m."""
+    abdomen_damping: float = 5.0
+    """Abdominal wall damping c_a, N·s/m (port relaxes with c_a/K_a = 14 ms)."""
+    channel_clearance_m: float | tuple = 0.0005
+    """Radial clearance δ of each instrument's channel, m (one number, or one per arm)."""
+    channel_stiffness: float = 1.0e5
+    """Channel wall stiffness k_c, N/m (penalty; steady error K_a/(K_a + k_c) = 0.35 %)."""
+    breathing_amplitude_m: float = 0.0
+    breathing_frequency_hz: float = 0.0
+    seed: int = 0
+    tissue_enabled: bool = True
+    tissue_stiffness: float = 300.0
+    """Normal stiffness k_t of the tissue surface, N/m."""
+    tissue_depth_m: float = 0.15
+    """Depth of the tissue surface below the fulcrum along the port axis (world −z), m."""
+    tissue_damping: float = 2.0
+    """Tissue damping c_t, N·s/m (normal contact and grasp)."""
+    tissue_friction: float = 0.3
+    grasp_stiffness: float = 300.0
+    """Stiffness k_g of the grasp spring, N/m."""
+    sensor_bias: tuple | None = None
+    """Per-arm bias [N, N, N, N·m, N·m, N·m]; None: zero, or random if bias_random is set."""
+    sensor_bias_random_force_n: float = 0.0
+    """Standard deviation of a random force bias (N), drawn from `seed` (if sensor_bias None)."""
+    sensor_bias_random_torque_nm: float = 0.0
+    sensor_noise_force_n: float = 0.0
+    """Noise standard deviation per output sample, force axes (N)."""
+    sensor_noise_torque_nm: float = 0.0
+    sensor_time_constant_s: float = 0.002
+    """Time constant of the sensor's internal first-order low-pass, s (0: none)."""
+    physics_dt_s: float = 0.001
+    joint_time_constant_s: float = 0.01
+    """First-order time constant of the joint speed response (PowerCube speed mode), s."""
+    gripper_time_constant_s: float = 0.05
+    """First-order time constant of the jaw's response to the gripper command, s."""
+    base_poses: tuple | None = None
+    """Per-arm 4x4 T_world_base; None: config/platform.yaml (spas_sim.platform)."""
+    start_q_rad: tuple | None = None
+    """Per-arm start joint angles (6, rad); None: the platform's start configuration."""
+
+    KEYS = {field: key for field, (key, _) in _KEYS.items()}
+
+    def __post_init__(self):
+        put = object.__setattr__  # frozen
+        n = _integer("arm_count", self.arm_count, 1)
+        put(self, "fulcrum_m", tuple(_array("fulcrum_m", self.fulcrum_m, (3,)).tolist()))
+        put(self, "K_a", _number("K_a", self.K_a, 0.0, lo_open=True))
+        put(self, "abdomen_damping", _number("abdomen_damping", self.abdomen_damping, 0.0))
+        c = self.channel_clearance_m
+        if np.ndim(c) == 0:
+            c = [c] * n
+        if isinstance(c, (str, bytes)) or len(c) != n:
+            raise _bad("channel_clearance_m", self.channel_clearance_m)
+        put(self, "channel_clearance_m",
+            tuple(_number("channel_clearance_m", x, 0.0) for x in c))
+        put(self, "channel_stiffness",
+            _number("channel_stiffness", self.channel_stiffness, 0.0, lo_open=True))
+        for f in ("breathing_amplitude_m", "breathing_frequency_hz", "tissue_damping",
+                  "tissue_friction", "sensor_bias_random_force_n",
+                  "sensor_bias_random_torque_nm", "sensor_noise_force_n",
+                  "sensor_noise_torque_nm", "sensor_time_constant_s", "joint_time_constant_s",
+                  "gripper_time_constant_s"):
+            put(self, f, _number(f, getattr(self, f), 0.0))
+        for f in ("tissue_stiffness", "tissue_depth_m", "grasp_stiffness"):
+            put(self, f, _number(f, getattr(self, f), 0.0, lo_open=True))
+        put(self, "physics_dt_s", _number("physics_dt_s", self.physics_dt_s, 0.0, True, 0.01))
+        put(self, "seed", _integer("seed", self.seed, 0))
+        if not isinstance(self.tissue_enabled, (bool, np.bool_)):
+            raise _bad("tissue_enabled", self.tissue_enabled)
+        put(self, "tissue_enabled", bool(self.tissue_enabled))
+        if self.sensor_bias is not None:
+            put(self, "sensor_bias",
+                tuple(map(tuple, _array("sensor_bias", self.sensor_bias, (n, 6)).tolist())))
+        if self.base_poses is not None:
+            T = _array("base_poses", self.base_poses, (n, 4, 4))
+            for Ti in T:
+                R = Ti[:3, :3]
+                if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+                    raise _bad("base_poses", self.base_poses)
+            put(self, "base_poses", tuple(Ti.copy() for Ti in T))
+        if self.start_q_rad is not None:
+            put(self, "start_q_rad",
+                tuple(map(tuple, _array("start_q_rad", self.start_q_rad, (n, 6)).tolist())))
+        if round(self.physics_dt_s * 1e9) != self.physics_dt_s * 1e9:
+            raise _bad("physics_dt_s", self.physics_dt_s)
+
+    @classmethod
+    def from_dict(cls, config: dict | None) -> SceneConfig:
+        """From a scenario dict: nested (`{"scenario": {"fulcrum": [...]}, "tissue": {...}}`)
+        and/or dotted keys (`{"scenario.fulcrum": [...]}`, as `--set` gives them). Keys of
+        other sections (estimator, controller, …) and other scenario keys are ignored; an
+        unknown key under `tissue` or `sensor` is an error."""
+        if config is None:
+            return cls()
+        if not isinstance(config, dict):
+            raise ValueError(f"config: expected a dict of scenario keys, got {config!r}")
+        flat: dict = {}
+
+        def walk(prefix, value):
+            if isinstance(value, dict):
+                for k, v in value.items():
+                    if not isinstance(k, str):
+                        raise ValueError(f"{prefix}: keys must be strings, got {k!r}")
+                    walk(f"{prefix}.{k}" if prefix else k, v)
+            else:
+                flat[prefix] = value
+
+        walk("", config)
+        kwargs = {}
+        for key, value in flat.items():
+            field = _FIELD_OF_KEY.get(key)
+            if field is not None:
+                kwargs[field] = value
+            elif key.split(".", 1)[0] in _STRICT_SECTIONS:
+                section = key.split(".", 1)[0] + "."
+                known = sorted(k for k in _FIELD_OF_KEY if k.startswith(section))
+                raise ValueError(f"{key}: unknown key (known: {', '.join(known)})")
+        return cls(**kwargs)
+
+
+# ------------------------------------------------------------------------------------ scene
+
+
+def _quat_to_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _matrix_to_quat(R) -> tuple:
+    """(x, y, z, w) of a rotation matrix (Shepperd's method)."""
+    R = np.asarray(R, dtype=float)
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        return ((R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s,
+                0.25 * s)
+    i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k]) * 2
+    q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+    q[i] = 0.25 * s
+    q[j] = (R[j, i] + R[i, j]) / s
+    q[k] = (R[k, i] + R[i, k]) / s
+    return tuple(q)
+
+
+def _platform_defaults(arm_count: int, fulcrum_m, with_start: bool = True):
+    """Base poses and start joint angles per arm from config/platform.yaml (spas_sim.platform).
+    When `fulcrum_m` is not the platform's F, the start flange poses keep their pose relative
+    to the fulcrum (DESIGN.md, `scenario.fulcrum`) and the start joints come from IK."""
+    from spas_sim.platform import load_platform, paper_start_flange_poses
+
+    plat = load_platform()
+    names = [f"arm{n}" for n in range(1, arm_count + 1)]
+    missing = [n for n in names if n not in plat.arms]
+    if missing:
+        raise ValueError(f"sim.arm_count: platform.yaml has no {missing} "
+                         f"(arms: {list(plat.arms)})")
+    moved = with_start and not np.allclose(fulcrum_m, plat.fulcrum_m, rtol=0.0, atol=1e-12)
+    targets = paper_start_flange_poses(fulcrum_m) if moved else None
+    bases, starts = [], []
+    for name in names:
+        arm = plat.arms[name]
+        bases.append(arm.T_world_base)
+        q = arm.q_start
+        if moved:
+            try:
+                q = arm.model.ik(targets[name], "flange", q)
+            except ValueError as e:
+                raise ValueError(f"scenario.fulcrum: {name}'s start pose moved with the fulcrum "
+                                 f"to {list(fulcrum_m)} is not reachable ({e})") from None
+        starts.append(q)
+    return bases, starts
+
+
+class _Arm:
+    """PyBullet indices and per-step state of one arm (internal)."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.prefix = f"arm{n}"
+
+
+class SpasScene:
+    """The simulated platform (module docstring). `config`: a SceneConfig, a scenario dict
+    (SceneConfig.from_dict) or None for the defaults; `gui`: open the PyBullet GUI."""
+
+    def __init__(self, config: SceneConfig | dict | None = None, gui: bool = False):
+        if not isinstance(config, SceneConfig):
+            config = SceneConfig.from_dict(config)
+        self.config = cfg = config
+        self.arm_count = cfg.arm_count
+        self.dt_s = cfg.physics_dt_s
+        self.dt_ns = int(round(cfg.physics_dt_s * 1e9))
+        self.step_count = 0
+        self._fulcrum0 = np.array(cfg.fulcrum_m)
+        self._omega = 2.0 * math.pi * cfg.breathing_frequency_hz
+        self._client = -1
+        bases, starts = cfg.base_poses, cfg.start_q_rad
+        if bases is None or starts is None:
+            b, q = _platform_defaults(cfg.arm_count, self._fulcrum0, with_start=starts is None)
+            bases = b if bases is None else bases
+            starts = q if starts is None else starts
+        self._client = c = p.connect(p.GUI if gui else p.DIRECT)
+        if c < 0:
+            raise RuntimeError("pybullet: could not connect (a GUI is already open?)")
+        self._gui = gui
+        p.setGravity(*GRAVITY_WORLD, physicsClientId=c)
+        p.setTimeStep(self.dt_s, physicsClientId=c)
+        p.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG,
+                                    numSubSteps=0, physicsClientId=c)
+        seeds = np.random.SeedSequence(cfg.seed).spawn(2 * cfg.arm_count)
+        self.arms: list[_Arm] = []
+        for i in range(cfg.arm_count):
+            self.arms.append(self._load_arm(i + 1, np.asarray(bases[i]), np.asarray(starts[i]),
+                                            seeds[2 * i], seeds[2 * i + 1]))
+        self.port = PortModel(cfg.K_a, cfg.abdomen_damping, cfg.channel_clearance_m,
+                              cfg.channel_stiffness, self.dt_s)
+        self._shaft_origin = np.zeros((cfg.arm_count, 3))
+        self._shaft_axis = np.zeros((cfg.arm_count, 3))
+        self._shaft_length = np.array([a.shaft_length_m for a in self.arms])
+        self.tissue_surface_z_m = self._fulcrum0[2] - cfg.tissue_depth_m
+        for a in self.arms:
+            a.tissue = TissueContact(self.tissue_surface_z_m, cfg.tissue_stiffness,
+                                     cfg.tissue_damping, cfg.tissue_friction,
+                                     cfg.grasp_stiffness)
+        self._port_visual = None
+        if gui:
+            self._make_visuals()
+        # One settling step at rest so that the F/T joints have a reaction at t = 0 (the motors
+        # hold the arms exactly: q does not move); the clock stays at 0.
+        p.stepSimulation(physicsClientId=self._client)
+        for a in self.arms:
+            self._read_arm(a)
+            a.sensor.update(a.wrench_true)
+        self._update_loads()
+
+    # -- construction --------------------------------------------------------------------
+    def _load_arm(self, n, T_world_base, q_start, seed_bias, seed_noise) -> _Arm:
+        cfg, c = self.config, self._client
+        a = _Arm(n)
+        urdf = URDF_DIR / f"arm{n}.urdf"
+        if not urdf.is_file():
+            raise ValueError(f"sim.arm_count: no robot model {urdf} for arm {n}")
+        a.body = p.loadURDF(str(urdf), basePosition=T_world_base[:3, 3].tolist(),
+                            baseOrientation=_matrix_to_quat(T_world_base[:3, :3]),
+                            useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                            physicsClientId=c)
+        names, links, parents, lower, upper, vmax = {}, {}, {}, {}, {}, {}
+        for j in range(p.getNumJoints(a.body, physicsClientId=c)):
+            info = p.getJointInfo(a.body, j, physicsClientId=c)
+            names[info[1].decode()] = j
+            links[info[12].decode()] = j
+            parents[j] = info[16]
+            lower[j], upper[j], vmax[j] = info[8], info[9], info[11]
+        pre = a.prefix
+
+        def joint(name):
+            if name not in names:
+                raise ValueError(f"{urdf}: missing joint {name}")
+            return names[name]
+
+        def link(name):
+            if name not in links:
+                raise ValueError(f"{urdf}: missing link {name}")
+            return links[name]
+
+        a.link_index = links
+        a.T_world_base = T_world_base.copy()
+        a.arm_joints = [joint(f"{pre}_joint{i}") for i in range(1, ARM_DOF + 1)]
+        a.gripper_joint = joint(f"{pre}_gripper_joint")
+        a.ft_joint = joint(f"{pre}_ft_joint")
+        a.joint_names = [f"{pre}_joint{i}" for i in range(1, ARM_DOF + 1)] + [
+            f"{pre}_gripper_joint"]
+        a.motor_joints = a.arm_joints + [a.gripper_joint]
+        a.state_joints = a.motor_joints + [a.ft_joint]
+        a.sensor_link = link(f"{pre}_ft_sensor")
+        a.instrument_link = link(f"{pre}_instrument")
+        a.tip_link = link(f"{pre}_tip")
+        if a.instrument_link != a.ft_joint:
+            raise ValueError(f"{urdf}: {pre}_ft_joint must have child {pre}_instrument")
+        a.gripper_lower = lower[a.gripper_joint]
+        a.gripper_upper = upper[a.gripper_joint]
+        a.gripper_vmax = vmax[a.gripper_joint]
+        a.servo = JointSpeedServo(self.dt_s, cfg.joint_time_constant_s,
+                                  [vmax[j] for j in a.arm_joints],
+                                  [lower[j] for j in a.arm_joints],
+                                  [upper[j] for j in a.arm_joints])
+        a.gripper_rate_per_s = (0.0 if cfg.gripper_time_constant_s <= 0 else
+                                1.0 / cfg.gripper_time_constant_s)
+        a.gripper_command = 0.0
+        a.external = None  # (force world, point world) applied to the instrument each step
+        # Distal links of the sensing joint: the instrument as the sensor carries it.
+        distal = {a.ft_joint}
+        for j in sorted(parents):
+            if parents[j] in distal:
+                distal.add(j)
+        a.distal_links = sorted(distal)
+        for j in range(-1, p.getNumJoints(a.body, physicsClientId=c)):
+            p.changeDynamics(a.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             physicsClientId=c)
+        p.changeDynamics(a.body, -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
+                         physicsClientId=c)
+        q_start = np.asarray(q_start, dtype=float)
+        for j, q in zip(a.arm_joints, q_start):
+            p.resetJointState(a.body, j, float(q), 0.0, physicsClientId=c)
+        p.resetJointState(a.body, a.gripper_joint, a.gripper_lower, 0.0, physicsClientId=c)
+        p.enableJointForceTorqueSensor(a.body, a.ft_joint, True, physicsClientId=c)
+        a.motor_target = [0.0] * len(a.motor_joints)
+        p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,
+                                    targetVelocities=a.motor_target,
+                                    forces=[MOTOR_FORCE] * len(a.motor_joints),
+                                    physicsClientId=c)
+        # Inertial frame C of each link in its URDF frame L (T_LC), to get link frames from the
+        # COM states: PyBullet returns the URDF link frame (getLinkState [4], [5]) in float32
+        # only, the COM frame ([0], [1]) in double.
+        a.inertial = {}
+        for j in range(p.getNumJoints(a.body, physicsClientId=c)):
+            info = p.getDynamicsInfo(a.body, j, physicsClientId=c)
+            R_lc = _quat_to_matrix(info[4])
+            a.inertial[j] = (R_lc.T, -R_lc.T @ np.array(info[3]))  # T_CL = T_LC⁻¹
+        a.R_cl_instrument, a.p_cl_instrument = a.inertial[a.instrument_link]
+        a.p_cl_tip = a.inertial[a.tip_link][1]
+        # Constant geometry of the sensing joint: instrument COM frame C in the sensor frame S.
+        T_ws = self._link_frame(a, a.sensor_link)
+        ls_i = p.getLinkState(a.body, a.instrument_link, computeForwardKinematics=1,
+                              physicsClientId=c)
+        R_wc, o_c = _quat_to_matrix(ls_i[1]), np.array(ls_i[0])
+        R_ws, o_s = T_ws[:3, :3], T_ws[:3, 3]
+        a.wrench_map = ft_wrench_map(R_ws.T @ R_wc, R_ws.T @ (o_c - o_s))
+        T_wi = self._link_frame(a, a.instrument_link)
+        a.shaft_length_m = float(np.linalg.norm(self._link_frame(a, a.tip_link)[:3, 3]
+                                                - T_wi[:3, 3]))
+        # Sensor: bias (given, random from the seed, or zero) and noise.
+        if cfg.sensor_bias is not None:
+            bias = np.array(cfg.sensor_bias[n - 1])
+        else:
+            std = np.array([cfg.sensor_bias_random_force_n] * 3 +
+                           [cfg.sensor_bias_random_torque_nm] * 3)
+            bias = std * np.random.default_rng(seed_bias).standard_normal(6)
+        noise = np.array([cfg.sensor_noise_force_n] * 3 + [cfg.sensor_noise_torque_nm] * 3)
+        a.sensor = FTSensorModel(self.dt_s, cfg.sensor_time_constant_s, bias, noise,
+                                 np.random.default_rng(seed_noise))
+        a.wrench_true = np.zeros(6)
+        a.port_force = np.zeros(3)
+        a.port_point = np.zeros(3)
+        a.tip_force = np.zeros(3)
+        return a
+
+    def _make_visuals(self) -> None:
+        c = self._client
+        port = p.createVisualShape(p.GEOM_SPHERE, radius=0.008, rgbaColor=[0.9, 0.8, 0.1, 0.8],
+                                   physicsClientId=c)
+        self._port_visual = p.createMultiBody(0.0, -1, port, self._fulcrum0.tolist(),
+                                              physicsClientId=c)
+        if self.config.tissue_enabled:
+            plate = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.12, 0.12, 0.002],
+                                        rgbaColor=[0.85, 0.45, 0.45, 0.6], physicsClientId=c)
+            centre = [self._fulcrum0[0], self._fulcrum0[1], self.tissue_surface_z_m - 0.002]
+            p.createMultiBody(0.0, -1, plate, centre, physicsClientId=c)
+
+    # -- state reading -------------------------------------------------------------------
+    def _read_arm(self, a: _Arm) -> None:
+        c = self._client
+        js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
+        a.q = np.array([s[0] for s in js[:-1]])
+        a.qdot = np.array([s[1] for s in js[:-1]])
+        a.effort = np.array([s[3] for s in js[:-1]])
+        a.wrench_true = a.wrench_map @ np.array(js[-1][2])
+        ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
+                                     computeLinkVelocity=1, computeForwardKinematics=1,
+                                     physicsClientId=c)
+        R = _quat_to_matrix(ls_i[1]) @ a.R_cl_instrument  # R_world_instrument
+        a.shaft_R = R
+        a.shaft_axis = R[:, 2].copy()
+        a.shaft_origin = np.array(ls_i[0]) + _quat_to_matrix(ls_i[1]) @ a.p_cl_instrument
+        com_t = np.array(ls_t[0])
+        r = _quat_to_matrix(ls_t[1]) @ a.p_cl_tip
+        a.tip = com_t + r
+        w, v = ls_t[7], ls_t[6]
+        a.tip_velocity = np.array((v[0] + w[1] * r[2] - w[2] * r[1],
+                                   v[1] + w[2] * r[0] - w[0] * r[2],
+                                   v[2] + w[0] * r[1] - w[1] * r[0]))
+
+    def _link_frame(self, a: _Arm, link: int) -> np.ndarray:
+        """4x4 URDF frame of link index `link` in world, from the double-precision COM state."""
+        ls = p.getLinkState(a.body, link, computeForwardKinematics=1,
+                            physicsClientId=self._client)
+        R_wc = _quat_to_matrix(ls[1])
+        R_cl, p_cl = a.inertial[link]
+        T = np.eye(4)
+        T[:3, :3] = R_wc @ R_cl
+        T[:3, 3] = np.array(ls[0]) + R_wc @ p_cl
+        return T
+
+    # -- commands ------------------------------------------------------------------------
+    def _arm(self, arm) -> _Arm:
+        if isinstance(arm, bool) or not isinstance(arm, (int, np.integer)) or not (
+                1 <= arm <= self.arm_count):
+            raise ValueError(f"arm: expected an arm number 1..{self.arm_count}, got {arm!r}")
+        return self.arms[arm - 1]
+
+    def set_joint_velocity_command(self, arm: int, qdot_rad_s) -> None:
+        """Speed command of the six arm joints (rad/s), held until the next command."""
+        a = self._arm(arm)
+        qdot = np.asarray(qdot_rad_s, dtype=float)
+        if qdot.shape != (ARM_DOF,):
+            raise ValueError(f"qdot_rad_s: expected {ARM_DOF} joint velocities, got shape "
+                             f"{qdot.shape}")
+        if not np.all(np.isfinite(qdot)):
+            raise ValueError(f"qdot_rad_s: must be finite (no NaN/Inf), got {qdot.tolist()}")
+        a.servo.command[:] = qdot
+
+    def set_gripper_command(self, arm: int, closed_0_to_1: float) -> None:
+        """Gripper command: 0 open … 1 closed (jaw target lower + c·(upper − lower) rad);
+        ≥ 0.5 counts as closed for grasping."""
+        a = self._arm(arm)
+        if isinstance(closed_0_to_1, bool) or not isinstance(
+                closed_0_to_1, (int, float, np.integer, np.floating)):
+            raise ValueError(f"closed_0_to_1: expected a number in [0, 1], got {closed_0_to_1!r}")
+        cmd = float(closed_0_to_1)
+        if not (0.0 <= cmd <= 1.0):
+            raise ValueError(f"closed_0_to_1: expected a number in [0, 1], got {closed_0_to_1!r}")
+        a.gripper_command = cmd
+
+    def set_external_force(self, arm: int, force_n=None, point_m=None) -> None:
+        """A constant force (N, world) on the instrument of `arm` at `point_m` (m, world; moves
+        with the instrument: it is re-expressed in the instrument frame now), applied every
+        step until cleared with force_n=None. For tests and disturbance experiments."""
+        a = self._arm(arm)
+        if force_n is None:
+            a.external = None
+            return
+        F = np.asarray(force_n, dtype=float)
+        x = np.asarray(point_m, dtype=float)
+        if F.shape != (3,) or not np.all(np.isfinite(F)):
+            raise ValueError(f"force_n: expected 3 finite numbers (N), got {force_n!r}")
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"point_m: expected 3 finite numbers (m), got {point_m!r}")
+        a.external = (F, a.shaft_R.T @ (x - a.shaft_origin))
+
+    def reset_arm(self, arm: int, q_rad) -> None:
+        """Place `arm` at joint angles q (6, rad) at rest (start-up and tests; the servo state
+        and the command are zeroed, the port and tissue state are kept)."""
+        a = self._arm(arm)
+        q = np.asarray(q_rad, dtype=float)
+        if q.shape != (ARM_DOF,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q_rad: expected {ARM_DOF} finite joint angles (rad), got {q_rad!r}")
+        for j, qj in zip(a.arm_joints, q):
+            p.resetJointState(a.body, j, float(qj), 0.0, physicsClientId=self._client)
+        a.servo.reset()
+        self._read_arm(a)
+
+    # -- stepping ------------------------------------------------------------------------
+    def fulcrum_at(self, t_s: float) -> np.ndarray:
+        """True fulcrum (m, world) at time t: scenario.fulcrum plus breathing along world z."""
+        F = self._fulcrum0.copy()
+        if self.config.breathing_amplitude_m > 0.0:
+            F[2] += self.config.breathing_amplitude_m * math.sin(self._omega * t_s)
+        return F
+
+    def step(self, n_steps: int = 1) -> None:
+        """Advance `n_steps` physics steps of dt."""
+        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+            raise ValueError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
+        for _ in range(int(n_steps)):
+            self._step_once()
+
+    def _step_once(self) -> None:
+        c = self._client
+        for a in self.arms:
+            qdot = a.servo.step(a.q[:ARM_DOF])
+            target = a.gripper_lower + a.gripper_command * (a.gripper_upper - a.gripper_lower)
+            error = target - a.q[ARM_DOF]
+            v_g = error * a.gripper_rate_per_s if a.gripper_rate_per_s else error / self.dt_s
+            v_g = max(-a.gripper_vmax, min(a.gripper_vmax, v_g))
+            motor = qdot.tolist() + [v_g]
+            if motor != a.motor_target:
+                a.motor_target = motor
+                p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,
+                                            targetVelocities=motor,
+                                            forces=[MOTOR_FORCE] * len(motor),
+                                            physicsClientId=c)
+            # The loads of the current state, held over the step (explicit coupling: the arm
+            # does not yield, so this cannot go unstable).
+            f = a.port_force
+            if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
+                p.applyExternalForce(a.body, a.instrument_link, f.tolist(),
+                                     a.port_point.tolist(), p.WORLD_FRAME, physicsClientId=c)
+            f = a.tip_force
+            if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
+                p.applyExternalForce(a.body, a.tip_link, f.tolist(), a.tip.tolist(),
+                                     p.WORLD_FRAME, physicsClientId=c)
+            if a.external is not None:
+                F_ext, r_local = a.external
+                p.applyExternalForce(a.body, a.instrument_link, F_ext.tolist(),
+                                     (a.shaft_origin + a.shaft_R @ r_local).tolist(),
+                                     p.WORLD_FRAME, physicsClientId=c)
+        p.stepSimulation(physicsClientId=c)
+        self.step_count += 1
+        for a in self.arms:
+            self._read_arm(a)
+            a.sensor.update(a.wrench_true)
+        self._update_loads()
+        if self._port_visual is not None and self.step_count % 15 == 0:
+            p.resetBasePositionAndOrientation(self._port_visual, self.port_position().tolist(),
+                                              (0, 0, 0, 1), physicsClientId=c)
+
+    def _update_loads(self) -> None:
+        """Port (eq. 2) and tissue forces of the state now, at the true fulcrum now; they act
+        over the next step."""
+        for i, a in enumerate(self.arms):
+            self._shaft_origin[i] = a.shaft_origin
+            self._shaft_axis[i] = a.shaft_axis
+        forces = self.port.step(self.fulcrum_at(self.sim_time_s), self._shaft_origin,
+                                self._shaft_axis, self._shaft_length)
+        for i, a in enumerate(self.arms):
+            a.port_force = forces[i]
+            a.port_point = self.port.contact_point[i]
+            if self.config.tissue_enabled:
+                a.tip_force = a.tissue.update(a.tip, a.tip_velocity, a.gripper_command >= 0.5)
+
+    # -- outputs -------------------------------------------------------------------------
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated time (s): step count × dt."""
+        return self.step_count * self.dt_s
+
+    @property
+    def sim_time_ns(self) -> int:
+        """Simulated time (integer ns): step count × dt_ns, exact."""
+        return self.step_count * self.dt_ns
+
+    def joint_state(self, arm: int):
+        """(names, q rad, q̇ rad/s, effort N·m) of the six arm joints and the gripper joint."""
+        a = self._arm(arm)
+        return list(a.joint_names), a.q.copy(), a.qdot.copy(), a.effort.copy()
+
+    def wrench_raw(self, arm: int) -> np.ndarray:
+        """The F/T sensor's output at the current time: [Fx, Fy, Fz, Mx, My, Mz] (N, N·m) the
+        instrument exerts ON the sensor, in `armN_ft_sensor`, moment about the sensor origin,
+        after the internal low-pass, with bias and noise; contains gravity and inertia."""
+        return self._arm(arm).sensor.sample(self.step_count)
+
+    def wrench_physical(self, arm: int) -> np.ndarray:
+        """The sensing joint's wrench of the last step in the sensor convention, before the
+        sensor's filter, bias and noise (ground truth for tests)."""
+        return self._arm(arm).wrench_true.copy()
+
+    def true_fulcrum(self) -> np.ndarray:
+        """The true fulcrum F (m, world) now: where the abdominal wall holds the unloaded port."""
+        return self.fulcrum_at(self.sim_time_s)
+
+    def port_position(self) -> np.ndarray:
+        """The port centre p (m, world): F plus the wall's deflection under the instruments."""
+        return self.true_fulcrum() + self.port.u
+
+    def abdominal_force(self, arm: int) -> np.ndarray:
+        """The force the port/abdominal wall exerts ON the instrument now (N, world), at the
+        shaft point nearest the port centre; it acts over the next step."""
+        return self._arm(arm).port_force.copy()
+
+    def tip_contact(self, arm: int) -> bool:
+        """True tip contact now: the tip penetrates the tissue surface or holds a grasp."""
+        a = self._arm(arm)
+        return bool(self.config.tissue_enabled and a.tissue.contact)
+
+    def tip_force(self, arm: int) -> np.ndarray:
+        """The force the tissue exerts ON the instrument tip now (N, world); it acts over the
+        next step."""
+        return self._arm(arm).tip_force.copy()
+
+    def frame_pose(self, arm: int, link: str) -> np.ndarray:
+        """4x4 pose (world) of link `armN_<link>` (`ft_sensor`, `flange`, `tip`, …) now."""
+        a = self._arm(arm)
+        name = link if link.startswith(a.prefix + "_") else f"{a.prefix}_{link}"
+        if name == f"{a.prefix}_base_link":
+            return np.asarray(a.T_world_base).copy()
+        if name not in a.link_index:
+            raise ValueError(f"link: unknown link {link!r} of {a.prefix} "
+                             f"(known: {sorted(a.link_index)})")
+        return self._link_frame(a, a.link_index[name])
+
+    def instrument_inertial(self, arm: int):
+        """(mass kg, COM m in `armN_ft_sensor`) of everything distal to `armN_ft_joint`, from
+        the loaded model (the truth the gravity compensation estimates)."""
+        a = self._arm(arm)
+        c = self._client
+        T_ws = self._link_frame(a, a.sensor_link)
+        R_ws, o_s = T_ws[:3, :3], T_ws[:3, 3]
+        ls = p.getLinkStates(a.body, a.distal_links, computeForwardKinematics=1,
+                             physicsClientId=c)
+        m_total, mc = 0.0, np.zeros(3)
+        for j, s in zip(a.distal_links, ls):
+            m = p.getDynamicsInfo(a.body, j, physicsClientId=c)[0]
+            m_total += m
+            mc += m * (R_ws.T @ (np.array(s[0]) - o_s))
+        return m_total, mc / m_total
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._client >= 0:
+            try:
+                p.disconnect(physicsClientId=self._client)
+            finally:
+                self._client = -1
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass

@@ -1,0 +1,399 @@
+"""The analytic parts of the simulated scene (issue 3 items 3–5): joint speed servo, port on the
+abdominal wall (eq. 2), tissue surface with grasping, and the F/T sensor's signal chain.
+
+Pure numpy, no pybullet and no rclpy: `spas_sim.scene` feeds these models with the link states
+PyBullet integrates and applies the forces they return. Frames: `world` (z up). Units SI.
+
+Port and abdomen (eq. 2, F_m = K_a·r_m), a massless ("quasi-static") port
+-------------------------------------------------------------------------
+The port centre p is held at the true fulcrum F by the abdominal wall, a spring K_a (N/m) in
+parallel with a damper c_a (N·s/m). Instrument i passes through its own channel, centred on the
+port centre, of radial clearance δ_i (m). Let d_i be the vector from p to the nearest point
+q_i = s_i + ((p − s_i)·a_i)·a_i of shaft i (origin s_i, unit axis a_i), ρ_i = |d_i|. The
+channel wall is a stiff penalty spring k_c (N/m): instrument i pushes the port with
+
+    f_i = k_c·max(0, ρ_i − δ_i)·d_i/ρ_i          (force ON the port, world)
+
+and the port pushes instrument i with −f_i at q_i: the true abdominal force. The port has no
+mass, so its equilibrium is
+
+    K_a·(p − F) + c_a·(ṗ − Ḟ) = Σ_i f_i(p).
+
+Why massless: a port of a few grams against k_c = 1e5 N/m rings at ~500 Hz, which an explicit
+1 kHz step cannot integrate, and its inertia is irrelevant to the forces the sensors see at the
+paper's speeds. Without mass the model is a first-order ODE in u = p − F, stiff in contact
+(time constant c_a/(K_a + k_c) ≈ 50 µs), so it is integrated by backward Euler, solved exactly
+by Newton's method on the convex energy
+
+    E(u) = c_a/(2·dt)·|u − u_n|² + K_a/2·|u|² + Σ_i k_c/2·max(0, ρ_i − δ_i)²
+
+(with line search): unconditionally stable at any dt, and at rest it is the exact static
+equilibrium. Displacing one instrument laterally by r > δ from F gives, after settling,
+
+    |F_m| = K_a·k_c/(K_a + k_c)·(r − δ)   (k_c = 1e5, K_a = 350: 0.35 % below K_a·(r − δ))
+
+and exactly zero while r ≤ δ: the clearance is the hysteresis the paper mentions.
+
+Tissue (a horizontal compliant surface, normal +z)
+--------------------------------------------------
+Penetration δ_t = z_s − z_tip. While δ_t > 0 the tip feels a normal force
+N = max(0, k_t·δ_t − c_t·v_z) (never pulling) and regularised Coulomb friction
+F_t = −μ·N·v_t/sqrt(|v_t|² + v_ε²). A gripper that closes (command crosses 0.5 upwards) while
+the tip penetrates grasps: from then on the tip is held by a spring k_g (and the damper c_t) to a
+grasp point g, chosen as g = x_tip + F_contact/k_g so that the force is continuous at the grasp
+instant. Pulling up then produces tension; opening (command < 0.5) releases.
+
+F/T sensor chain
+----------------
+`ft_wrench_map` converts PyBullet's joint reaction to the sensor convention
+(docs/CONVENTIONS.md); `FTSensorModel` adds the internal first-order low-pass, the bias and
+Gaussian noise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PENETRATION_EPS_M = 0.0
+"""Tissue contact starts when the penetration is strictly positive."""
+
+
+def _finite(value, shape, field: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != tuple(shape):
+        raise ValueError(f"{field}: expected shape {tuple(shape)}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{field}: must be finite (no NaN/Inf), got {arr.tolist()}")
+    return arr
+
+
+def first_order_alpha(dt_s: float, time_constant_s: float) -> float:
+    """Gain α of the exact discretisation y ← y + α·(x − y) of τ·ẏ = x − y over dt (α = 1 for
+    τ = 0: no lag)."""
+    if time_constant_s <= 0.0:
+        return 1.0
+    return 1.0 - math.exp(-dt_s / time_constant_s)
+
+
+class JointSpeedServo:
+    """Speed control as on the PowerCube modules (paper section V.A): the applied joint
+    velocity q̇ (rad/s) follows the command through first-order dynamics of time constant τ
+    (s), is clamped to ±q̇_max, and is cut so that one step of dt never passes a position limit
+    (zero at a limit in the direction of the limit)."""
+
+    def __init__(self, dt_s, time_constant_s, qdot_max, q_lower, q_upper):
+        self.dt_s = float(dt_s)
+        self.alpha = first_order_alpha(self.dt_s, float(time_constant_s))
+        self.qdot_max = np.asarray(qdot_max, dtype=float).copy()
+        self.q_lower = np.asarray(q_lower, dtype=float).copy()
+        self.q_upper = np.asarray(q_upper, dtype=float).copy()
+        n = self.qdot_max.shape[0]
+        self.qdot = np.zeros(n)
+        self.command = np.zeros(n)
+
+    def reset(self) -> None:
+        self.qdot[:] = 0.0
+        self.command[:] = 0.0
+
+    def step(self, q) -> np.ndarray:
+        """The velocity (rad/s) to apply over the next step from joint positions q (rad)."""
+        qdot = self.qdot
+        qdot += self.alpha * (self.command - qdot)
+        inv_dt = 1.0 / self.dt_s
+        hi = np.minimum(self.qdot_max, np.maximum((self.q_upper - q) * inv_dt, 0.0))
+        lo = np.maximum(-self.qdot_max, np.minimum((self.q_lower - q) * inv_dt, 0.0))
+        np.clip(qdot, lo, hi, out=qdot)
+        return qdot
+
+
+class PortModel:
+    """The port on the abdominal wall, eq. (2), with one clearance channel per instrument
+    (model and integration: module docstring).
+
+    K_a: abdominal stiffness (N/m); c_a: abdominal damping (N·s/m); clearance_m: radial
+    clearance δ_i per channel (m); k_c: channel wall stiffness (N/m); dt_s: step (s).
+    """
+
+    NEWTON_TOL_M = 1e-13
+    NEWTON_FULL_STEP_M = 1e-9
+    NEWTON_MAX_ITER = 30
+
+    def __init__(self, K_a, c_a, clearance_m, k_c, dt_s):
+        self.K_a = float(K_a)
+        self.c_a = float(c_a)
+        self.clearance_m = np.asarray(clearance_m, dtype=float).copy()
+        self.k_c = float(k_c)
+        self.dt_s = float(dt_s)
+        self._damp = self.c_a / self.dt_s
+        self._clearance = self.clearance_m.tolist()
+        n = self.clearance_m.shape[0]
+        self._u_prev = [0.0, 0.0, 0.0]
+        self.u = np.zeros(3)
+        """Port deflection p − F from the true fulcrum (m, world)."""
+        self.force_on_instrument = np.zeros((n, 3))
+        """−f_i: the abdominal force on each instrument (N, world) after the last step."""
+        self.contact_point = np.zeros((n, 3))
+        """q_i: the shaft point nearest the port centre (m, world), where −f_i acts."""
+        self.in_port = np.zeros(n, dtype=bool)
+        """Whether the port centre projects inside the shaft segment of instrument i."""
+
+    def reset(self) -> None:
+        self.u[:] = 0.0
+        self._u_prev = [0.0, 0.0, 0.0]
+        self.force_on_instrument[:] = 0.0
+
+    def _contacts(self, u, F, s, a, length):
+        """Per instrument at port centre p = F + u: (inside, q_i, d_i, ρ_i, ρ_i − δ_i or 0).
+        Plain floats: a handful of 3-vectors is far cheaper than numpy calls."""
+        px, py, pz = F[0] + u[0], F[1] + u[1], F[2] + u[2]
+        out = []
+        for i in range(len(s)):
+            sx, sy, sz = s[i]
+            ax, ay, az = a[i]
+            t = (px - sx) * ax + (py - sy) * ay + (pz - sz) * az
+            qx, qy, qz = sx + t * ax, sy + t * ay, sz + t * az
+            dx, dy, dz = qx - px, qy - py, qz - pz
+            rho = math.sqrt(dx * dx + dy * dy + dz * dz)
+            inside = 0.0 <= t <= length[i]
+            pen = rho - self._clearance[i] if inside else 0.0
+            out.append((inside, (qx, qy, qz), (dx, dy, dz), rho, pen))
+        return out
+
+    def _energy(self, u, u_n, contacts) -> float:
+        e = 0.5 * self.K_a * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        e += 0.5 * self._damp * ((u[0] - u_n[0]) ** 2 + (u[1] - u_n[1]) ** 2
+                                 + (u[2] - u_n[2]) ** 2)
+        for c in contacts:
+            if c[4] > 0.0:
+                e += 0.5 * self.k_c * c[4] * c[4]
+        return e
+
+    def step(self, F_m, shaft_origin_m, shaft_axis, shaft_length_m) -> np.ndarray:
+        """One backward-Euler step to the true fulcrum F_m (m, world, at the end of the step),
+        shafts given by origin (n, 3) m, unit axis (n, 3) and length (n,) m. Returns the
+        abdominal force on each instrument (n, 3) N, world (also in `force_on_instrument`,
+        applied at `contact_point`)."""
+        F = [float(x) for x in F_m]
+        s = np.asarray(shaft_origin_m, dtype=float).tolist()
+        a = np.asarray(shaft_axis, dtype=float).tolist()
+        length = np.asarray(shaft_length_m, dtype=float).tolist()
+        u_n = self.u.tolist()
+        K, damp, k_c = self.K_a, self._damp, self.k_c
+        # Without channel contact the step is linear: u = c_a/dt·u_n / (K_a + c_a/dt). If no
+        # channel is closed there, it is the minimum of the convex energy: done.
+        g = damp / (K + damp)
+        u = [g * u_n[0], g * u_n[1], g * u_n[2]]
+        contacts = self._contacts(u, F, s, a, length)
+        if any(c[4] > 0.0 for c in contacts):
+            # Newton from the last state extrapolated (the port moves smoothly with the shafts)
+            u = [2.0 * u_n[i] - self._u_prev[i] for i in range(3)]
+            contacts = self._contacts(u, F, s, a, length)
+            for _ in range(self.NEWTON_MAX_ITER):
+                gx = K * u[0] + damp * (u[0] - u_n[0])
+                gy = K * u[1] + damp * (u[1] - u_n[1])
+                gz = K * u[2] + damp * (u[2] - u_n[2])
+                H = [[K + damp, 0.0, 0.0], [0.0, K + damp, 0.0], [0.0, 0.0, K + damp]]
+                for i, (_inside, _q, d, rho, pen) in enumerate(contacts):
+                    if pen <= 0.0:
+                        continue
+                    n = (d[0] / rho, d[1] / rho, d[2] / rho)
+                    gx -= k_c * pen * n[0]
+                    gy -= k_c * pen * n[1]
+                    gz -= k_c * pen * n[2]
+                    ratio = self._clearance[i] / rho
+                    ai = a[i]
+                    for r in range(3):
+                        for col in range(3):
+                            P = (1.0 if r == col else 0.0) - ai[r] * ai[col]
+                            H[r][col] += k_c * ((1.0 - ratio) * P + ratio * n[r] * n[col])
+                step = _solve3(H, (gx, gy, gz))
+                size = math.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2)
+                if size < self.NEWTON_FULL_STEP_M:
+                    # Quadratic convergence region: the full step, no line search (an energy
+                    # decrease of ½·k_c·|step|² would drown in rounding).
+                    u = [u[0] - step[0], u[1] - step[1], u[2] - step[2]]
+                    contacts = self._contacts(u, F, s, a, length)
+                    if size < self.NEWTON_TOL_M:
+                        break
+                    continue
+                e0 = self._energy(u, u_n, contacts)
+                lam = 1.0
+                for _ls in range(30):
+                    u_try = [u[0] - lam * step[0], u[1] - lam * step[1], u[2] - lam * step[2]]
+                    c_try = self._contacts(u_try, F, s, a, length)
+                    if self._energy(u_try, u_n, c_try) <= e0:
+                        break
+                    lam *= 0.5
+                else:
+                    break  # no descent left: at the minimum to rounding
+                u, contacts = u_try, c_try
+        self._u_prev = u_n
+        self.u[:] = u
+        f = self.force_on_instrument
+        for i, (inside, q, d, rho, pen) in enumerate(contacts):
+            self.in_port[i] = inside
+            self.contact_point[i] = q
+            if pen > 0.0:
+                scale = -k_c * pen / rho  # −f_i: from the shaft towards the port centre
+                f[i] = (scale * d[0], scale * d[1], scale * d[2])
+            else:
+                f[i] = 0.0
+        return f
+
+    @property
+    def port_centre_offset_m(self) -> np.ndarray:
+        """p − F (m, world)."""
+        return self.u.copy()
+
+
+def _solve3(H, b):
+    """x = H⁻¹·b for a 3x3 symmetric positive definite H (Cramer's rule; plain floats)."""
+    (a, b_, c), (d, e, f), (g, h, i) = H
+    A = e * i - f * h
+    B = -(d * i - f * g)
+    C = d * h - e * g
+    det = a * A + b_ * B + c * C
+    inv = (
+        (A, -(b_ * i - c * h), b_ * f - c * e),
+        (B, a * i - c * g, -(a * f - c * d)),
+        (C, -(a * h - b_ * g), a * e - b_ * d),
+    )
+    return [(inv[r][0] * b[0] + inv[r][1] * b[1] + inv[r][2] * b[2]) / det for r in range(3)]
+
+
+class TissueContact:
+    """One instrument tip against the tissue surface z = surface_z_m (normal +z, world); model
+    in the module docstring. stiffness k_t (N/m), damping c_t (N·s/m), friction μ (-),
+    grasp_stiffness k_g (N/m), slip_velocity v_ε (m/s) of the regularised Coulomb law."""
+
+    def __init__(self, surface_z_m, stiffness, damping, friction, grasp_stiffness,
+                 slip_velocity_m_s=1e-3):
+        self.surface_z_m = float(surface_z_m)
+        self.k_t = float(stiffness)
+        self.c_t = float(damping)
+        self.mu = float(friction)
+        self.k_g = float(grasp_stiffness)
+        self.v_eps = float(slip_velocity_m_s)
+        self.grasped = False
+        self.grasp_point_m = np.zeros(3)
+        self.was_closed = False
+        self.penetrating = False
+        self.force = np.zeros(3)
+        """Force of the tissue ON the tip after the last update (N, world)."""
+
+    @property
+    def contact(self) -> bool:
+        """True contact: penetrating the surface or holding a grasp."""
+        return self.penetrating or self.grasped
+
+    def _surface_force(self, x, v) -> np.ndarray:
+        depth = self.surface_z_m - x[2]
+        f = np.zeros(3)
+        if depth <= PENETRATION_EPS_M:
+            return f
+        N = max(0.0, self.k_t * depth - self.c_t * v[2])
+        if N > 0.0 and self.mu > 0.0:
+            vx, vy = v[0], v[1]
+            scale = -self.mu * N / math.sqrt(vx * vx + vy * vy + self.v_eps * self.v_eps)
+            f[0] = scale * vx
+            f[1] = scale * vy
+        f[2] = N
+        return f
+
+    def update(self, tip_m, tip_velocity_m_s, gripper_closed: bool) -> np.ndarray:
+        """Force ON the tip (N, world) for tip position (m) and velocity (m/s), world."""
+        x = tip_m
+        v = tip_velocity_m_s
+        self.penetrating = (self.surface_z_m - x[2]) > PENETRATION_EPS_M
+        closing = gripper_closed and not self.was_closed
+        self.was_closed = gripper_closed
+        if self.grasped and not gripper_closed:
+            self.grasped = False
+        if self.grasped:
+            self.force = self.k_g * (self.grasp_point_m - x) - self.c_t * np.asarray(v)
+        else:
+            self.force = self._surface_force(x, v)
+            if closing and self.penetrating:
+                self.grasped = True
+                self.grasp_point_m = np.asarray(x, dtype=float) + self.force / self.k_g
+        return self.force
+
+
+def ft_wrench_map(R_sensor_com, p_sensor_com_m) -> np.ndarray:
+    """6x6 matrix A with w_sensor = A·r, from PyBullet's joint reaction r on the sensing joint
+    to the sensor convention (docs/CONVENTIONS.md).
+
+    PyBullet (joint force/torque sensor, default jointFeedbackMode) reports r = [F; M]: the
+    wrench the parent (`armN_ft_sensor`) exerts on the child (`armN_instrument`), expressed in
+    the child's inertial (COM) frame C, moment about the child's COM (verified in
+    test/test_scene_sensor.py). The convention wants the reaction (instrument ON sensor,
+    [−F; −M] about the same point), expressed in the sensor frame S and moved to S's origin:
+
+        F_S = −R_SC·F,   M_S = −R_SC·M + p_SC × F_S
+
+    R_sensor_com: rotation of C in S; p_sensor_com_m: C's origin in S (m). Both constant (the
+    joint is fixed), so the conversion is one 6x6 product per step.
+    """
+    R = _finite(R_sensor_com, (3, 3), "R_sensor_com")
+    p = _finite(p_sensor_com_m, (3,), "p_sensor_com_m")
+    px = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    A = np.zeros((6, 6))
+    A[:3, :3] = -R
+    A[3:, :3] = -px @ R
+    A[3:, 3:] = -R
+    return A
+
+
+class FTSensorModel:
+    """The F/T sensor's signal chain: the physical wrench w (sensor convention) goes through the
+    sensor's internal first-order low-pass (time constant τ, s), then the bias b (6-vector,
+    N and N·m) and white Gaussian noise of standard deviation σ (6-vector; per output sample)
+    are added:
+
+        y_k = y_{k−1} + α·(w_k − y_{k−1}),   α = 1 − exp(−dt/τ)
+        sample_k = y_k + b + σ·n_k,           n_k ~ N(0, I) from a seeded numpy Generator
+
+    The noise of physics step k is fixed by the generator alone (drawn in blocks of
+    `NOISE_BLOCK` steps, in order), so a sample does not depend on when or how often the sensor
+    was read before. The filter starts at the first wrench (no power-on transient).
+    """
+
+    NOISE_BLOCK = 1024
+
+    def __init__(self, dt_s, time_constant_s, bias, noise_std, rng: np.random.Generator):
+        self.alpha = first_order_alpha(float(dt_s), float(time_constant_s))
+        self.bias = _finite(bias, (6,), "bias").copy()
+        self.noise_std = _finite(noise_std, (6,), "noise_std").copy()
+        if np.any(self.noise_std < 0.0):
+            raise ValueError(f"noise_std: must be >= 0, got {self.noise_std.tolist()}")
+        self.rng = rng
+        self.filtered = np.zeros(6)
+        self.started = False
+        self._block_start = 0
+        self._block = None
+        self._has_noise = bool(np.any(self.noise_std > 0.0))
+
+    def update(self, wrench) -> None:
+        """Feed the physical wrench of one physics step (6-vector, sensor convention)."""
+        if not self.started:
+            self.filtered[:] = wrench
+            self.started = True
+        else:
+            self.filtered += self.alpha * (wrench - self.filtered)
+
+    def _noise(self, step: int) -> np.ndarray:
+        if self._block is None:
+            self._block = self.rng.standard_normal((self.NOISE_BLOCK, 6))
+        while step >= self._block_start + self.NOISE_BLOCK:
+            self._block = self.rng.standard_normal((self.NOISE_BLOCK, 6))
+            self._block_start += self.NOISE_BLOCK
+        return self._block[step - self._block_start]
+
+    def sample(self, step: int) -> np.ndarray:
+        """The sensor output at physics step `step` (≥ every earlier step asked for)."""
+        out = self.filtered + self.bias
+        if self._has_noise:
+            out = out + self.noise_std * self._noise(step)
+        return out
