@@ -142,9 +142,9 @@ class CompensationParams:
             raise ValueError(f"mass_kg{where}: must be >= 0, got {float(mass)}")
         return cls(bias=bias, mass_kg=float(mass), com_sensor_m=com)
 
-    def save(self, path, extra: dict | None = None) -> Path:
+    def save(self, path, extra: dict | None = None, comment: str = "") -> Path:
         """Write the YAML the wrench_compensator loads; `extra` (e.g. fit figures) is stored
-        beside the parameters and ignored on load."""
+        beside the parameters and ignored on load; `comment` lines go first, as # comments."""
         import yaml
 
         path = Path(path)
@@ -152,7 +152,8 @@ class CompensationParams:
         if extra:
             data.update(extra)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+        header = "".join(f"# {line}\n" for line in comment.splitlines())
+        path.write_text(header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
         return path
 
     @classmethod
