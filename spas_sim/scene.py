@@ -14,15 +14,24 @@ where the default iterative solver leaves the arm sagging under gravity by ~0.6 
 Per physics step (dt = 1 ms by default), in this order:
 
 1. joint speed servo (`JointSpeedServo`: first-order, clamped, stopped at the limits) → motors;
-2. port (`PortModel`, eq. 2) and tissue (`TissueContact`) forces from the link states after the
-   previous step, applied with p.applyExternalForce in WORLD_FRAME (PyBullet clears them after
-   every step): the abdominal force on each instrument at the shaft point nearest the port
-   centre (the reaction stays in the massless port), the tissue force at the tip;
+2. the port and tissue loads of the current state (step 5 of the previous step) applied with
+   p.applyExternalForce in WORLD_FRAME (PyBullet clears them after every step): the abdominal
+   force on each instrument at the shaft point nearest the port centre (the reaction stays in
+   the massless port), the tissue force at the tip;
 3. p.stepSimulation();
-4. joint states, link states (forward kinematics recomputed: PyBullet's cached link poses are
-   one step old) and the F/T joint reaction of each arm, which feeds the sensor model
-   (`FTSensorModel`: internal low-pass, bias, noise) in the convention of docs/CONVENTIONS.md
-   (`ft_wrench_map`).
+4. joint states, link states and the F/T joint reaction of each arm, which feeds the sensor
+   model (`FTSensorModel`: internal low-pass, bias, noise) in the convention of
+   docs/CONVENTIONS.md (`ft_wrench_map`). Link frames are taken from the COM states
+   (getLinkState [0], [1], double precision; [4], [5] come back in float32) with forward
+   kinematics recomputed (the cached ones are one step old);
+5. port (`PortModel`, eq. 2) and tissue (`TissueContact`) forces of the new state: the ground
+   truth of "now", applied over the next step. The sensor reading of a step therefore reflects
+   the loads of the state one step (1 ms) earlier, as any explicit coupling does.
+
+Port: by default each instrument's channel is held by the abdominal wall on its own
+(`PortModel` with one channel per arm), which is eq. (2) per instrument: F_m = K_a·(r_m − δ).
+`scenario.shared_port: true` puts all channels in one rigid port body instead (see
+`SceneConfig.shared_port` for why that is not the default).
 
 Time is the integer step count: `sim_time_ns` = steps × dt_ns exactly, `sim_time_s` =
 steps × dt. Two scenes with the same config and the same call sequence are bit-identical.
@@ -34,8 +43,12 @@ Ground truth (never for the control stack): `true_fulcrum`, `port_position`,
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import dataclasses
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +81,7 @@ _KEYS = {
     "channel_clearance_m": ("scenario.channel_clearance",
                             "a number >= 0 (m) or one per arm"),
     "channel_stiffness": ("scenario.channel_stiffness", "a finite number > 0 (N/m)"),
+    "shared_port": ("scenario.shared_port", "true or false"),
     "breathing_amplitude_m": ("scenario.breathing.amplitude", "a finite number >= 0 (m)"),
     "breathing_frequency_hz": ("scenario.breathing.frequency", "a finite number >= 0 (Hz)"),
     "seed": ("scenario.seed", "an integer >= 0"),
@@ -143,6 +157,12 @@ class SceneConfig:
     """Radial clearance δ of each instrument's channel, m (one number, or one per arm)."""
     channel_stiffness: float = 1.0e5
     """Channel wall stiffness k_c, N/m (penalty; steady error K_a/(K_a + k_c) = 0.35 %)."""
+    shared_port: bool = False
+    """False (default): each instrument's channel is held at the fulcrum by the wall on its
+    own, so F_m = K_a·(r_m − δ) per instrument (eq. 2). True: one rigid multiport body carries
+    all channels, so the instruments push each other through it: a relative displacement of
+    the shafts at the port beyond δ_1 + δ_2 meets the channel stiffness k_c (1e5 N/m: 2.6 kN
+    after a 0.1 rad joint move of both arms), which the paper's forces of a few N rule out."""
     breathing_amplitude_m: float = 0.0
     breathing_frequency_hz: float = 0.0
     seed: int = 0
@@ -203,9 +223,10 @@ class SceneConfig:
             put(self, f, _number(f, getattr(self, f), 0.0, lo_open=True))
         put(self, "physics_dt_s", _number("physics_dt_s", self.physics_dt_s, 0.0, True, 0.01))
         put(self, "seed", _integer("seed", self.seed, 0))
-        if not isinstance(self.tissue_enabled, (bool, np.bool_)):
-            raise _bad("tissue_enabled", self.tissue_enabled)
-        put(self, "tissue_enabled", bool(self.tissue_enabled))
+        for f in ("tissue_enabled", "shared_port"):
+            if not isinstance(getattr(self, f), (bool, np.bool_)):
+                raise _bad(f, getattr(self, f))
+            put(self, f, bool(getattr(self, f)))
         if self.sensor_bias is not None:
             put(self, "sensor_bias",
                 tuple(map(tuple, _array("sensor_bias", self.sensor_bias, (n, 6)).tolist())))
@@ -268,6 +289,18 @@ def _quat_to_matrix(q) -> np.ndarray:
     ])
 
 
+def _rotate(q, v) -> tuple:
+    """Vector v rotated by the unit quaternion q = (x, y, z, w): v + 2w(q×v) + 2q×(q×v)."""
+    x, y, z, w = q
+    vx, vy, vz = v
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty,
+            vy + w * ty + z * tx - x * tz,
+            vz + w * tz + x * ty - y * tx)
+
+
 def _matrix_to_quat(R) -> tuple:
     """(x, y, z, w) of a rotation matrix (Shepperd's method)."""
     R = np.asarray(R, dtype=float)
@@ -284,6 +317,27 @@ def _matrix_to_quat(R) -> tuple:
     q[j] = (R[j, i] + R[i, j]) / s
     q[k] = (R[k, i] + R[i, k]) / s
     return tuple(q)
+
+
+@contextlib.contextmanager
+def _c_stdout_silenced():
+    """Send what C code prints to stdout (fd 1) during the block to /dev/null."""
+    try:
+        libc = ctypes.CDLL(None)
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, AttributeError, ValueError):  # no libc / no fd 1: print it, then
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _platform_defaults(arm_count: int, fulcrum_m, with_start: bool = True):
@@ -349,15 +403,23 @@ class SpasScene:
         self._gui = gui
         p.setGravity(*GRAVITY_WORLD, physicsClientId=c)
         p.setTimeStep(self.dt_s, physicsClientId=c)
-        p.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG,
-                                    numSubSteps=0, physicsClientId=c)
+        with _c_stdout_silenced():  # PyBullet prints "Constraint Solver: MLCP + Dantzig"
+            p.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG,
+                                        numSubSteps=0, physicsClientId=c)
         seeds = np.random.SeedSequence(cfg.seed).spawn(2 * cfg.arm_count)
         self.arms: list[_Arm] = []
         for i in range(cfg.arm_count):
             self.arms.append(self._load_arm(i + 1, np.asarray(bases[i]), np.asarray(starts[i]),
                                             seeds[2 * i], seeds[2 * i + 1]))
-        self.port = PortModel(cfg.K_a, cfg.abdomen_damping, cfg.channel_clearance_m,
-                              cfg.channel_stiffness, self.dt_s)
+        if cfg.shared_port:
+            self.ports = [PortModel(cfg.K_a, cfg.abdomen_damping, cfg.channel_clearance_m,
+                                    cfg.channel_stiffness, self.dt_s)]
+            self._channel = [(0, i) for i in range(cfg.arm_count)]
+        else:
+            self.ports = [PortModel(cfg.K_a, cfg.abdomen_damping, [cfg.channel_clearance_m[i]],
+                                    cfg.channel_stiffness, self.dt_s)
+                          for i in range(cfg.arm_count)]
+            self._channel = [(i, 0) for i in range(cfg.arm_count)]
         self._shaft_origin = np.zeros((cfg.arm_count, 3))
         self._shaft_axis = np.zeros((cfg.arm_count, 3))
         self._shaft_length = np.array([a.shaft_length_m for a in self.arms])
@@ -461,8 +523,10 @@ class SpasScene:
             info = p.getDynamicsInfo(a.body, j, physicsClientId=c)
             R_lc = _quat_to_matrix(info[4])
             a.inertial[j] = (R_lc.T, -R_lc.T @ np.array(info[3]))  # T_CL = T_LC⁻¹
-        a.R_cl_instrument, a.p_cl_instrument = a.inertial[a.instrument_link]
-        a.p_cl_tip = a.inertial[a.tip_link][1]
+        a.R_cl_instrument, p_cl = a.inertial[a.instrument_link]
+        a.p_cl_instrument = tuple(p_cl.tolist())
+        a.z_cl_instrument = tuple(a.R_cl_instrument[:, 2].tolist())
+        a.p_cl_tip = tuple(a.inertial[a.tip_link][1].tolist())
         # Constant geometry of the sensing joint: instrument COM frame C in the sensor frame S.
         T_ws = self._link_frame(a, a.sensor_link)
         ls_i = p.getLinkState(a.body, a.instrument_link, computeForwardKinematics=1,
@@ -503,6 +567,8 @@ class SpasScene:
 
     # -- state reading -------------------------------------------------------------------
     def _read_arm(self, a: _Arm) -> None:
+        """Joint states, F/T reaction, shaft and tip of `a` now (plain floats where the
+        per-step models use them: numpy calls on 3-vectors cost more than the arithmetic)."""
         c = self._client
         js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
         a.q = np.array([s[0] for s in js[:-1]])
@@ -512,17 +578,22 @@ class SpasScene:
         ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
                                      computeLinkVelocity=1, computeForwardKinematics=1,
                                      physicsClientId=c)
-        R = _quat_to_matrix(ls_i[1]) @ a.R_cl_instrument  # R_world_instrument
-        a.shaft_R = R
-        a.shaft_axis = R[:, 2].copy()
-        a.shaft_origin = np.array(ls_i[0]) + _quat_to_matrix(ls_i[1]) @ a.p_cl_instrument
-        com_t = np.array(ls_t[0])
-        r = _quat_to_matrix(ls_t[1]) @ a.p_cl_tip
-        a.tip = com_t + r
+        a.shaft_quat = ls_i[1]
+        o = _rotate(ls_i[1], a.p_cl_instrument)
+        com = ls_i[0]
+        a.shaft_origin = (com[0] + o[0], com[1] + o[1], com[2] + o[2])
+        a.shaft_axis = _rotate(ls_i[1], a.z_cl_instrument)
+        r = _rotate(ls_t[1], a.p_cl_tip)
+        com = ls_t[0]
+        a.tip = (com[0] + r[0], com[1] + r[1], com[2] + r[2])
         w, v = ls_t[7], ls_t[6]
-        a.tip_velocity = np.array((v[0] + w[1] * r[2] - w[2] * r[1],
-                                   v[1] + w[2] * r[0] - w[0] * r[2],
-                                   v[2] + w[0] * r[1] - w[1] * r[0]))
+        a.tip_velocity = (v[0] + w[1] * r[2] - w[2] * r[1],
+                          v[1] + w[2] * r[0] - w[0] * r[2],
+                          v[2] + w[0] * r[1] - w[1] * r[0])
+
+    def _shaft_R(self, a: _Arm) -> np.ndarray:
+        """R_world_instrument now."""
+        return _quat_to_matrix(a.shaft_quat) @ a.R_cl_instrument
 
     def _link_frame(self, a: _Arm, link: int) -> np.ndarray:
         """4x4 URDF frame of link index `link` in world, from the double-precision COM state."""
@@ -579,7 +650,7 @@ class SpasScene:
             raise ValueError(f"force_n: expected 3 finite numbers (N), got {force_n!r}")
         if x.shape != (3,) or not np.all(np.isfinite(x)):
             raise ValueError(f"point_m: expected 3 finite numbers (m), got {point_m!r}")
-        a.external = (F, a.shaft_R.T @ (x - a.shaft_origin))
+        a.external = (F, self._shaft_R(a).T @ (x - np.array(a.shaft_origin)))
 
     def reset_arm(self, arm: int, q_rad) -> None:
         """Place `arm` at joint angles q (6, rad) at rest (start-up and tests; the servo state
@@ -611,7 +682,7 @@ class SpasScene:
     def _step_once(self) -> None:
         c = self._client
         for a in self.arms:
-            qdot = a.servo.step(a.q[:ARM_DOF])
+            qdot = a.servo.step(a.q[:ARM_DOF].tolist())
             target = a.gripper_lower + a.gripper_command * (a.gripper_upper - a.gripper_lower)
             error = target - a.q[ARM_DOF]
             v_g = error * a.gripper_rate_per_s if a.gripper_rate_per_s else error / self.dt_s
@@ -631,12 +702,12 @@ class SpasScene:
                                      a.port_point.tolist(), p.WORLD_FRAME, physicsClientId=c)
             f = a.tip_force
             if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
-                p.applyExternalForce(a.body, a.tip_link, f.tolist(), a.tip.tolist(),
-                                     p.WORLD_FRAME, physicsClientId=c)
+                p.applyExternalForce(a.body, a.tip_link, f.tolist(), a.tip, p.WORLD_FRAME,
+                                     physicsClientId=c)
             if a.external is not None:
                 F_ext, r_local = a.external
-                p.applyExternalForce(a.body, a.instrument_link, F_ext.tolist(),
-                                     (a.shaft_origin + a.shaft_R @ r_local).tolist(),
+                point = np.array(a.shaft_origin) + self._shaft_R(a) @ r_local
+                p.applyExternalForce(a.body, a.instrument_link, F_ext.tolist(), point.tolist(),
                                      p.WORLD_FRAME, physicsClientId=c)
         p.stepSimulation(physicsClientId=c)
         self.step_count += 1
@@ -645,20 +716,26 @@ class SpasScene:
             a.sensor.update(a.wrench_true)
         self._update_loads()
         if self._port_visual is not None and self.step_count % 15 == 0:
-            p.resetBasePositionAndOrientation(self._port_visual, self.port_position().tolist(),
+            p.resetBasePositionAndOrientation(self._port_visual, self.port_position(1).tolist(),
                                               (0, 0, 0, 1), physicsClientId=c)
 
     def _update_loads(self) -> None:
         """Port (eq. 2) and tissue forces of the state now, at the true fulcrum now; they act
         over the next step."""
+        F = self.fulcrum_at(self.sim_time_s)
+        if self.config.shared_port:
+            for i, a in enumerate(self.arms):
+                self._shaft_origin[i] = a.shaft_origin
+                self._shaft_axis[i] = a.shaft_axis
+            self.ports[0].step(F, self._shaft_origin, self._shaft_axis, self._shaft_length)
+        else:
+            for i, a in enumerate(self.arms):
+                self.ports[i].step(F, (a.shaft_origin,), (a.shaft_axis,),
+                                   (self._shaft_length[i],))
         for i, a in enumerate(self.arms):
-            self._shaft_origin[i] = a.shaft_origin
-            self._shaft_axis[i] = a.shaft_axis
-        forces = self.port.step(self.fulcrum_at(self.sim_time_s), self._shaft_origin,
-                                self._shaft_axis, self._shaft_length)
-        for i, a in enumerate(self.arms):
-            a.port_force = forces[i]
-            a.port_point = self.port.contact_point[i]
+            port, ch = self._channel[i]
+            a.port_force = self.ports[port].force_on_instrument[ch]
+            a.port_point = self.ports[port].contact_point[ch]
             if self.config.tissue_enabled:
                 a.tip_force = a.tissue.update(a.tip, a.tip_velocity, a.gripper_command >= 0.5)
 
@@ -693,9 +770,11 @@ class SpasScene:
         """The true fulcrum F (m, world) now: where the abdominal wall holds the unloaded port."""
         return self.fulcrum_at(self.sim_time_s)
 
-    def port_position(self) -> np.ndarray:
-        """The port centre p (m, world): F plus the wall's deflection under the instruments."""
-        return self.true_fulcrum() + self.port.u
+    def port_position(self, arm: int) -> np.ndarray:
+        """Centre p (m, world) of the channel `arm`'s instrument passes through: F plus the
+        wall's deflection (with a shared port, the one port centre)."""
+        port, _ = self._channel[self._arm(arm).n - 1]
+        return self.true_fulcrum() + self.ports[port].u
 
     def abdominal_force(self, arm: int) -> np.ndarray:
         """The force the port/abdominal wall exerts ON the instrument now (N, world), at the

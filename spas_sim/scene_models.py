@@ -27,12 +27,15 @@ by Newton's method on the convex energy
 
     E(u) = c_a/(2·dt)·|u − u_n|² + K_a/2·|u|² + Σ_i k_c/2·max(0, ρ_i − δ_i)²
 
-(with line search): unconditionally stable at any dt, and at rest it is the exact static
-equilibrium. Displacing one instrument laterally by r > δ from F gives, after settling,
+(with line search; for a single channel the minimum is in closed form): unconditionally stable
+at any dt, and at rest it is the exact static equilibrium. Displacing one instrument laterally
+by r > δ from F gives, after settling,
 
     |F_m| = K_a·k_c/(K_a + k_c)·(r − δ)   (k_c = 1e5, K_a = 350: 0.35 % below K_a·(r − δ))
 
-and exactly zero while r ≤ δ: the clearance is the hysteresis the paper mentions.
+and exactly zero while r ≤ δ: the clearance is the hysteresis the paper mentions. With several
+channels in one model the instruments are coupled through the rigid port body; the scene by
+default gives each instrument its own one-channel model (eq. 2 per instrument).
 
 Tissue (a horizontal compliant surface, normal +z)
 --------------------------------------------------
@@ -90,6 +93,9 @@ class JointSpeedServo:
         self.q_lower = np.asarray(q_lower, dtype=float).copy()
         self.q_upper = np.asarray(q_upper, dtype=float).copy()
         n = self.qdot_max.shape[0]
+        self._vmax = self.qdot_max.tolist()
+        self._lower = self.q_lower.tolist()
+        self._upper = self.q_upper.tolist()
         self.qdot = np.zeros(n)
         self.command = np.zeros(n)
 
@@ -99,13 +105,16 @@ class JointSpeedServo:
 
     def step(self, q) -> np.ndarray:
         """The velocity (rad/s) to apply over the next step from joint positions q (rad)."""
-        qdot = self.qdot
-        qdot += self.alpha * (self.command - qdot)
-        inv_dt = 1.0 / self.dt_s
-        hi = np.minimum(self.qdot_max, np.maximum((self.q_upper - q) * inv_dt, 0.0))
-        lo = np.maximum(-self.qdot_max, np.minimum((self.q_lower - q) * inv_dt, 0.0))
-        np.clip(qdot, lo, hi, out=qdot)
-        return qdot
+        alpha, inv_dt = self.alpha, 1.0 / self.dt_s
+        out = []
+        for v, cmd, vmax, lo, hi, qi in zip(self.qdot.tolist(), self.command.tolist(),
+                                           self._vmax, self._lower, self._upper, q):
+            v += alpha * (cmd - v)
+            v_hi = min(vmax, max((hi - qi) * inv_dt, 0.0))
+            v_lo = max(-vmax, min((lo - qi) * inv_dt, 0.0))
+            out.append(min(max(v, v_lo), v_hi))
+        self.qdot[:] = out
+        return self.qdot
 
 
 class PortModel:
@@ -176,9 +185,9 @@ class PortModel:
         abdominal force on each instrument (n, 3) N, world (also in `force_on_instrument`,
         applied at `contact_point`)."""
         F = [float(x) for x in F_m]
-        s = np.asarray(shaft_origin_m, dtype=float).tolist()
-        a = np.asarray(shaft_axis, dtype=float).tolist()
-        length = np.asarray(shaft_length_m, dtype=float).tolist()
+        s = [[float(x) for x in row] for row in shaft_origin_m]
+        a = [[float(x) for x in row] for row in shaft_axis]
+        length = [float(x) for x in shaft_length_m]
         u_n = self.u.tolist()
         K, damp, k_c = self.K_a, self._damp, self.k_c
         # Without channel contact the step is linear: u = c_a/dt·u_n / (K_a + c_a/dt). If no
@@ -186,7 +195,14 @@ class PortModel:
         g = damp / (K + damp)
         u = [g * u_n[0], g * u_n[1], g * u_n[2]]
         contacts = self._contacts(u, F, s, a, length)
-        if any(c[4] > 0.0 for c in contacts):
+        if len(contacts) == 1 and contacts[0][4] > 0.0:
+            # One channel: the minimum is in closed form. Only the component along d (port
+            # centre → shaft) matters: u = u* + λ·d/ρ with λ = k_c·(ρ − δ)/(K_a + c_a/dt + k_c).
+            _inside, _q, d, rho, pen = contacts[0]
+            lam = k_c * pen / (K + damp + k_c) / rho
+            u = [u[0] + lam * d[0], u[1] + lam * d[1], u[2] + lam * d[2]]
+            contacts = self._contacts(u, F, s, a, length)
+        elif any(c[4] > 0.0 for c in contacts):
             # Newton from the last state extrapolated (the port moves smoothly with the shafts)
             u = [2.0 * u_n[i] - self._u_prev[i] for i in range(3)]
             contacts = self._contacts(u, F, s, a, length)

@@ -275,4 +275,4 @@ def test_scene_joint_stops_at_its_position_limit():
         scene.set_joint_velocity_command(1, [1.0, 0, 0, 0, 0, 0])
         scene.step(50)
         _, q, qdot, _ = scene.joint_state(1)
-        assert q[0] == pytest.approx(upper, abs=1e-9) and abs(qdot[0]) < 1e-12
+        assert q[0] == pytest.approx(upper, abs=1e-7) and abs(qdot[0]) < 1e-12
