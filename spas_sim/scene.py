@@ -91,7 +91,8 @@ _KEYS = {
     "tissue_damping": ("tissue.damping", "a finite number >= 0 (N·s/m)"),
     "tissue_friction": ("tissue.friction", "a finite number >= 0 (Coulomb μ)"),
     "grasp_stiffness": ("tissue.grasp_stiffness", "a finite number > 0 (N/m)"),
-    "sensor_bias": ("sensor.bias", "null or one [Fx, Fy, Fz, Mx, My, Mz] (N, N·m) per arm"),
+    "sensor_bias": ("sensor.bias", "null, or [Fx, Fy, Fz, Mx, My, Mz] (N, N·m) for every arm "
+                                   "or one per arm"),
     "sensor_bias_random_force_n": ("sensor.bias_random.force_n", "a finite number >= 0 (N)"),
     "sensor_bias_random_torque_nm": ("sensor.bias_random.torque_nm",
                                      "a finite number >= 0 (N·m)"),
@@ -170,14 +171,17 @@ class SceneConfig:
     tissue_stiffness: float = 300.0
     """Normal stiffness k_t of the tissue surface, N/m."""
     tissue_depth_m: float = 0.15
-    """Depth of the tissue surface below the fulcrum along the port axis (world −z), m."""
+    """Depth of the tissue surface below scenario.fulcrum along the port axis (world −z), m;
+    the surface does not breathe with the fulcrum. 0.15 m is out of the start tips' reach in
+    any rotation about F (they are 0.133 m and 0.144 m beyond F along the shafts)."""
     tissue_damping: float = 2.0
     """Tissue damping c_t, N·s/m (normal contact and grasp)."""
     tissue_friction: float = 0.3
     grasp_stiffness: float = 300.0
     """Stiffness k_g of the grasp spring, N/m."""
     sensor_bias: tuple | None = None
-    """Per-arm bias [N, N, N, N·m, N·m, N·m]; None: zero, or random if bias_random is set."""
+    """Bias [N, N, N, N·m, N·m, N·m], one for all arms or one per arm; None: zero, or random
+    if bias_random is set."""
     sensor_bias_random_force_n: float = 0.0
     """Standard deviation of a random force bias (N), drawn from `seed` (if sensor_bias None)."""
     sensor_bias_random_torque_nm: float = 0.0
@@ -228,8 +232,10 @@ class SceneConfig:
                 raise _bad(f, getattr(self, f))
             put(self, f, bool(getattr(self, f)))
         if self.sensor_bias is not None:
-            put(self, "sensor_bias",
-                tuple(map(tuple, _array("sensor_bias", self.sensor_bias, (n, 6)).tolist())))
+            b = self.sensor_bias
+            if np.shape(b) == (6,):  # one bias for every arm
+                b = [b] * n
+            put(self, "sensor_bias", tuple(map(tuple, _array("sensor_bias", b, (n, 6)).tolist())))
         if self.base_poses is not None:
             T = _array("base_poses", self.base_poses, (n, 4, 4))
             for Ti in T:

@@ -159,6 +159,28 @@ def test_scene_abdominal_force_is_K_a_times_r_minus_clearance(platform, r_mm):
             assert np.linalg.norm(np.cross(z, foot - T[:3, 3])) < 1e-6
 
 
+@pytest.mark.parametrize("shared", [False, True])
+def test_each_instrument_has_its_own_channel_unless_the_port_is_shared(platform, shared):
+    """Arm 1's base joint turned by 5 mrad moves its shaft r off F at the port, arm 2 stays.
+    Default: arm 1 feels K_a·(r − δ), arm 2 nothing (eq. 2 per instrument). Shared rigid port:
+    the port is pushed onto arm 2's shaft, which now holds it, and the channel stiffness k_c
+    takes over: arm 1 feels far more than K_a·(r − δ) and arm 2 the reaction."""
+    with SpasScene({"tissue": {"enabled": False}, "scenario": {"shared_port": shared}}) as scene:
+        q = scene.joint_state(1)[1][:6]
+        q[0] += 0.005
+        scene.reset_arm(1, q)
+        scene.step(50)
+        T = scene.frame_pose(1, "ft_sensor")
+        r = np.linalg.norm(np.cross(T[:3, 2], scene.true_fulcrum() - T[:3, 3]))
+        F1, F2 = (np.linalg.norm(scene.abdominal_force(n)) for n in (1, 2))
+        print(f"shared_port={shared}: r1 = {r * 1000:.3f} mm, |F1| = {F1:.3f} N, |F2| = "
+              f"{F2:.3f} N (K_a(r1 - d) = {K_A * (r - CLEARANCE):.3f} N)")
+        if not shared:
+            assert F1 == pytest.approx(K_A * (r - CLEARANCE), rel=0.02) and F2 == 0.0
+        else:
+            assert F1 > 10 * K_A * (r - CLEARANCE) and F2 > 0.9 * F1
+
+
 def test_breathing_moves_the_true_fulcrum_along_the_port_axis(platform):
     """scenario.breathing {amplitude 5 mm, 0.25 Hz}: F(t) = F + 5 mm·sin(2π·0.25·t)·z."""
     cfg = SceneConfig.from_dict({"scenario": {"breathing": {"amplitude": 0.005,
@@ -198,6 +220,7 @@ def test_config_from_nested_and_dotted_keys():
     ({"tissue": {"stiffness": 0}}, "tissue.stiffness"),
     ({"tissue": {"stifness": 100}}, "tissue.stifness"),
     ({"sensor": {"bias": [[0.0] * 6]}}, "sensor.bias"),
+    ({"sensor": {"bias": [0.0] * 5}}, "sensor.bias"),
     ({"sensor": {"noise_force_n": -0.1}}, "sensor.noise_force_n"),
     ({"sim": {"physics_dt_s": 0.0}}, "sim.physics_dt_s"),
     ({"sim": {"arm_count": 0}}, "sim.arm_count"),
