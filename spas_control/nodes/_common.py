@@ -112,7 +112,8 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     return values
 
 
-def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
+def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
+             name: str = "spas") -> int:
     """Jazzy node main: init, spin, shut down cleanly; exit 2 on a configuration error."""
     rclpy.init(args=args)
     node = None
@@ -120,10 +121,9 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
         node = make_node()
         executor = _executor()
         executor.add_node(node)
-        executor.spin()
+        spin(executor, node.context)
     except ConfigError as exc:
-        print(f"[{getattr(node, 'get_name', lambda: 'spas')()}] configuration error: {exc}",
-              file=sys.stderr)
+        print(f"[{name}] configuration error: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -132,6 +132,14 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def spin(executor, context=None) -> None:
+    """Spin until shutdown. Not `executor.spin()`: on these Jazzy wheels the EventsExecutor's
+    spin() busy-loops without running timer callbacks (seen: 0 ticks in 5 s at 100 % CPU, and
+    SIGTERM ignored), while spin_once() dispatches timers and messages normally."""
+    while rclpy.ok(context=context):
+        executor.spin_once(timeout_sec=0.1)
 
 
 def _executor():

@@ -1,0 +1,312 @@
+"""`sim_bridge`: puts the PyBullet platform on the graph as a robot driver would (issue 3 item 7).
+
+Out: `/clock`, per arm `joint_states` (arm joints + gripper, every array filled) and
+`ft_sensor/wrench_raw`, and the ground truth under `/sim/`; in: per arm `joint_command`
+(JointState velocities, rad/s) and `gripper/command` (Float64, 0 open … 1 closed).
+Every output of a sample carries that sample's stamp (the simulated time).
+
+Modes (DESIGN.md "Time"):
+- lockstep: publish sample k, wait until every arm's command stamped with sample k has arrived,
+  apply it for one control cycle (`control_period_s` of `sim.physics_dt_s` steps), publish
+  sample k+1. An unanswered sample is re-sent every `republish_period_s` of wall time, so a
+  controller that joins late catches up. Deterministic for a given seed.
+- realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
+  a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
+
+Commands that are non-finite, name other joints or have the wrong length are rejected (logged
+once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).
+The scene's parameters are the scenario keys of `spas_sim.scene.SceneConfig`, declared here as
+ROS parameters with the same dotted names (`scenario.fulcrum`, `tissue.stiffness`, …).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_msgs_py import convert, frames, topics
+from spas_msgs_py.enums import DiagnosticLevel
+from spas_msgs_py.qos import MODES, profile_for
+from spas_sim.bridge_logic import CommandGate
+from spas_sim.scene import SceneConfig, SpasScene
+
+_NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
+_SCENE_DESCRIPTIONS = {
+    "arm_count": "number of arms in the scene",
+    "fulcrum_m": "true fulcrum [x, y, z], m, world",
+    "K_a": "abdominal wall stiffness K_a of eq. (2), N/m",
+    "abdomen_damping": "abdominal wall damping, N*s/m",
+    "channel_clearance_m": "radial clearance of each instrument's channel, m (one, or per arm)",
+    "channel_stiffness": "channel wall penalty stiffness, N/m",
+    "breathing_amplitude_m": "breathing motion of the true fulcrum along world z, m (0: off)",
+    "breathing_frequency_hz": "breathing frequency, Hz",
+    "seed": "noise and random-bias seed",
+    "tissue_enabled": "tissue surface present",
+    "tissue_stiffness": "tissue normal stiffness, N/m",
+    "tissue_depth_m": "tissue surface depth below the fulcrum along the port axis, m",
+    "tissue_damping": "tissue damping, N*s/m",
+    "tissue_friction": "tissue Coulomb friction coefficient",
+    "grasp_stiffness": "grasp spring stiffness, N/m",
+    "sensor_bias_random_force_n": "std dev of a random F/T force bias, N",
+    "sensor_bias_random_torque_nm": "std dev of a random F/T torque bias, N*m",
+    "sensor_noise_force_n": "F/T force noise std dev per sample, N",
+    "sensor_noise_torque_nm": "F/T torque noise std dev per sample, N*m",
+    "sensor_time_constant_s": "F/T internal low-pass time constant, s",
+    "physics_dt_s": "physics step, s",
+    "joint_time_constant_s": "first-order joint speed response time constant, s",
+    "gripper_time_constant_s": "gripper jaw response time constant, s",
+}
+
+
+def _scene_specs() -> list[ParamSpec]:
+    specs = []
+    for f in dataclasses.fields(SceneConfig):
+        if f.name in _NOT_PARAMETERS or f.name not in SceneConfig.KEYS:
+            continue
+        default = f.default
+        if f.name == "channel_clearance_m":
+            default = [float(default)]
+        elif isinstance(default, tuple):
+            default = [float(x) for x in default]
+        elif isinstance(default, float) or (isinstance(default, int)
+                                            and not isinstance(default, bool)):
+            default = type(default)(default)
+        specs.append(ParamSpec(SceneConfig.KEYS[f.name], default,
+                               _SCENE_DESCRIPTIONS.get(f.name, f.name),
+                               min=0 if isinstance(default, (int, float))
+                               and not isinstance(default, bool) else None))
+    specs.append(ParamSpec("sensor.bias", [0.0] * 6,
+                           "F/T bias [Fx,Fy,Fz,Mx,My,Mz] (N, N*m): 6 values for every arm, or "
+                           "6 per arm; all zeros: none (then sensor.bias_random applies)"))
+    return specs
+
+
+BRIDGE_PARAMETERS = [
+    ParamSpec("mode", "lockstep", "lockstep (advance when every arm answered) or realtime "
+              "(paced to the wall clock)", choices=MODES),
+    ParamSpec("control_period_s", 0.015, "control cycle, s (a whole number of physics steps)",
+              min=0.0005, max=0.1),
+    ParamSpec("watchdog_period_s", 0.045, "realtime: a command older than this (by its sample "
+              "stamp) means zero joint velocity, s", min=0.001, max=1.0),
+    ParamSpec("republish_period_s", 0.2, "lockstep: re-send an unanswered sample after this "
+              "wall time, s", min=0.01, max=10.0),
+    ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics, wall s", min=0.05, max=60.0),
+    ParamSpec("stop_after_s", 0.0, "end the node after this simulated time, s (0: never)",
+              min=0.0),
+    ParamSpec("publish_ground_truth", True, "publish /sim/ ground truth topics"),
+    ParamSpec("gui", False, "open the PyBullet GUI (needs a display)"),
+]
+
+
+class SimBridge(Node):
+    """The simulated robot driver (module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("sim_bridge", **kwargs)
+        p = declare_all(self, BRIDGE_PARAMETERS + _scene_specs())
+        self.mode = p["mode"]
+        self.scene = SpasScene(self._scene_config(p), gui=p["gui"])
+        self.n_arms = self.scene.arm_count
+        steps = p["control_period_s"] / self.scene.dt_s
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ConfigError(f"parameter 'control_period_s' = {p['control_period_s']} is not a "
+                              f"whole number of physics steps of {self.scene.dt_s} s")
+        self.steps_per_cycle = int(round(steps))
+        self.period_ns = self.steps_per_cycle * self.scene.dt_ns
+        self.stop_after_ns = int(round(p["stop_after_s"] * 1e9))
+        self.ground_truth = p["publish_ground_truth"]
+        self.joint_names = [self.scene.joint_state(a)[0] for a in range(1, self.n_arms + 1)]
+        self.gate = CommandGate(self.n_arms, 6, int(round(p["watchdog_period_s"] * 1e9)))
+        self.cycles = 0
+        self.deadline_misses = 0
+        self.finished = False
+
+        qos = lambda name: profile_for(topics.find_topic(name).role, self.mode)  # noqa: E731
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos(topics.CLOCK))
+        self.pub_joint, self.pub_wrench, self.pub_truth = [], [], []
+        for a in range(1, self.n_arms + 1):
+            self.pub_joint.append(self.create_publisher(
+                JointState, topics.joint_states(a), qos(topics.joint_states(a))))
+            self.pub_wrench.append(self.create_publisher(
+                WrenchStamped, topics.wrench_raw(a),
+                qos(topics.wrench_raw(a))))
+            self.create_subscription(JointState, topics.joint_command(a),
+                                     lambda m, i=a - 1: self._on_command(i, m),
+                                     qos(topics.joint_command(a)))
+            self.create_subscription(Float64, topics.gripper_command(a),
+                                     lambda m, i=a - 1: self._on_gripper(i, m),
+                                     qos(topics.gripper_command(a)))
+            if self.ground_truth:
+                self.pub_truth.append((
+                    self.create_publisher(Vector3Stamped, topics.sim_abdominal_force(a),
+                                          qos(topics.sim_abdominal_force(a))),
+                    self.create_publisher(JointState, topics.sim_tip_contact(a),
+                                          qos(topics.sim_tip_contact(a))),
+                    self.create_publisher(Vector3Stamped, topics.sim_tip_force(a),
+                                          qos(topics.sim_tip_force(a)))))
+        if self.ground_truth:
+            self.pub_fulcrum = self.create_publisher(PointStamped, topics.SIM_FULCRUM,
+                                                     qos(topics.SIM_FULCRUM))
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                              qos(topics.DIAGNOSTICS))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics, clock=steady)
+        if self.mode == "lockstep":
+            self._last_publish_wall = time.monotonic()
+            self.create_timer(p["republish_period_s"], self._republish, clock=steady)
+        else:
+            self._next_tick = time.monotonic() + p["control_period_s"]
+            self.create_timer(p["control_period_s"], self._realtime_tick, clock=steady)
+        self.get_logger().info(
+            f"{self.mode} mode, {self.n_arms} arms, cycle {self.period_ns / 1e6:g} ms = "
+            f"{self.steps_per_cycle} physics steps")
+        self._publish_sample()
+
+    # -- configuration --------------------------------------------------------------------
+    def _scene_config(self, p: dict) -> SceneConfig:
+        values = {key: p[key] for key in SceneConfig.KEYS.values()
+                  if key in p and key != "sensor.bias"}
+        clearance = values.get("scenario.channel_clearance")
+        if clearance is not None and len(clearance) == 1:
+            values["scenario.channel_clearance"] = clearance[0]
+        bias = np.asarray(p["sensor.bias"], dtype=float)
+        n = int(p["sim.arm_count"])
+        if np.any(bias != 0.0):
+            if bias.size == 6:
+                bias = np.tile(bias, (n, 1))
+            elif bias.size == 6 * n:
+                bias = bias.reshape(n, 6)
+            else:
+                raise ConfigError(f"parameter 'sensor.bias': expected 6 or {6 * n} values, got "
+                                  f"{bias.size}")
+            values["sensor.bias"] = bias.tolist()
+        try:
+            return SceneConfig.from_dict(values)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from exc
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_command(self, i: int, msg: JointState) -> None:
+        stamp = None
+        try:
+            stamp = convert.stamp_from_msg(msg.header.stamp, "joint_command.header.stamp")
+            cmd = convert.joint_state_from_msg(msg, self.joint_names[i][:6], "joint_command")
+            if len(msg.velocity) != len(msg.name):
+                raise ValueError(f"joint_command.velocity: {len(msg.velocity)} values for "
+                                 f"{len(msg.name)} names")
+        except ValueError as exc:
+            if self.gate.reject(i, str(exc), stamp if self.mode == "lockstep" else None):
+                self.get_logger().warning(f"arm{i + 1}: command rejected, zero velocity applied: "
+                                          f"{exc}")
+        else:
+            if self.mode == "lockstep" and stamp != self.scene.sim_time_ns:
+                return  # an answer to an older sample (re-sent): already handled
+            self.gate.accept(i, cmd.velocity, stamp)
+        if self.mode == "lockstep" and self.gate.answered(self.scene.sim_time_ns):
+            self._lockstep_cycle()
+
+    def _on_gripper(self, i: int, msg: Float64) -> None:
+        try:
+            self.scene.set_gripper_command(i + 1, convert.gripper_command_from_msg(msg))
+        except ValueError as exc:
+            if self.gate.reject(i, f"gripper: {exc}", None):
+                self.get_logger().warning(f"arm{i + 1}: gripper command rejected: {exc}")
+
+    # -- cycles ---------------------------------------------------------------------------
+    def _lockstep_cycle(self) -> None:
+        if self.finished:
+            return
+        now = self.scene.sim_time_ns
+        for i in range(self.n_arms):
+            self.scene.set_joint_velocity_command(i + 1, self.gate.lockstep_command(i, now))
+        self._advance()
+
+    def _realtime_tick(self) -> None:
+        if self.finished:
+            return
+        wall = time.monotonic()
+        late_s = wall - self._next_tick
+        period_s = self.period_ns / 1e9
+        if late_s > period_s:
+            missed = int(late_s // period_s)
+            self.deadline_misses += missed
+            self._next_tick += missed * period_s
+        self._next_tick += period_s
+        now = self.scene.sim_time_ns
+        for i in range(self.n_arms):
+            self.scene.set_joint_velocity_command(i + 1, self.gate.realtime_command(i, now))
+        self._advance()
+
+    def _advance(self) -> None:
+        self.scene.step(self.steps_per_cycle)
+        self.cycles += 1
+        self._publish_sample()
+        if self.stop_after_ns and self.scene.sim_time_ns >= self.stop_after_ns:
+            self.finished = True
+            self.get_logger().info(f"stop_after_s reached at t = {self.scene.sim_time_s:.3f} s")
+            self.context.try_shutdown()
+
+    def _republish(self) -> None:
+        if (not self.finished and self.mode == "lockstep"
+                and time.monotonic() - self._last_publish_wall > 0.5 * self.get_parameter(
+                    "republish_period_s").value):
+            self._publish_sample()
+
+    # -- outputs --------------------------------------------------------------------------
+    def _publish_sample(self) -> None:
+        s = self.scene
+        t = s.sim_time_ns
+        self.pub_clock.publish(convert.clock_to_msg(t))
+        for i in range(self.n_arms):
+            arm = i + 1
+            names, q, qd, effort = s.joint_state(arm)
+            self.pub_joint[i].publish(convert.joint_state_to_msg(names, q, qd, effort, t))
+            self.pub_wrench[i].publish(convert.wrench_to_msg(s.wrench_raw(arm),
+                                                             frames.ft_sensor_frame(arm), t))
+            if self.ground_truth:
+                force, contact, tip = self.pub_truth[i]
+                force.publish(convert.vector_to_msg(s.abdominal_force(arm), frames.WORLD, t))
+                contact.publish(convert.contact_to_msg(s.tip_contact(arm), t))
+                tip.publish(convert.vector_to_msg(s.tip_force(arm), frames.WORLD, t))
+        if self.ground_truth:
+            self.pub_fulcrum.publish(convert.point_to_msg(s.true_fulcrum(), frames.WORLD, t))
+        if self.mode == "lockstep":
+            self._last_publish_wall = time.monotonic()
+
+    def _publish_diagnostics(self) -> None:
+        entries = []
+        for i, a in enumerate(self.gate.arms):
+            level = DiagnosticLevel.WARN if a.in_burst else DiagnosticLevel.OK
+            entries.append(convert.DiagnosticEntry(
+                f"sim_bridge: arm{i + 1} commands", level,
+                a.last_reason if a.in_burst else "ok",
+                {"accepted": str(a.accepted), "rejected": str(a.rejected),
+                 "last_reject_reason": a.last_reason,
+                 "watchdog_trips": str(a.watchdog_trips)}))
+        entries.append(convert.DiagnosticEntry(
+            "sim_bridge: loop", DiagnosticLevel.OK, self.mode,
+            {"cycles": str(self.cycles), "sim_time_s": f"{self.scene.sim_time_s:.3f}",
+             "deadline_misses": str(self.deadline_misses)}))
+        self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
+
+    def destroy_node(self):
+        self.scene.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run_node(SimBridge, args, name="sim_bridge")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
