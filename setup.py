@@ -11,9 +11,18 @@ PACKAGE = "spas"
 NODES = {
     "sim_bridge": "spas_sim.bridge_node:main",
     "wrench_compensator": "spas_control.nodes.wrench_compensator:main",
+    "trajectory_generator": "spas_control.nodes.trajectory_generator:main",
+    "fulcrum_estimator": "spas_control.nodes.fulcrum_estimator:main",
+    "force_position_controller": "spas_control.nodes.force_position_controller:main",
+    "experiment": "spas_control.nodes.experiment:main",
+    "recorder": "spas_control.nodes.recorder:main",
 }
 TOOLS = {
     "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",
+    "spas-tune-kalman": "spas_control.tools.tune_kalman:main",
+    "spas-launch": "spas_control.launch.cli:main",
+    "spas-analyze": "spas_control.tools.analyze:main",
+    "spas-topic": "spas_control.tools.topic:main",
 }
 
 
