@@ -18,30 +18,39 @@ def platform():
     return load_platform()
 
 
-def _pybullet_epsilon(p) -> float:
-    """PyBullet's own arithmetic error on 0.1 + 0.1 (0 for a double-precision build)."""
-    (x, _, _), _ = p.multiplyTransforms([0.1, 0, 0], [0, 0, 0, 1], [0.1, 0, 0], [0, 0, 0, 1])
-    return abs(x - 0.2)
-
-
 def _rotation_angle(R) -> float:
     """Angle (rad) of a rotation matrix, accurate near 0 (arccos of the trace is not)."""
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     return float(np.arctan2(np.linalg.norm(w) / 2.0, (np.trace(R) - 1.0) / 2.0))
 
 
+def _quat_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _link_frame_from_com(state) -> np.ndarray:
+    """Link frame (world) from a getLinkState tuple's double-precision COM and inertial frames."""
+    T_com, T_in = np.eye(4), np.eye(4)
+    T_com[:3, :3], T_com[:3, 3] = _quat_matrix(state[1]), state[0]
+    T_in[:3, :3], T_in[:3, 3] = _quat_matrix(state[3]), state[2]
+    return T_com @ np.linalg.inv(T_in)
+
+
 def test_fk_agrees_with_pybullet_link_frames_on_random_configurations(platform):
     """1,000 random configurations per arm (gripper included), every URDF link frame:
-    pinocchio's oMf against PyBullet's worldLinkFramePosition/Orientation, bases placed as
-    config/platform.yaml says. The target is 1e-9 m / 1e-9 rad; PyBullet's PyPI wheel is
-    built in single precision (0.1 + 0.1 = 0.2 + 3e-9 inside it), so against such a build the
-    bound is float32 round-off: 1e-6 m / 3e-6 rad."""
+    pinocchio's oMf against PyBullet's link frames, bases placed as config/platform.yaml says,
+    to 1e-9 m / 1e-9 rad. PyBullet returns worldLinkFramePosition/Orientation (getLinkState [4],
+    [5]) rounded to float32 (0.1 + 0.1 = 0.2 + 3e-9 there), but the link's COM frame ([0], [1])
+    and its local inertial frame ([2], [3]) in double precision: the link frame is rebuilt as
+    T_com · T_inertial⁻¹ (as spas_sim.scene does)."""
     import pybullet as p
 
     client = p.connect(p.DIRECT)
     try:
-        eps = _pybullet_epsilon(p)
-        tol_m, tol_rad = (1e-9, 1e-9) if eps == 0.0 else (1e-6, 3e-6)
+        tol_m, tol_rad = 1e-9, 1e-9
         for name, arm in platform.arms.items():
             body = p.loadURDF(str(arm.urdf_path), arm.base_position_m.tolist(),
                               arm.base_orientation_xyzw.tolist(), useFixedBase=True,
@@ -63,12 +72,12 @@ def test_fk_agrees_with_pybullet_link_frames_on_random_configurations(platform):
                                          physicsClientId=client)
                 for link, s in zip(links, states):
                     T = arm.model.fk(q, link)
-                    R_pb = np.array(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-                    err_m = max(err_m, float(np.max(np.abs(T[:3, 3] - s[4]))))
-                    err_rad = max(err_rad, _rotation_angle(R_pb.T @ T[:3, :3]))
+                    T_pb = _link_frame_from_com(s)
+                    err_m = max(err_m, float(np.max(np.abs(T[:3, 3] - T_pb[:3, 3]))))
+                    err_rad = max(err_rad, _rotation_angle(T_pb[:3, :3].T @ T[:3, :3]))
             print(f"\n{name}: FK vs PyBullet over {N_RANDOM} configurations x {n_joints} links: "
                   f"max position error {err_m:.2e} m, max rotation error {err_rad:.2e} rad "
-                  f"(PyBullet 0.1+0.1 error {eps:.1e}; bound {tol_m:g} m / {tol_rad:g} rad)")
+                  f"(bound {tol_m:g} m / {tol_rad:g} rad)")
             assert err_m < tol_m and err_rad < tol_rad
     finally:
         p.disconnect(client)
