@@ -1,0 +1,30 @@
+# fulcrum_estimator parameters (spas_control/nodes/fulcrum_estimator.py): one node for all arms,
+# `fulcrum_estimator --ros-args --params-file <this file>`. The math and the meaning of each
+# value: spas_control/estimator.py.
+#
+# kalman: Kalman measurement fusion (eqs. 6-7); false = Table III "Kalman estimation disabled",
+#   each arm pivots about its own latest raw measurement.
+# use_tissue_state: gate each arm by /armN/tissue/state (and wait for it every sample).
+# fulcrum_true_m + prior_error_m: the prior. Each arm's prior point is the true fulcrum moved by
+#   prior_error_m along that arm's start shaft axis (+ into the body); the true fulcrum is used
+#   for nothing else.
+# sensor_noise_force_n / sensor_noise_torque_nm: the F/T noise the measurement covariance R is
+#   built from (the simulated sensor's: scenario sensor.noise_force_n / noise_torque_nm).
+# Q_m2, R_scale, R_lateral_m2, min_lateral_force_n are NOT set here: their defaults come from
+#   config/kalman_tuning.yaml (spas-tune-kalman). Set them only to override the tuning.
+fulcrum_estimator:
+  ros__parameters:
+    arm_count: 2
+    mode: lockstep
+    kalman: true
+    use_tissue_state: false
+    fulcrum_true_m: [0.433, 0.0634, -0.4153]
+    prior_error_m: 0.035
+    sensor_noise_force_n: 0.05
+    sensor_noise_torque_nm: 0.002
+    max_distance_m: 0.3
+    R_floor_m2: 1.0e-08
+    control_period_s: 0.015
+    stale_cycles: 3
+    buffer_cycles: 10
+    use_sim_time: true

@@ -1,0 +1,537 @@
+"""Per-cycle logic of the fulcrum estimator (section IV, Fig. 3, eqs. (3)-(4), (6)-(7)), pure
+of rclpy: what `spas_control.nodes.fulcrum_estimator` does with one sample of every arm, and the
+stamp bookkeeping of the cycle protocol (docs/CONVENTIONS.md), testable with arrays.
+
+One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i:
+
+1. FK of the joint state: T_world_sensor (kinematics.ArmModel.sensor_pose).
+2. Eqs. (3)-(4) on the compensated wrench: the arm's raw measurement p_Fi = T·[0, 0, d, 1]
+   (fulcrum.measure_fulcrum, gated by the lateral force |z × F| >= `min_lateral_force_n` and
+   0 <= d <= `max_distance_m`). It is the arm's published `fulcrum/measurement` unless the
+   arm's tissue state says touching (T_i = 1, Table I), when F_P ≠ 0 makes eq. (3) wrong.
+3. Fig. 3 case from the tissue states (enums.FusionCase.from_touching): (a) no arm touching,
+   (b) some touching, (c) all touching.
+4. `kalman: true`: Kalman measurement fusion (fusion.FulcrumFusion, eqs. 6-7) of the usable
+   arms, each with its own R_i (below); the estimate and every arm's pivot is the fused mean.
+   `kalman: false` (Table III "Kalman estimation disabled"): no filter; each arm's pivot is its
+   own latest published raw measurement (its prior point until the first one).
+
+Measurement covariance R_i (the "quality" of step 2)
+---------------------------------------------------
+A measurement lies on the arm's shaft line, so its error has two parts:
+- along the shaft z: the error of d. With sensor noise σ_F (N, per force axis) and σ_M (N·m)
+  the first-order error of eq. (3) is σ_d² = (σ_M² + d²·σ_F²) / |z × F|² (test_fulcrum.py
+  checks this). Each d alone is unbiased to second order, but the fusion averages them with
+  weights 1/σ_d² ∝ f² (f = |z × F|): the least-squares d = Σ(z × F)·M / Σ f², and the noise
+  inflates each f² by 2σ_F² on average (two lateral axes; errors in variables): −10 mm at
+  0.3 N, 0.05 N, d = 0.2 m. So the fusion takes the weight f_c² = f² − 2σ_F² and the value
+  d' = d·f²/f_c², whose weighted sum is Σ(z × F)·M / Σ(f² − 2σ_F²), unbiased; a measurement
+  with f_c² < f²/2 (mostly noise) is not fused. The instrument's inertia is not compensated
+  (wrench.py), and eq. (3) is static: the inertial wrench m·a at the COM (c along z) and
+  (m·L²/12)·α adds σ_F,dyn = m·|a| and σ_M,dyn = m·(c·|a| + (L²/12)·|α|), with a and α the
+  COM's linear and angular acceleration from the finite difference of J_com·q̇ over one cycle
+  (0 after a gap or at the first sample).
+- across the shaft: the shaft passes the port, which the wall lets deflect by |F|/K_a (eq. 2)
+  plus the channel clearance: a few mm at most, whatever the force. `R_lateral_m2`.
+
+    R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)      (m²)
+
+With two non-parallel shafts the fusion is a triangulation: each arm pins the fulcrum close to
+its shaft line and the other arm's line fixes where along it; d matters most in case (b).
+Q (eq. 6) is `Q_m2`·I per cycle; a gap of n cycles between processed samples (realtime drops)
+adds n·Q before the update, so a stale input inflates the covariance, never the confidence.
+Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning
+(`spas-tune-kalman`, config/kalman_tuning.yaml; `EstimatorParams.tuned()`).
+
+Prior (`prior_points`): each arm's prior point is the true fulcrum displaced by `prior_error_m`
+along that arm's start shaft axis (+ = along z, into the body); x0 = their mean, P0 =
+max(prior_error², R_floor)·I. The true fulcrum is used for nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulcrum
+from spas_control.fusion import FulcrumFusion
+from spas_msgs_py.enums import FusionCase
+
+TUNING_FILE = "kalman_tuning.yaml"
+"""config/ file written by spas-tune-kalman: Q_m2, R_scale, R_lateral_m2, min_lateral_force_n."""
+TUNED_FIELDS = ("Q_m2", "R_scale", "R_lateral_m2", "min_lateral_force_n")
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def _p(default, lo, hi, unit: str, description: str):
+    return field(default=default,
+                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """Parameters of the estimator (module docstring); validated on construction, ValueError
+    naming the field and its range. `PARAMETER_SPEC` lists them for the node."""
+
+    kalman: bool = _p(True, None, None, "", "Kalman measurement fusion of the arms (eqs. 6-7); "
+                      "false: each arm pivots about its own latest raw measurement (Table III)")
+    Q_m2: float = _p(1e-9, 0.0, 1e-2, "m²", "random-walk variance of the fulcrum per cycle and "
+                     "axis, Q of eq. (6)")
+    R_scale: float = _p(1.0, 1e-3, 1e4, "", "factor on the eq. (3) noise variance σ_d² along "
+                        "the shaft")
+    R_lateral_m2: float = _p(4e-6, 1e-10, 1e-2, "m²", "measurement variance across the shaft "
+                             "(port deflection and clearance)")
+    R_floor_m2: float = _p(1e-8, 1e-12, 1e-4, "m²", "added to both R variances (keeps R "
+                           "positive definite with sensor noise off)")
+    sensor_noise_force_n: float = _p(0.05, 0.0, 10.0, "N", "F/T force noise σ_F per axis and "
+                                     "sample")
+    sensor_noise_torque_nm: float = _p(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
+                                       "and sample")
+    min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no eq. (3) measurement below this "
+                                    "lateral force |z × F|")
+    max_distance_m: float = _p(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
+                               "(sensor to fulcrum along the shaft)")
+    prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "prior error along each arm's start shaft "
+                              "axis (+: into the body)")
+    control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
+            if lo is None:
+                if not isinstance(value, (bool, np.bool_)):
+                    raise ValueError(f"{f.name}: expected true or false, got {value!r}")
+                object.__setattr__(self, f.name, bool(value))
+                continue
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                    value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{f.name}: expected a number in [{lo}, {hi}] {unit}, "
+                                 f"got {value!r}")
+            value = float(value)
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"{f.name} = {value} is outside the allowed range "
+                                 f"[{lo}, {hi}] {unit}")
+            object.__setattr__(self, f.name, value)
+
+    @classmethod
+    def from_mapping(cls, values) -> EstimatorParams:
+        """From {name: value}; unknown names are refused naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown estimator parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**dict(values))
+
+    @classmethod
+    def tuned(cls, path=None, **overrides) -> EstimatorParams:
+        """The defaults with TUNED_FIELDS from the tuning file (config/kalman_tuning.yaml
+        unless `path`; the built-in defaults if it does not exist), then `overrides`."""
+        return cls.from_mapping({**load_tuning(path), **overrides})
+
+    @property
+    def period_ns(self) -> int:
+        return int(round(self.control_period_s * 1e9))
+
+
+class ParameterSpec(NamedTuple):
+    name: str
+    default: Any
+    min: float | None
+    max: float | None
+    unit: str
+    description: str
+
+
+def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParameterSpec, ...]:
+    """(name, default, min, max, unit, description) of every field, defaults from `params`
+    (default: `EstimatorParams.tuned()`)."""
+    params = params if params is not None else EstimatorParams.tuned()
+    return tuple(ParameterSpec(f.name, getattr(params, f.name), f.metadata["min"],
+                               f.metadata["max"], f.metadata["unit"], f.metadata["description"])
+                 for f in fields(EstimatorParams))
+
+
+def load_tuning(path=None) -> dict:
+    """{field: value} of TUNED_FIELDS from a spas-tune-kalman YAML ({} if the default file is
+    missing; a missing explicit `path` or a malformed file raises ValueError)."""
+    import yaml
+
+    from spas_msgs_py.paths import config_path
+
+    explicit = path is not None
+    path = Path(path) if explicit else config_path(TUNING_FILE)
+    if not path.is_file():
+        if explicit:
+            raise ValueError(f"tuning file {path}: no such file")
+        return {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"tuning file {path}: malformed YAML ({exc})") from exc
+    values = data.get("values") if isinstance(data, dict) else None
+    if not isinstance(values, dict):
+        raise ValueError(f"tuning file {path}: expected a mapping `values:` with "
+                         f"{list(TUNED_FIELDS)}")
+    unknown = sorted(set(values) - set(TUNED_FIELDS))
+    if unknown:
+        raise ValueError(f"tuning file {path}: unknown key(s) {unknown} under `values`")
+    return dict(values)
+
+
+# ------------------------------------------------------------------------------- prior
+
+
+def prior_points(fulcrum_true_m, shaft_axes, prior_error_m: float) -> np.ndarray:
+    """(n, 3) prior points (m, world): F_true + prior_error·z_i for each arm's start shaft axis
+    z_i (unit 3-vectors, e.g. `ArmModel.sensor_pose(q_start)[:3, 2]`)."""
+    F = np.asarray(fulcrum_true_m, dtype=float)
+    if F.shape != (3,) or not np.all(np.isfinite(F)):
+        raise ValueError(f"fulcrum_true_m: expected 3 finite numbers (m), got {fulcrum_true_m!r}")
+    Z = np.asarray(shaft_axes, dtype=float)
+    if Z.ndim != 2 or Z.shape[1] != 3 or len(Z) == 0 or not np.all(np.isfinite(Z)):
+        raise ValueError(f"shaft_axes: expected one finite 3-vector per arm, got shape {Z.shape}")
+    norms = np.linalg.norm(Z, axis=1)
+    if np.any(np.abs(norms - 1.0) > 1e-6):
+        raise ValueError(f"shaft_axes: expected unit vectors, got norms {norms.tolist()}")
+    e = float(prior_error_m)
+    if not math.isfinite(e):
+        raise ValueError(f"prior_error_m: expected a finite number (m), got {prior_error_m!r}")
+    return F + e * Z
+
+
+def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
+                 start_q=None) -> np.ndarray:
+    """(n, 3) the point each arm starts pivoting about (m, world) — what a launcher gives the
+    controllers and trajectory generators as `fulcrum_prior_m`: the fused prior x0 for every
+    arm with `kalman`, else each arm's own prior point. Shaft axes from FK of the platform's
+    start configuration (config/platform.yaml) or of `start_q` (one 6-vector per arm)."""
+    from spas_sim.platform import load_platform
+
+    setups = list(load_platform().arms.values())
+    qs = [s.q_start for s in setups] if start_q is None else start_q
+    axes = [s.model.sensor_pose(q)[:3, 2] for s, q in zip(setups, qs)]
+    points = prior_points(fulcrum_true_m, axes, prior_error_m)
+    return np.tile(points.mean(axis=0), (len(points), 1)) if kalman else points
+
+
+# ------------------------------------------------------------------------------- one cycle
+
+
+@dataclass(frozen=True)
+class EstimatorArm:
+    """What the estimator needs of one arm: its model (FK, Jacobians), the instrument's mass
+    (kg), COM distance along the shaft from the sensor origin (m), length to the tip (m), and
+    the configured start joint angles (the prior's fallback)."""
+
+    model: Any  # spas_control.kinematics.ArmModel
+    mass_kg: float
+    com_z_m: float
+    length_m: float
+    q_start: np.ndarray
+
+    @classmethod
+    def from_setup(cls, setup) -> EstimatorArm:
+        """From a `spas_sim.platform.ArmSetup`."""
+        inst = setup.instrument
+        return cls(setup.model, float(inst.mass_kg), float(inst.com_m[2]),
+                   float(inst.tip_distance_m), np.asarray(setup.q_start, dtype=float))
+
+
+class ArmSample(NamedTuple):
+    """One arm's inputs of a sample; None = missing or rejected (non-finite, wrong frame).
+
+    q_rad, qdot_rad_s: the six arm joints. wrench: compensated [F; M] in the sensor frame.
+    touching: the tissue state's T_i; None = unknown, treated as touching (not trusted).
+    """
+
+    q_rad: np.ndarray | None
+    qdot_rad_s: np.ndarray | None
+    wrench: np.ndarray | None
+    touching: bool | None = False
+
+
+@dataclass(frozen=True)
+class EstimatorOutput:
+    """One cycle's result. Arrays are fresh copies; every number is finite.
+
+    measurements[i]: arm i's raw eq. (3)-(4) result (None without wrench or joint state).
+    published[i]: the point for `/armN/fulcrum/measurement`: valid and not touching, else None.
+    touching[i]: T_i as used (unknown → True). case: Fig. 3. used[i]: arm i entered the update
+    (kalman) or moved its pivot (no kalman). mean_m, covariance_m2: `/fulcrum/estimate` (with
+    kalman off: the mean of the pivots and the prior covariance, no confidence claimed).
+    pivots_m[i]: the point arm i pivots about. R_m2[i]: the R_i of a fused arm, else None.
+    """
+
+    stamp_ns: int
+    measurements: tuple
+    published: tuple
+    touching: tuple[bool, ...]
+    case: FusionCase
+    used: tuple[bool, ...]
+    mean_m: np.ndarray
+    covariance_m2: np.ndarray
+    pivots_m: np.ndarray
+    R_m2: tuple
+    gap_cycles: int
+
+
+def _finite(value, shape) -> np.ndarray | None:
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        return None
+    return a
+
+
+class FulcrumEstimator:
+    """The fulcrum estimator of N arms (module docstring), one `step` per sample.
+
+    arms: one `EstimatorArm` per arm (arm i + 1 is arms[i]). params: `EstimatorParams`.
+    fulcrum_true_m: the true fulcrum (m, world), used only to build the prior (`start`).
+    """
+
+    def __init__(self, arms: Sequence[EstimatorArm], params: EstimatorParams, fulcrum_true_m):
+        if len(arms) == 0:
+            raise ValueError("arms: expected at least one arm")
+        if not isinstance(params, EstimatorParams):
+            raise ValueError(f"params: expected EstimatorParams, got {type(params).__name__}")
+        self.arms = list(arms)
+        self.params = params
+        self.n = len(self.arms)
+        self.fulcrum_true_m = np.asarray(fulcrum_true_m, dtype=float)
+        if self.fulcrum_true_m.shape != (3,) or not np.all(np.isfinite(self.fulcrum_true_m)):
+            raise ValueError(f"fulcrum_true_m: expected 3 finite numbers (m), got "
+                             f"{fulcrum_true_m!r}")
+        self.fusion: FulcrumFusion | None = None
+        self.priors_m: np.ndarray | None = None
+        self.P0 = max(params.prior_error_m ** 2, params.R_floor_m2) * np.eye(3)
+        self.pivots_m: np.ndarray | None = None
+        self.last_stamp_ns: int | None = None
+        self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
+        self._Q = params.Q_m2 * np.eye(3)
+
+    @property
+    def started(self) -> bool:
+        return self.priors_m is not None
+
+    def start(self, q_per_arm: Sequence) -> np.ndarray:
+        """Build the prior from each arm's start shaft axis (FK of its first joint state; the
+        configured start q when that one is missing). Returns the (n, 3) prior points."""
+        axes = []
+        for arm, q in zip(self.arms, q_per_arm):
+            q = _finite(q, (6,))
+            axes.append(arm.model.sensor_pose(arm.q_start if q is None else q)[:3, 2])
+        p = self.params
+        self.priors_m = prior_points(self.fulcrum_true_m, axes, p.prior_error_m)
+        x0 = self.priors_m.mean(axis=0)
+        R0 = (p.R_lateral_m2 + p.R_floor_m2) * np.eye(3)
+        self.fusion = FulcrumFusion(x0, self.P0, self._Q, [R0] * self.n, n_arms=self.n)
+        self.pivots_m = self.priors_m.copy() if not p.kalman else np.tile(x0, (self.n, 1))
+        return self.priors_m.copy()
+
+    def measurement_covariance(self, z, distance_m: float, lateral_force_n: float,
+                               sigma_dyn_f_n: float = 0.0,
+                               sigma_dyn_m_nm: float = 0.0) -> np.ndarray:
+        """R_i (3x3, m²) of a measurement on the shaft z at distance d (module docstring)."""
+        p = self.params
+        s_F2 = p.sensor_noise_force_n ** 2 + sigma_dyn_f_n ** 2
+        s_M2 = p.sensor_noise_torque_nm ** 2 + sigma_dyn_m_nm ** 2
+        sigma_d2 = (s_M2 + distance_m ** 2 * s_F2) / lateral_force_n ** 2
+        zz = np.outer(z, z)
+        return ((p.R_scale * sigma_d2 + p.R_floor_m2) * zz
+                + (p.R_lateral_m2 + p.R_floor_m2) * (np.eye(3) - zz))
+
+    def _dynamic_sigmas(self, i: int, q, qdot, gap_cycles: int) -> tuple[float, float]:
+        """(σ_F,dyn N, σ_M,dyn N·m) of arm i's un-compensated inertial wrench (docstring)."""
+        arm = self.arms[i]
+        if q is None or qdot is None:
+            self._v_com[i] = None
+            return 0.0, 0.0
+        v = arm.model.shaft_point_jacobian(q, arm.com_z_m) @ qdot
+        previous, self._v_com[i] = self._v_com[i], v
+        if previous is None or gap_cycles != 1:
+            return 0.0, 0.0
+        a = (v - previous) / self.params.control_period_s
+        a_lin, alpha = float(np.linalg.norm(a[:3])), float(np.linalg.norm(a[3:]))
+        m = arm.mass_kg
+        return m * a_lin, m * (abs(arm.com_z_m) * a_lin + arm.length_m ** 2 / 12.0 * alpha)
+
+    def step(self, stamp_ns: int, samples: Sequence[ArmSample]) -> EstimatorOutput:
+        """One cycle for the sample stamped `stamp_ns` (> the previous one), one ArmSample per
+        arm (module docstring). Starts the prior on the first call if `start` was not called."""
+        if len(samples) != self.n:
+            raise ValueError(f"samples: expected {self.n} (one per arm), got {len(samples)}")
+        stamp_ns = int(stamp_ns)
+        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
+            raise ValueError(f"stamp_ns: {stamp_ns} is not after the previous sample "
+                             f"{self.last_stamp_ns}")
+        qs = [_finite(s.q_rad, (6,)) for s in samples]
+        if not self.started:
+            self.start(qs)
+        p = self.params
+        gap = 1 if self.last_stamp_ns is None else max(
+            1, round((stamp_ns - self.last_stamp_ns) / p.period_ns))
+        self.last_stamp_ns = stamp_ns
+
+        measurements, published, touching, fused, R_used = [], [], [], [], []
+        for i, (sample, q) in enumerate(zip(samples, qs)):
+            arm = self.arms[i]
+            w = _finite(sample.wrench, (6,))
+            qdot = _finite(sample.qdot_rad_s, (6,))
+            t_i = True if sample.touching is None else bool(sample.touching)
+            touching.append(t_i)
+            s_dyn_f, s_dyn_m = self._dynamic_sigmas(i, q, qdot, gap)
+            if q is None or w is None:
+                measurements.append(None)
+                published.append(None)
+                fused.append(None)
+                R_used.append(None)
+                continue
+            T = arm.model.sensor_pose(q)
+            m = measure_fulcrum(w, T, p.min_lateral_force_n, p.max_distance_m)
+            measurements.append(m)
+            ok = m.valid and not t_i
+            published.append(m.point_world_m.copy() if ok else None)
+            point, R = self._for_fusion(m, T, s_dyn_f, s_dyn_m) if ok else (None, None)
+            fused.append(point)
+            R_used.append(R)
+
+        case = FusionCase.from_touching(touching)
+        if p.kalman:
+            kf = self.fusion.kf
+            if gap > 1:  # the predictions of the cycles without a processed sample (F = I)
+                kf.P = kf.P + (gap - 1) * self._Q
+            for i, R in enumerate(R_used):
+                if R is not None:
+                    self.fusion.R_arms[i] = R
+            result = self.fusion.step(fused, touching)
+            used = result.used
+            mean, cov = result.mean_m, result.covariance
+            self.pivots_m = np.tile(mean, (self.n, 1))
+        else:
+            used = tuple(point is not None for point in published)
+            for i, point in enumerate(published):
+                if point is not None:
+                    self.pivots_m[i] = point
+            mean, cov = self.pivots_m.mean(axis=0), self.P0.copy()
+        return EstimatorOutput(stamp_ns, tuple(measurements), tuple(published), tuple(touching),
+                               case, tuple(used), mean, cov, self.pivots_m.copy(),
+                               tuple(R_used), gap)
+
+    def _for_fusion(self, m: FulcrumMeasurement, T, s_dyn_f: float, s_dyn_m: float):
+        """(point, R_i) of a valid measurement for the fusion (d noise-corrected), or
+        (None, None)."""
+        p = self.params
+        corrected = noise_corrected_distance(m.distance_m, m.lateral_force_n,
+                                             p.sensor_noise_force_n)
+        if corrected is None or not 0.0 <= corrected[0] <= p.max_distance_m:
+            return None, None
+        d, f_c = corrected
+        return fulcrum_point(T, d), self.measurement_covariance(T[:3, 2], d, f_c, s_dyn_f,
+                                                                 s_dyn_m)
+
+
+def noise_corrected_distance(distance_m: float, lateral_force_n: float,
+                             sigma_force_n: float) -> tuple[float, float] | None:
+    """(d', f_c) for the fusion's weighted average (module docstring): f_c² = f² − 2σ_F², the
+    weight, and d' = d·f²/f_c², the value. None when f_c² < f²/2 (the force is mostly noise)."""
+    f2 = float(lateral_force_n) ** 2
+    fc2 = f2 - 2.0 * float(sigma_force_n) ** 2
+    if fc2 <= 0.0 or fc2 < 0.5 * f2:
+        return None
+    return float(distance_m) * f2 / fc2, math.sqrt(fc2)
+
+
+# ------------------------------------------------------------------------------- protocol
+
+
+class Release(NamedTuple):
+    """A sample ready to process: its stamp, one {kind: value} dict per arm (a kind missing
+    from a dict never arrived), and whether it repeats the last processed stamp (answer
+    again with the same outputs)."""
+
+    stamp_ns: int
+    inputs: list
+    repeat: bool
+
+    def missing(self, kinds: Sequence[str]) -> list[tuple[int, str]]:
+        """(arm index 0-based, kind) of every input that did not arrive."""
+        return [(i, k) for i, d in enumerate(self.inputs) for k in kinds if k not in d]
+
+
+class CycleSync:
+    """The stamp-keyed input buffer of the cycle protocol (docs/CONVENTIONS.md).
+
+    `add(arm, kind, stamp_ns, value)` stores one input (arm 0-based, kind one of `kinds`) and
+    returns the samples that became ready, oldest first:
+    - a sample is ready when every arm has every kind for its stamp; when it is newer than the
+      last processed one it is processed (older incomplete samples are dropped: in lockstep they
+      cannot exist, in realtime they are obsolete); when it is the last processed stamp again
+      (the bridge re-sent the sample) it is released with `repeat=True`;
+    - `stale_cycles` (realtime only; None in lockstep): an incomplete sample is released as it
+      is once an input `stale_cycles` cycles newer has arrived, so one silent arm cannot stop the
+      others' estimate (its missing inputs count as "no measurement");
+    - inputs older than the last processed stamp are ignored, and entries older than the newest
+      stamp by more than `keep_cycles` cycles are dropped.
+    `dropped` counts the samples dropped incomplete.
+    """
+
+    def __init__(self, n_arms: int, kinds: Sequence[str], period_ns: int, keep_cycles: int = 10,
+                 stale_cycles: int | None = None):
+        if n_arms < 1 or not kinds or period_ns <= 0 or keep_cycles < 1:
+            raise ValueError("CycleSync: n_arms, kinds, period_ns and keep_cycles must be "
+                             "positive")
+        if stale_cycles is not None and stale_cycles < 1:
+            raise ValueError(f"stale_cycles: expected None or >= 1, got {stale_cycles}")
+        self.n_arms = n_arms
+        self.kinds = tuple(kinds)
+        self.period_ns = int(period_ns)
+        self.keep_ns = keep_cycles * self.period_ns
+        self.stale_ns = None if stale_cycles is None else stale_cycles * self.period_ns
+        self.pending: dict[int, list[dict]] = {}
+        self.last_done_ns: int | None = None
+        self.newest_ns: int | None = None
+        self.dropped = 0
+
+    def _complete(self, entry: list[dict]) -> bool:
+        return all(len(d) == len(self.kinds) for d in entry)
+
+    def add(self, arm: int, kind: str, stamp_ns: int, value) -> list[Release]:
+        if not 0 <= arm < self.n_arms:
+            raise ValueError(f"arm: expected 0..{self.n_arms - 1}, got {arm}")
+        if kind not in self.kinds:
+            raise ValueError(f"kind: expected one of {self.kinds}, got {kind!r}")
+        stamp_ns = int(stamp_ns)
+        if self.last_done_ns is not None and stamp_ns < self.last_done_ns:
+            return []
+        self.newest_ns = stamp_ns if self.newest_ns is None else max(self.newest_ns, stamp_ns)
+        entry = self.pending.setdefault(stamp_ns, [{} for _ in range(self.n_arms)])
+        entry[arm][kind] = value
+        out = []
+        if self.stale_ns is not None:
+            for s in sorted(self.pending):
+                if s < stamp_ns and self.newest_ns - s >= self.stale_ns:
+                    out.extend(self._release(s))
+        if stamp_ns in self.pending and self._complete(self.pending[stamp_ns]):
+            out.extend(self._release(stamp_ns))
+        for s in [s for s in self.pending if self.newest_ns - s > self.keep_ns]:
+            del self.pending[s]
+            self.dropped += 1
+        return out
+
+    def _release(self, stamp_ns: int) -> list[Release]:
+        entry = self.pending.pop(stamp_ns)
+        if stamp_ns == self.last_done_ns:
+            return [Release(stamp_ns, entry, True)] if self._complete(entry) else []
+        for s in [s for s in self.pending if s < stamp_ns]:
+            del self.pending[s]
+            self.dropped += 1
+        self.last_done_ns = stamp_ns
+        return [Release(stamp_ns, entry, False)]

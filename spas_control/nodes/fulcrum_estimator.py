@@ -1,0 +1,273 @@
+"""fulcrum_estimator (one node for all arms): the fulcrum point estimator of section IV — per arm
+eqs. (3)-(4) from the compensated wrench and FK of the joint state, gated by the arm's tissue
+state, fused by the Kalman measurement fusion of eqs. (6)-(7) with the cases of Fig. 3. The math
+is spas_control.estimator (read its docstring for R, Q, the prior and kalman on/off); this node
+only matches stamps, converts messages and publishes.
+
+In, per arm N: `/armN/joint_states`, `/armN/ft_sensor/wrench`, and `/armN/tissue/state` when
+`use_tissue_state` is true. Out, per sample t_k once EVERY arm's inputs for t_k are in (the cycle
+protocol of docs/CONVENTIONS.md), all stamped t_k, in this order:
+1. `/armN/fulcrum/measurement` (PointStamped, `world`): arm N's raw eq. (3)-(4) point, only when
+   valid (lateral force above `min_lateral_force_n`, 0 <= d <= `max_distance_m`) and the arm is
+   not touching tissue;
+2. `/fulcrum/case` (convert.fusion_case_to_msg): the Fig. 3 case from the tissue states, and per
+   arm whether its measurement entered the update (kalman) or moved its pivot (no kalman);
+3. `/fulcrum/estimate` (PoseWithCovarianceStamped, `world`, position covariance m²), every cycle.
+A repeated stamp (the bridge re-sent the sample) is answered again with the same messages.
+
+Which point a controller pivots about (force_position_controller follows this rule):
+- `kalman: true`: `/fulcrum/estimate` of t_k, the fused mean.
+- `kalman: false` (Table III "Kalman estimation disabled"): arm N pivots about its own latest
+  `/armN/fulcrum/measurement` (stamp <= t_k), and about its prior point F_true +
+  prior_error·z_N(start) until the first one (`spas_control.estimator.start_pivots` gives the
+  launcher that point for the controller's `fulcrum_prior_m`). `/fulcrum/estimate` is still
+  published every cycle (the mean of the arms' pivots, with the prior covariance: no
+  confidence is claimed), so a lockstep controller keeps waiting for estimate(t_k) as "the
+  estimator is done with t_k"; when case(t_k) marks arm N used, measurement(t_k) was published
+  too (before the case), and a controller that must be bit-for-bit repeatable waits for it.
+With kalman on, `fulcrum_prior_m` of the controllers and trajectory generators is x0, the same
+point for every arm (start_pivots).
+
+Bad input never stops the cycle: a wrench or joint state that is non-finite or in the wrong
+frame, or a malformed tissue state, still completes its sample as "no measurement" (an unknown
+tissue state counts as touching); it is counted and logged once per burst, with a /diagnostics
+entry. Nothing non-finite is published.
+
+Realtime mode: a sample still missing an input `stale_cycles` cycles after a newer input
+arrived is processed with what it has (the silent arm gives no measurement), and the filter adds
+Q for every cycle without a processed sample, so staleness inflates the covariance. If no input
+arrives at all, nothing is published (there is no sample to stamp).
+
+Ground truth: `fulcrum_true_m` (the launcher passes scenario.fulcrum) is used only to build the
+prior from `prior_error_m`; nothing else of /sim/ is read.
+
+Parameters: `arm_count`, `mode`, `use_tissue_state`, `fulcrum_true_m`, `stale_cycles`,
+`buffer_cycles`, and every field of estimator.EstimatorParams (defaults: config/
+kalman_tuning.yaml for Q_m2, R_scale, R_lateral_m2, min_lateral_force_n — give them only to
+override the tuning).
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from spas_control.estimator import (
+    ArmSample,
+    CycleSync,
+    EstimatorArm,
+    EstimatorParams,
+    FulcrumEstimator,
+    parameter_spec,
+)
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.nodes.trajectory_generator import PAPER_FULCRUM_M
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.enums import DiagnosticLevel
+from spas_msgs_py.msg_types import message_class
+
+NODE_PARAMS = (
+    ParamSpec("arm_count", 2, "number of arms (/arm1 ... /armN)", min=1, max=64),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the streams: lockstep (reliable) or realtime "
+              "(best effort)", choices=qos.MODES),
+    ParamSpec("use_tissue_state", False, "gate each arm's measurement by /armN/tissue/state "
+              "(wait for it every sample); false: no detector, tips free"),
+    ParamSpec("fulcrum_true_m", PAPER_FULCRUM_M, "true fulcrum [x, y, z], m, world: used ONLY to "
+              "build the prior (prior_error_m along each start shaft)"),
+    ParamSpec("stale_cycles", 3, "realtime: process a sample still incomplete this many cycles "
+              "after a newer input", min=1, max=1000),
+    ParamSpec("buffer_cycles", 10, "drop unmatched inputs older than the newest by this many "
+              "cycles", min=1, max=10000),
+)
+
+
+def _param_specs() -> tuple[ParamSpec, ...]:
+    return NODE_PARAMS + tuple(
+        ParamSpec(s.name, s.default, f"{s.description} ({s.unit})" if s.unit else s.description,
+                  min=s.min, max=s.max) for s in parameter_spec())
+
+
+JOINT_STATE, WRENCH, TISSUE = "joint_state", "wrench", "tissue"
+
+
+class FulcrumEstimatorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("fulcrum_estimator", **kwargs)
+        p = declare_all(self, _param_specs())
+        try:
+            params = EstimatorParams.from_mapping(
+                {s.name: p[s.name] for s in parameter_spec()})
+        except ValueError as exc:
+            raise ConfigError(f"parameter {exc}") from exc
+        from spas_sim.platform import load_platform
+
+        platform = load_platform()
+        n = p["arm_count"]
+        names = [topics.arm_name(i) for i in range(1, n + 1)]
+        missing = [a for a in names if a not in platform.arms]
+        if missing:
+            raise ConfigError(f"parameter 'arm_count' = {n}: config/platform.yaml has no "
+                              f"{missing}")
+        if len(p["fulcrum_true_m"]) != 3:
+            raise ConfigError(f"parameter 'fulcrum_true_m': expected [x, y, z] in m, got "
+                              f"{p['fulcrum_true_m']}")
+        self.estimator = FulcrumEstimator([EstimatorArm.from_setup(platform.arms[a])
+                                           for a in names], params, p["fulcrum_true_m"])
+        self.n = n
+        self.use_tissue = p["use_tissue_state"]
+        self.kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if self.use_tissue else ())
+        realtime = p["mode"] == qos.REALTIME_MODE
+        self.sync = CycleSync(n, self.kinds, params.period_ns, p["buffer_cycles"],
+                              p["stale_cycles"] if realtime else None)
+        self.joint_names = [frames.arm_joint_names(i) for i in range(1, n + 1)]
+        self.sensor_frames = [frames.ft_sensor_frame(i) for i in range(1, n + 1)]
+        self.cache: list = []  # messages of the last processed sample, for a repeated stamp
+        self.rejected: dict[str, int] = {}
+        self.burst = 0  # rejects since the last sample that had none
+        self.burst_seen = 0  # self.burst when the previous sample was processed
+        self.case = None
+        sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
+        status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
+        point_type = message_class(topics.POINT_TYPE)
+        self.meas_pubs = [self.create_publisher(point_type, topics.fulcrum_measurement(i), sensor)
+                          for i in range(1, n + 1)]
+        self.case_pub = self.create_publisher(message_class(topics.JOINT_STATE_TYPE),
+                                              topics.FULCRUM_CASE, sensor)
+        self.estimate_pub = self.create_publisher(message_class(topics.POSE_COVARIANCE_TYPE),
+                                                  topics.FULCRUM_ESTIMATE, sensor)
+        self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
+                                              topics.DIAGNOSTICS, status)
+        js_type = message_class(topics.JOINT_STATE_TYPE)
+        for i in range(n):
+            self.create_subscription(js_type, topics.joint_states(i + 1),
+                                     lambda m, i=i: self.on_joint_state(i, m), sensor)
+            self.create_subscription(message_class(topics.WRENCH_TYPE), topics.wrench(i + 1),
+                                     lambda m, i=i: self.on_wrench(i, m), sensor)
+            if self.use_tissue:
+                self.create_subscription(js_type, topics.tissue_state(i + 1),
+                                         lambda m, i=i: self.on_tissue(i, m), sensor)
+        self.get_logger().info(
+            f"{n} arms, kalman {params.kalman}, Q {params.Q_m2:.3g} m^2/cycle, R_scale "
+            f"{params.R_scale:.3g}, R_lateral {params.R_lateral_m2:.3g} m^2, gate "
+            f"{params.min_lateral_force_n:g} N, prior error {params.prior_error_m:g} m, "
+            f"tissue gating {self.use_tissue}")
+
+    # -- inputs: every message with a readable stamp completes its part of the sample ---------
+    def _stamp(self, msg, what: str) -> int | None:
+        try:
+            return convert.stamp_from_msg(msg.header.stamp, f"{what}.header.stamp")
+        except ValueError as exc:
+            self.reject(what, exc)
+            return None
+
+    def on_joint_state(self, i: int, msg) -> None:
+        stamp = self._stamp(msg, JOINT_STATE)
+        if stamp is None:
+            return
+        try:
+            js = convert.joint_state_from_msg(msg)
+            order = [js.names.index(name) for name in self.joint_names[i]]
+            value = (js.position[order], js.velocity[order])
+        except ValueError as exc:
+            value = self.reject(f"arm{i + 1} joint_state", exc)
+        self.add(i, JOINT_STATE, stamp, value)
+
+    def on_wrench(self, i: int, msg) -> None:
+        stamp = self._stamp(msg, WRENCH)
+        if stamp is None:
+            return
+        value = None
+        try:
+            w = convert.wrench_from_msg(msg)
+            if w.frame_id != self.sensor_frames[i]:
+                self.reject(f"arm{i + 1} wrench", f"frame {w.frame_id!r}, expected "
+                            f"{self.sensor_frames[i]!r}")
+            else:
+                value = w.wrench
+        except ValueError as exc:
+            self.reject(f"arm{i + 1} wrench", exc)
+        self.add(i, WRENCH, stamp, value)
+
+    def on_tissue(self, i: int, msg) -> None:
+        stamp = self._stamp(msg, TISSUE)
+        if stamp is None:
+            return
+        try:
+            value = convert.tissue_state_from_msg(msg).contact
+        except ValueError as exc:
+            value = self.reject(f"arm{i + 1} tissue_state", exc)
+        self.add(i, TISSUE, stamp, value)
+
+    def add(self, i: int, kind: str, stamp_ns: int, value) -> None:
+        for release in self.sync.add(i, kind, stamp_ns, value):
+            if release.repeat:
+                self.publish(self.cache)
+            else:
+                self.process(release)
+
+    # -- one sample -----------------------------------------------------------------------
+    def process(self, release) -> None:
+        samples = []
+        for d in release.inputs:
+            q, qdot = d.get(JOINT_STATE) or (None, None)
+            touching = d.get(TISSUE) if self.use_tissue else False
+            samples.append(ArmSample(q, qdot, d.get(WRENCH), touching))
+        missing = release.missing(self.kinds)
+        if missing:
+            self.reject("stale", "no " + ", ".join(f"arm{i + 1} {k}" for i, k in missing)
+                        + f" for {release.stamp_ns} ns")
+        out = self.estimator.step(release.stamp_ns, samples)
+        stamp = release.stamp_ns
+        messages = []
+        try:
+            for i, point in enumerate(out.published):
+                if point is not None:
+                    messages.append((self.meas_pubs[i],
+                                     convert.point_to_msg(point, frames.WORLD, stamp)))
+            messages.append((self.case_pub, convert.fusion_case_to_msg(out.case, out.used, stamp)))
+            messages.append((self.estimate_pub, convert.pose_with_covariance_to_msg(
+                out.mean_m, out.covariance_m2, frames.WORLD, stamp)))
+        except ValueError as exc:  # a non-finite result: publish nothing of this sample
+            self.reject("output", exc)
+            return
+        self.cache = messages
+        self.publish(messages)
+        if out.case != self.case:
+            self.case = out.case
+            self.get_logger().info(f"{stamp / 1e9:.3f} s: case {out.case.abbrev} "
+                                   f"({out.case.figure}), arms used {list(out.used)}")
+        if self.burst and self.burst == self.burst_seen:  # a whole sample without a reject
+            self.get_logger().info(f"inputs complete again after {self.burst} rejected")
+            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs")
+            self.burst = 0
+        self.burst_seen = self.burst
+
+    def publish(self, messages) -> None:
+        for pub, msg in messages:
+            pub.publish(msg)
+
+    def reject(self, cause: str, reason) -> None:
+        """Count a rejected input (its part of the sample becomes "no measurement"); log and
+        report the first of a burst. Returns None, the value the input then carries."""
+        self.rejected[cause] = self.rejected.get(cause, 0) + 1
+        self.burst += 1
+        if self.burst == 1:
+            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
+                                      f"burst are counted, not logged)")
+            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}")
+        return None
+
+    def report(self, level, message: str) -> None:
+        values = {f"rejected {k}": str(v) for k, v in sorted(self.rejected.items())}
+        values["burst"] = str(self.burst)
+        values["dropped incomplete samples"] = str(self.sync.dropped)
+        entry = convert.DiagnosticEntry("fulcrum_estimator", level, message, values)
+        stamp = self.sync.newest_ns or 0
+        self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
+
+
+def main(args=None) -> int:
+    return run_node(FulcrumEstimatorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,274 @@
+"""The estimator's per-cycle logic (spas_control/estimator.py) without a graph: the prior, R from
+the measurement's quality, the Fig. 3 cases with the Kalman fusion of eqs. (6)-(7), Table III's
+"Kalman disabled" pivots, and the stamp bookkeeping of the cycle protocol."""
+
+import numpy as np
+import pytest
+
+from spas_control.estimator import (
+    ArmSample,
+    CycleSync,
+    EstimatorArm,
+    EstimatorParams,
+    FulcrumEstimator,
+    load_tuning,
+    noise_corrected_distance,
+    prior_points,
+    start_pivots,
+)
+from spas_control.fulcrum import measure_fulcrum
+from spas_msgs_py.enums import FusionCase
+from spas_sim.platform import load_platform
+
+PERIOD_NS = 15_000_000
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def force_at(d_m, F_sensor):
+    """Compensated wrench of a force F (sensor frame) at d along the shaft: M = d·(z × F)."""
+    F = np.asarray(F_sensor, dtype=float)
+    return np.concatenate([F, d_m * np.cross(Z, F)])
+
+
+@pytest.fixture(scope="module")
+def platform():
+    return load_platform()
+
+
+def make(platform, **overrides):
+    """An estimator of the two paper arms with hand-checkable parameters (no tuning file)."""
+    values = dict(Q_m2=1e-8, R_scale=1.0, R_lateral_m2=4e-6, R_floor_m2=1e-8,
+                  min_lateral_force_n=0.5, prior_error_m=0.035)
+    values.update(overrides)
+    arms = [EstimatorArm.from_setup(s) for s in platform.arms.values()]
+    return FulcrumEstimator(arms, EstimatorParams(**values), platform.fulcrum_m), arms
+
+
+def exact_samples(arms, fulcrum, force_n=1.0, touching=(False, False), d_error_m=(0.0, 0.0)):
+    """At the start pose: each arm feels `force_n` along its sensor x at the true fulcrum's
+    distance (plus d_error_m), at rest."""
+    out = []
+    for arm, t, e in zip(arms, touching, d_error_m):
+        T = arm.model.sensor_pose(arm.q_start)
+        d = float(T[:3, 2] @ (fulcrum - T[:3, 3]))
+        out.append(ArmSample(arm.q_start, np.zeros(6), force_at(d + e, [force_n, 0.0, 0.0]), t))
+    return out
+
+
+def test_each_prior_point_is_the_true_fulcrum_moved_along_its_start_shaft(platform):
+    axes = [[0.0, 0.0, 1.0], [0.6, 0.0, -0.8]]
+    P = prior_points([0.4, 0.1, -0.4], axes, 0.035)
+    np.testing.assert_allclose(P, [[0.4, 0.1, -0.365], [0.421, 0.1, -0.428]], atol=1e-15)
+    est, arms = make(platform)
+    est.start([a.q_start for a in arms])
+    z = [a.model.sensor_pose(a.q_start)[:3, 2] for a in arms]
+    np.testing.assert_allclose(est.priors_m, platform.fulcrum_m + 0.035 * np.array(z), atol=1e-15)
+    np.testing.assert_allclose(est.fusion.mean_m, est.priors_m.mean(axis=0), atol=1e-15)
+    np.testing.assert_allclose(est.fusion.covariance, 0.035**2 * np.eye(3), atol=1e-18)
+    # what a launcher gives the controllers: x0 for both arms with kalman, own points without
+    np.testing.assert_allclose(start_pivots(platform.fulcrum_m, 0.035, True),
+                               np.tile(est.priors_m.mean(axis=0), (2, 1)), atol=1e-12)
+    np.testing.assert_allclose(start_pivots(platform.fulcrum_m, 0.035, False), est.priors_m,
+                               atol=1e-12)
+    print(f"\nprior points 35 mm along the start shafts: x0 is "
+          f"{np.linalg.norm(est.priors_m.mean(0) - platform.fulcrum_m) * 1e3:.1f} mm from F")
+
+
+def test_R_follows_the_noise_of_eq3_along_the_shaft_and_the_lateral_variance_across(platform):
+    """σ_d² = (σ_M² + d²σ_F²)/f² = (0.002² + 0.2²·0.05²)/1² = 1.04e-4 m² along z."""
+    est, _ = make(platform, R_scale=2.0, R_lateral_m2=4e-6, R_floor_m2=1e-8)
+    R = est.measurement_covariance(Z, 0.2, 1.0)
+    np.testing.assert_allclose(R, np.diag([4.01e-6, 4.01e-6, 2.0 * 1.04e-4 + 1e-8]), rtol=1e-12)
+    # half the lateral force: four times the variance along the shaft
+    assert est.measurement_covariance(Z, 0.2, 0.5)[2, 2] == pytest.approx(4 * 2.08e-4 + 1e-8)
+    # the instrument's inertia (σ_F,dyn = 0.5 N) dominates a 0.05 N sensor noise
+    assert est.measurement_covariance(Z, 0.2, 1.0, 0.5, 0.0)[2, 2] > 50 * R[2, 2]
+
+
+def test_the_noise_correction_makes_the_weighted_average_of_eq3_unbiased():
+    """f = 0.3 N, σ_F = 0.05 N, σ_M = 0.002 N·m, d = 0.2 m. The fusion weights each d by
+    1/σ_d² ∝ f²: the least-squares Σ(z×F)·M/Σf², which the noise biases by the factor
+    f²/(f² + 2σ_F²) = 0.09/0.095 (−10.5 mm). Weights f² − 2σ_F² on d' = d·f²/(f² − 2σ_F²)
+    remove it."""
+    rng = np.random.default_rng(7)
+    sigma_F, sigma_M, d, f, n = 0.05, 0.002, 0.2, 0.3, 20000
+    raw, raw_w, corr, corr_w = [], [], [], []
+    for _ in range(n):
+        a = rng.uniform(0, 2 * np.pi)
+        w = force_at(d, [f * np.cos(a), f * np.sin(a), 0.2]) + np.concatenate(
+            [rng.normal(0, sigma_F, 3), rng.normal(0, sigma_M, 3)])
+        m = measure_fulcrum(w, np.eye(4), 0.0)
+        raw.append(m.distance_m)
+        raw_w.append(m.lateral_force_n**2)
+        c = noise_corrected_distance(m.distance_m, m.lateral_force_n, sigma_F)
+        if c is not None:
+            corr.append(c[0])
+            corr_w.append(c[1] ** 2)
+    raw_mm = (np.average(raw, weights=raw_w) - d) * 1e3
+    corr_mm = (np.average(corr, weights=corr_w) - d) * 1e3
+    print(f"\nd = 200 mm, lateral 0.3 N, noise 0.05 N: weighted eq. (3) {raw_mm:+.1f} mm "
+          f"(predicted {-d * 0.005 / 0.095 * 1e3:+.1f}), noise-corrected {corr_mm:+.1f} mm; "
+          f"{n - len(corr)} of {n} samples mostly noise")
+    assert -12.5 < raw_mm < -8.5
+    assert abs(corr_mm) < 1.5
+    assert noise_corrected_distance(0.2, 0.09, 0.05) is None  # f² < 4σ²: mostly noise
+
+
+def test_fusing_two_shafts_triangulates_the_fulcrum(platform):
+    """Arm 1's d is 30 mm wrong, arm 2's exact: the fused estimate stays within 2 mm of F,
+    because arm 2's shaft line pins the point across it (R_lateral ≪ σ_d²)."""
+    est, arms = make(platform, Q_m2=0.0)
+    F = platform.fulcrum_m
+    for k in range(100):
+        out = est.step(k * PERIOD_NS, exact_samples(arms, F, d_error_m=(0.03, 0.0)))
+    error_mm = np.linalg.norm(out.mean_m - F) * 1e3
+    arm1_mm = np.linalg.norm(out.published[0] - F) * 1e3
+    iso, _ = make(platform, Q_m2=0.0, R_lateral_m2=1.04e-4)  # isotropic: R_lateral = σ_d²
+    for k in range(100):
+        iso_out = iso.step(k * PERIOD_NS, exact_samples(arms, F, d_error_m=(0.03, 0.0)))
+    iso_mm = np.linalg.norm(iso_out.mean_m - F) * 1e3
+    print(f"\narm 1 measures {arm1_mm:.1f} mm off, arm 2 exact: fused error {error_mm:.2f} mm "
+          f"(an isotropic R would give {iso_mm:.1f} mm)")
+    assert out.case is FusionCase.FUSE_ALL and out.used == (True, True)
+    assert error_mm < 2.0 and iso_mm > 10.0
+
+
+def test_fig3_cases_fuse_then_other_arm_then_hold_exactly(platform):
+    est, arms = make(platform)
+    F = platform.fulcrum_m
+    out = est.step(0, exact_samples(arms, F))
+    assert (out.case, out.used) == (FusionCase.FUSE_ALL, (True, True))
+    out = est.step(PERIOD_NS, exact_samples(arms, F, touching=(True, False)))
+    assert (out.case, out.used) == (FusionCase.FUSE_FREE, (False, True))
+    assert out.published[0] is None and out.published[1] is not None
+    held = out
+    for k in range(2, 6):
+        out = est.step(k * PERIOD_NS, exact_samples(arms, F, touching=(True, True)))
+        assert (out.case, out.used) == (FusionCase.HOLD, (False, False))
+        assert out.published == (None, None)
+        assert np.array_equal(out.mean_m, held.mean_m)  # bit for bit
+        np.testing.assert_allclose(out.covariance_m2, held.covariance_m2 + (k - 1) * 1e-8 *
+                                   np.eye(3), rtol=0, atol=1e-20)
+
+
+def test_an_unknown_tissue_state_counts_as_touching(platform):
+    est, arms = make(platform)
+    samples = exact_samples(arms, platform.fulcrum_m)
+    samples[1] = samples[1]._replace(touching=None)
+    out = est.step(0, samples)
+    assert out.touching == (False, True) and out.case is FusionCase.FUSE_FREE
+
+
+def test_a_gap_of_five_cycles_adds_five_Q(platform):
+    est, arms = make(platform)
+    before = est.step(0, exact_samples(arms, platform.fulcrum_m))
+    out = est.step(5 * PERIOD_NS, exact_samples(arms, platform.fulcrum_m, touching=(True, True)))
+    assert out.gap_cycles == 5
+    np.testing.assert_allclose(out.covariance_m2, before.covariance_m2 + 5e-8 * np.eye(3),
+                               rtol=0, atol=1e-20)
+
+
+def test_kalman_disabled_each_arm_pivots_about_its_own_latest_measurement(platform):
+    est, arms = make(platform, kalman=False)
+    F = platform.fulcrum_m
+    samples = exact_samples(arms, F, force_n=1.0, d_error_m=(0.0, 0.01))
+    samples[0] = samples[0]._replace(wrench=force_at(0.15, [0.2, 0.0, 0.0]))  # below 0.5 N
+    out = est.step(0, samples)
+    assert out.used == (False, True)
+    np.testing.assert_allclose(out.pivots_m[0], est.priors_m[0], atol=0)  # still its prior
+    np.testing.assert_allclose(out.pivots_m[1], out.published[1], atol=0)
+    z2 = arms[1].model.sensor_pose(arms[1].q_start)[:3, 2]
+    np.testing.assert_allclose(out.pivots_m[1], F + 0.01 * z2, atol=1e-6)
+    np.testing.assert_allclose(out.mean_m, out.pivots_m.mean(axis=0), atol=0)
+    np.testing.assert_allclose(out.covariance_m2, 0.035**2 * np.eye(3), atol=0)
+    out = est.step(PERIOD_NS, exact_samples(arms, F, touching=(True, True)))
+    np.testing.assert_allclose(out.pivots_m[1], F + 0.01 * z2, atol=1e-6)  # held
+
+
+def test_non_finite_or_missing_input_is_no_measurement_and_the_output_stays_finite(platform):
+    est, arms = make(platform)
+    samples = exact_samples(arms, platform.fulcrum_m)
+    bad = samples[0].wrench.copy()
+    bad[4] = np.nan
+    samples[0] = samples[0]._replace(wrench=bad)
+    samples[1] = ArmSample(None, None, samples[1].wrench, False)
+    out = est.step(0, samples)
+    assert out.measurements == (None, None) and out.used == (False, False)
+    assert out.case is FusionCase.FUSE_ALL  # nobody touches: the case is Fig. 3(a), no update
+    assert np.all(np.isfinite(out.mean_m)) and np.all(np.isfinite(out.covariance_m2))
+    with pytest.raises(ValueError, match="not after the previous sample"):
+        est.step(0, samples)
+
+
+def test_a_jerk_of_the_arm_inflates_R_along_the_shaft(platform):
+    est, arms = make(platform)
+    F = platform.fulcrum_m
+    quiet = est.step(0, exact_samples(arms, F)).R_m2[0][2, 2]
+    moved = exact_samples(arms, F)
+    moved[0] = moved[0]._replace(qdot_rad_s=np.array([0.5, 0, 0, 0, 0, 0]))  # +0.5 rad/s in 15 ms
+    jerk = est.step(PERIOD_NS, moved).R_m2[0]
+    z = arms[0].model.sensor_pose(arms[0].q_start)[:3, 2]
+    print(f"\nR along the shaft at rest {quiet:.3g} m², after a 33 rad/s² joint step "
+          f"{z @ jerk @ z:.3g} m²")
+    assert z @ jerk @ z > 100 * quiet
+
+
+def test_parameters_are_validated_and_the_tuning_file_gives_the_defaults(tmp_path):
+    with pytest.raises(ValueError, match="Q_m2 = -1.0 is outside the allowed range"):
+        EstimatorParams(Q_m2=-1.0)
+    with pytest.raises(ValueError, match="kalman: expected true or false"):
+        EstimatorParams(kalman="yes")
+    with pytest.raises(ValueError, match=r"unknown estimator parameter\(s\) \['Q'\]"):
+        EstimatorParams.from_mapping({"Q": 1.0})
+    path = tmp_path / "tuning.yaml"
+    path.write_text("values: {Q_m2: 2.0e-9, R_scale: 3.0, R_lateral_m2: 1.0e-6, "
+                    "min_lateral_force_n: 0.2}\n")
+    p = EstimatorParams.tuned(path, kalman=False)
+    assert (p.Q_m2, p.R_scale, p.R_lateral_m2, p.min_lateral_force_n, p.kalman) == (
+        2e-9, 3.0, 1e-6, 0.2, False)
+    path.write_text("values: {Q: 1.0}\n")
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['Q'\]"):
+        load_tuning(path)
+    shipped = load_tuning()  # config/kalman_tuning.yaml, from spas-tune-kalman
+    assert EstimatorParams.tuned().Q_m2 == shipped.get("Q_m2", EstimatorParams().Q_m2)
+
+
+# ----------------------------------------------------------------------------- CycleSync
+
+
+def test_a_sample_is_released_once_every_arm_has_every_input():
+    sync = CycleSync(2, ("js", "w"), PERIOD_NS)
+    assert sync.add(0, "js", 15, "a") == []
+    assert sync.add(1, "w", 15, "b") == []
+    assert sync.add(0, "w", 15, "c") == []
+    (r,) = sync.add(1, "js", 15, "d")
+    assert (r.stamp_ns, r.repeat, r.inputs) == (15, False, [{"js": "a", "w": "c"},
+                                                           {"w": "b", "js": "d"}])
+    # the bridge re-sends the sample: answered again, flagged as a repeat
+    for arm, kind in ((0, "js"), (0, "w"), (1, "js")):
+        assert sync.add(arm, kind, 15, "x") == []
+    (r,) = sync.add(1, "w", 15, "x")
+    assert r.repeat and r.stamp_ns == 15
+    assert sync.add(0, "js", 0, "old") == []  # older than the last processed: ignored
+
+
+def test_a_newer_complete_sample_drops_older_incomplete_ones():
+    sync = CycleSync(1, ("js", "w"), PERIOD_NS)
+    sync.add(0, "js", PERIOD_NS, 1)
+    sync.add(0, "js", 2 * PERIOD_NS, 2)
+    (r,) = sync.add(0, "w", 2 * PERIOD_NS, 3)
+    assert r.stamp_ns == 2 * PERIOD_NS and sync.dropped == 1 and sync.pending == {}
+
+
+def test_realtime_releases_a_sample_missing_an_arm_after_stale_cycles():
+    sync = CycleSync(2, ("js", "w"), PERIOD_NS, stale_cycles=3)
+    for k in range(1, 4):  # arm 2 is silent
+        assert sync.add(0, "js", k * PERIOD_NS, k) == []
+        assert sync.add(0, "w", k * PERIOD_NS, k) == []
+    out = sync.add(0, "js", 4 * PERIOD_NS, 4)
+    assert [r.stamp_ns for r in out] == [PERIOD_NS]
+    assert out[0].missing(("js", "w")) == [(1, "js"), (1, "w")]
+    lockstep = CycleSync(2, ("js", "w"), PERIOD_NS, keep_cycles=10)
+    for k in range(1, 13):
+        lockstep.add(0, "js", k * PERIOD_NS, k)
+    assert min(lockstep.pending) == 2 * PERIOD_NS and lockstep.dropped == 1  # kept 10 cycles

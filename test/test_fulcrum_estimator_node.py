@@ -1,0 +1,206 @@
+"""Graph tests of the fulcrum_estimator node with real rclpy publishers and subscribers: a peer
+plays both arms' joint states, compensated wrenches and tissue states sample by sample (as the
+bridge, compensators and detectors would) and listens to every output of the node."""
+
+import time
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from spas_control.nodes._common import ConfigError
+from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.enums import DiagnosticLevel, FusionCase, TissueState
+from spas_msgs_py.msg_types import message_class
+from spas_sim.platform import load_platform
+
+PERIOD_NS = 15_000_000
+ARMS = (1, 2)
+Z = np.array([0.0, 0.0, 1.0])
+
+
+class Rig:
+    """The estimator under test and a peer that feeds it and records what it publishes."""
+
+    def __init__(self, context, overrides=()):
+        params = [Parameter("use_tissue_state", value=True), *overrides]
+        self.node = FulcrumEstimatorNode(context=context, parameter_overrides=params)
+        self.peer = Node("peer", context=context)
+        profile = qos.profile_for(topics.ROLE_SENSOR, qos.LOCKSTEP_MODE)
+        js_type = message_class(topics.JOINT_STATE_TYPE)
+        self.js_pub = {a: self.peer.create_publisher(js_type, topics.joint_states(a), profile)
+                       for a in ARMS}
+        self.w_pub = {a: self.peer.create_publisher(message_class(topics.WRENCH_TYPE),
+                                                    topics.wrench(a), profile) for a in ARMS}
+        self.t_pub = {a: self.peer.create_publisher(js_type, topics.tissue_state(a), profile)
+                      for a in ARMS}
+        self.estimates, self.cases, self.raw_estimates, self.diagnostics = {}, {}, [], []
+        self.measurements = {a: {} for a in ARMS}
+        sub = self.peer.create_subscription
+        sub(message_class(topics.POSE_COVARIANCE_TYPE), topics.FULCRUM_ESTIMATE,
+            self._on_estimate, profile)
+        sub(js_type, topics.FULCRUM_CASE, lambda m: self.cases.__setitem__(
+            convert.stamp_from_msg(m.header.stamp), convert.fusion_case_from_msg(m)), profile)
+        for a in ARMS:
+            sub(message_class(topics.POINT_TYPE), topics.fulcrum_measurement(a),
+                lambda m, a=a: self.measurements[a].__setitem__(
+                    convert.stamp_from_msg(m.header.stamp), m), profile)
+        sub(message_class(topics.DIAGNOSTICS_TYPE), topics.DIAGNOSTICS,
+            lambda m: self.diagnostics.append(convert.diagnostics_from_msg(m)),
+            qos.profile_for(topics.ROLE_STATUS, qos.LOCKSTEP_MODE))
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.peer)
+        self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
+            *self.js_pub.values(), *self.w_pub.values(), *self.t_pub.values()))
+            and self.node.estimate_pub.get_subscription_count() > 0)
+        self.platform = load_platform()
+
+    def _on_estimate(self, msg):
+        self.raw_estimates.append(msg)
+        self.estimates[convert.stamp_from_msg(msg.header.stamp)] = msg
+
+    def spin_until(self, done, limit_s=10.0):
+        end = time.monotonic() + limit_s  # a guard against a hang, not a timing assertion
+        while not done() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        return done()
+
+    def sample(self, k, touching=(False, False), wrench=None, q=None):
+        """Publish sample k of both arms at their start pose: a 1 N lateral force at the true
+        fulcrum (an exact measurement), unless `wrench` / `q` (per arm, may hold NaN) say
+        otherwise; then wait for the node's estimate of that stamp."""
+        stamp = k * PERIOD_NS
+        F = self.platform.fulcrum_m
+        for i, a in enumerate(ARMS):
+            setup = self.platform.arms[topics.arm_name(a)]
+            qa = setup.q_start if q is None or q[i] is None else q[i]
+            js = convert.joint_state_to_msg(frames.joint_names(a), stamp=stamp)
+            js.position = [float(v) for v in (*qa, 0.0)]
+            self.js_pub[a].publish(js)
+            T = setup.model.sensor_pose(setup.q_start)
+            d = float(T[:3, 2] @ (F - T[:3, 3]))
+            w = np.concatenate([[1.0, 0.0, 0.0], d * np.cross(Z, [1.0, 0.0, 0.0])])
+            if wrench is not None and wrench[i] is not None:
+                w = wrench[i]
+            msg = convert.wrench_to_msg(np.zeros(6), frames.ft_sensor_frame(a), stamp)
+            f, m = msg.wrench.force, msg.wrench.torque
+            f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in w)
+            self.w_pub[a].publish(msg)
+            state = TissueState.TT if touching[i] else TissueState.NT
+            posteriors = np.eye(4)[state]
+            self.t_pub[a].publish(convert.tissue_state_to_msg(state, posteriors, stamp))
+        assert self.spin_until(lambda: stamp in self.estimates and stamp in self.cases), \
+            f"no estimate for sample {k}"
+        # measurements travel on their own topics: wait for the ones the case says exist
+        assert self.spin_until(lambda: all(stamp in self.measurements[a] for a, used in
+                                           zip(ARMS, self.cases[stamp].arms_used) if used))
+        return stamp
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.peer.destroy_node()
+
+
+def position(msg):
+    p = msg.pose.pose.position
+    return np.array([p.x, p.y, p.z])
+
+
+def test_the_case_follows_the_tissue_states_and_both_touching_holds_the_estimate_exactly(
+        ros_context):
+    rig = Rig(ros_context)
+    try:
+        pattern = [(False, False)] * 3 + [(True, False)] * 3 + [(True, True)] * 3 + \
+                  [(False, False)]
+        stamps = [rig.sample(k, t) for k, t in enumerate(pattern, start=1)]
+        cases = [rig.cases[s].case for s in stamps]
+        used = [rig.cases[s].arms_used for s in stamps]
+        print("\ncases:", [c.abbrev for c in cases])
+        assert cases == [FusionCase.FUSE_ALL] * 3 + [FusionCase.FUSE_FREE] * 3 + \
+            [FusionCase.HOLD] * 3 + [FusionCase.FUSE_ALL]
+        assert used == [(True, True)] * 3 + [(False, True)] * 3 + [(False, False)] * 3 + \
+            [(True, True)]
+        # a touching arm publishes no measurement; the free one does
+        assert [s in rig.measurements[1] for s in stamps] == [True] * 3 + [False] * 6 + [True]
+        assert [s in rig.measurements[2] for s in stamps] == [True] * 6 + [False] * 3 + [True]
+        before = rig.estimates[stamps[5]]
+        var = [rig.estimates[s].pose.covariance[0] for s in stamps[5:9]]
+        for s in stamps[6:9]:
+            assert (position(rig.estimates[s]) == position(before)).all()  # bit for bit
+        assert var[0] < var[1] < var[2] < var[3]  # predict only: the covariance grows by Q
+        error_mm = np.linalg.norm(position(before) - rig.platform.fulcrum_m) * 1e3
+        print(f"estimate after 6 exact samples: {error_mm:.2f} mm from F (prior 29.9 mm); held "
+              f"while both touch, variance {var[0]:.3g} -> {var[3]:.3g} m²")
+        assert error_mm < 2.0
+    finally:
+        rig.close()
+
+
+def test_non_finite_input_never_produces_a_non_finite_output(ros_context):
+    rig = Rig(ros_context)
+    try:
+        nan_w = np.array([np.nan, 0.0, 0.0, 0.0, 0.1, 0.0])
+        inf_w = np.full(6, np.inf)
+        q_nan = np.full(6, np.nan)
+        stamps = [rig.sample(1), rig.sample(2, wrench=(nan_w, None)),
+                  rig.sample(3, wrench=(inf_w, inf_w)), rig.sample(4, q=(q_nan, None)),
+                  rig.sample(5)]
+        assert len(rig.raw_estimates) == 5  # every sample answered once
+        for msg in rig.raw_estimates:
+            assert np.all(np.isfinite(position(msg))) and np.all(np.isfinite(msg.pose.covariance))
+        for a in ARMS:
+            for msg in rig.measurements[a].values():
+                assert np.all(np.isfinite([msg.point.x, msg.point.y, msg.point.z]))
+        assert rig.cases[stamps[1]].arms_used == (False, True)
+        assert rig.cases[stamps[2]].arms_used == (False, False)
+        assert rig.cases[stamps[3]].arms_used == (False, True)
+        assert rig.spin_until(lambda: any(e.level == DiagnosticLevel.WARN and "wrench" in
+                                          e.message for d in rig.diagnostics for e in d.entries))
+        print("\nrejected:", rig.node.rejected)
+        assert rig.node.rejected == {"arm1 wrench": 2, "arm2 wrench": 1, "arm1 joint_state": 1}
+    finally:
+        rig.close()
+
+
+def test_a_repeated_sample_is_answered_again_with_the_same_estimate(ros_context):
+    rig = Rig(ros_context)
+    try:
+        rig.sample(1)
+        stamp = rig.sample(2)
+        first = rig.estimates[stamp]
+        n = len(rig.raw_estimates)
+        rig.sample(2)  # the bridge re-sends sample 2
+        assert rig.spin_until(lambda: len(rig.raw_estimates) == n + 1)
+        again = rig.raw_estimates[-1]
+        assert (position(again) == position(first)).all()
+        assert list(again.pose.covariance) == list(first.pose.covariance)
+    finally:
+        rig.close()
+
+
+def test_kalman_disabled_publishes_each_arms_raw_measurement_and_their_mean(ros_context):
+    rig = Rig(ros_context, [Parameter("kalman", value=False)])
+    try:
+        stamp = rig.sample(1)
+        points = [convert.point_from_msg(rig.measurements[a][stamp]).vector for a in ARMS]
+        np.testing.assert_allclose(position(rig.estimates[stamp]), np.mean(points, axis=0),
+                                   atol=1e-12)
+        np.testing.assert_allclose(points, [rig.platform.fulcrum_m] * 2, atol=2e-4)
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize("overrides, match", [
+    ([Parameter("arm_count", value=3)], "parameter 'arm_count' = 3: config/platform.yaml has"),
+    ([Parameter("Q_m2", value=-1.0)], "parameter 'Q_m2'"),
+    ([Parameter("fulcrum_true_m", value=[0.4, 0.0])], "parameter 'fulcrum_true_m'"),
+    ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),
+])
+def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):
+    with pytest.raises(ConfigError, match=match):
+        FulcrumEstimatorNode(context=ros_context, parameter_overrides=overrides)
