@@ -1,0 +1,384 @@
+"""force_position_controller (one per arm, namespace /armN): the parallel force-position law of
+Fig. 5 / Fig. 6 (spas_control.force_position) on the graph. A thin adapter: messages in, FK and
+the shaft-point Jacobian from kinematics.ArmModel, one `ForcePositionController.step`, a joint
+velocity command out.
+
+Per sample t_k (docs/CONVENTIONS.md "The cycle protocol"):
+- inputs: `joint_states` (FK: T_world_sensor; J of the shaft point at d = zᵀ(p̂_F − p_sensor),
+  eq. (4)'s distance of the fulcrum estimate), `ft_sensor/wrench` (compensated, sensor frame),
+  `trajectory/reference` (PoseStamped in `fulcrum`: rotation = R_ref, the desired SENSOR
+  orientation; translation = insertion depth δ_ref along its z, trajectory.insertion_depth),
+  the fulcrum p̂_F and, with `use_tissue_state`, `tissue/state` (contact flag → ΔP_F frozen).
+- fulcrum p̂_F: `kalman: true` → `/fulcrum/estimate` (eqs. (6)-(7)); `kalman: false` (Table
+  III's "Kalman estimation disabled") → this arm's own latest `fulcrum/measurement` (eqs.
+  (3)-(4), published only when valid) with stamp ≤ t_k. Before any message: `fulcrum_prior_m`.
+- lockstep: the command of t_k is computed once joint_states, wrench and reference of t_k are
+  in, plus `/fulcrum/estimate`(t_k) when `wait_for_estimate`, plus tissue/state(t_k) with
+  `use_tissue_state`. With `kalman: false` the estimate only says "the estimator is done with
+  t_k" (spas_control/nodes/fulcrum_estimator.py, the rule both nodes follow): the controller
+  also waits for `/fulcrum/case`(t_k) and, when it marks this arm used, for the arm's
+  measurement(t_k), so the pivot of every sample is the same in every run. A repeated stamp
+  (the bridge re-sends an unanswered sample) is answered again with the same command, never
+  recomputed, so the force loop never integrates a sample twice.
+- realtime: computed on each wrench arrival with the latest of the others; if the joint state
+  is more than `stale_cycles` cycles older than the wrench, or (checked on every /clock) the
+  newest wrench is more than `stale_cycles` cycles older than the clock, the command is an
+  explicit zero stamped with that sample.
+- feed-forward (ω_ref, δ̇_ref): the trajectory generator publishes poses only (no standard
+  stamped type carries a pose and its velocity), so the rates are the backward finite
+  difference of the references of t_k and t_{k-1}: ω_ref = log(R_ref,k·R_ref,k-1ᵀ)/Δt,
+  δ̇_ref = (δ_k − δ_k-1)/Δt (zero when the previous reference is missing or Δt is not one
+  to two cycles). `feed_forward: false` turns it off.
+- any non-finite or malformed input of the sample (it cannot be converted), or an invalid
+  law output (`valid` False), gives a zero command with the sample's stamp and a WARN on
+  /diagnostics naming the input; joint velocity limits θ̇max are the URDF's (ArmModel.qdot_max).
+- /diagnostics: one entry per arm, `armN/force_position_controller`, every
+  `diagnostics_period_s` of simulated time and at the start and end of each burst of zero
+  commands: e_p, e_ω, insertion error, ΔP_F, |F_lat|, fuzzy gain, velocity scale, counts.
+
+Parameters (validated before the first sample; a bad value exits with code 2): `arm`, `mode`,
+`control_period_s`, `wait_for_estimate`, `use_tissue_state`, `kalman`, `fulcrum_prior_m`,
+`stale_cycles`, `diagnostics_period_s`, and every field of force_position.ControllerParams
+under its own name (PARAMETER_SPEC: `K_J`, `force_feedback` = Table III's switch, ...).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+from rclpy.node import Node
+
+from spas_control.force_position import (
+    PARAMETER_SPEC,
+    ControllerParams,
+    ForcePositionController,
+    rotation_log,
+)
+from spas_control.geometry import axis_point_distance
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.trajectory import insertion_depth
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.enums import DiagnosticLevel
+from spas_msgs_py.msg_types import message_class
+
+#: The paper's fulcrum F (config/platform.yaml), the prior when none is given.
+PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
+BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
+
+PARAMS = (
+    ParamSpec("arm", 1, "1-based index of the arm this controller drives (namespace /armN)",
+              min=1, max=64),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "lockstep (answer each sample once all its inputs are "
+              "in) or realtime (compute on wrench arrival with the latest of the others)",
+              choices=qos.MODES),
+    ParamSpec("control_period_s", 0.015, "control cycle dt, s (the bridge's)", min=0.0005,
+              max=0.1),
+    ParamSpec("wait_for_estimate", True, "lockstep: wait for /fulcrum/estimate of each sample "
+              "(false: no estimator in the graph, use the latest or the prior)"),
+    ParamSpec("use_tissue_state", False, "wait for tissue/state of each sample and freeze the "
+              "force loop while it says touching (false: no detector, tip free)"),
+    ParamSpec("kalman", True, "pivot about /fulcrum/estimate (Kalman fusion, eqs. 6-7); false: "
+              "about this arm's latest fulcrum/measurement (eqs. 3-4), Table III"),
+    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "fulcrum estimate [x, y, z] before any "
+              "message, m, world"),
+    ParamSpec("stale_cycles", 3, "realtime: sensor input older than this many cycles gives a "
+              "zero command", min=1, max=1000),
+    ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
+              min=0.001, max=3600.0),
+    *(ParamSpec(s.name, s.default, f"{s.description} [{s.unit}]" if s.unit else s.description,
+                min=s.min, max=s.max) for s in PARAMETER_SPEC),
+)
+_LAW_NAMES = tuple(s.name for s in PARAMETER_SPEC)
+
+
+class _Invalid:
+    """An input of a sample that could not be read (non-finite, malformed)."""
+
+    def __init__(self, name: str, reason: str):
+        self.name, self.reason = name, reason
+
+
+class ForcePositionControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("force_position_controller", **kwargs)
+        p = declare_all(self, PARAMS)
+        try:
+            law = ControllerParams.from_mapping({k: p[k] for k in _LAW_NAMES})
+        except ValueError as exc:
+            raise ConfigError(f"parameter {exc}") from exc
+        prior = np.asarray(p["fulcrum_prior_m"], dtype=float)
+        if prior.shape != (3,) or not np.isfinite(prior).all():
+            raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] finite in m, "
+                              f"got {p['fulcrum_prior_m']}")
+        from spas_sim.platform import load_platform
+
+        platform = load_platform()
+        self.arm = p["arm"]
+        name = topics.arm_name(self.arm)
+        if name not in platform.arms:
+            raise ConfigError(f"parameter 'arm' = {self.arm}: config/platform.yaml has only "
+                              f"{list(platform.arms)}")
+        setup = platform.arms[name]
+        self.model, self.L_tip_m = setup.model, setup.instrument.tip_distance_m
+        self.law = ForcePositionController(law, self.model.qdot_max)
+        self.mode, self.kalman = p["mode"], p["kalman"]
+        self.dt_s = p["control_period_s"]
+        self.period_ns = int(round(self.dt_s * 1e9))
+        self.stale_ns = p["stale_cycles"] * self.period_ns
+        self.diag_period_ns = int(round(p["diagnostics_period_s"] * 1e9))
+        self.joint_names = frames.arm_joint_names(self.arm)
+        self.required = ["joint_states", "wrench", "reference"]
+        if p["wait_for_estimate"]:
+            self.required += ["estimate"] if self.kalman else ["estimate", "case"]
+        if p["use_tissue_state"]:
+            self.required.append("tissue")
+        self.p_F_hat = prior
+        self.fulcrum_source = "prior"
+        self.samples: OrderedDict[int, dict] = OrderedDict()  # stamp -> {input: value}
+        self.answers: OrderedDict[int, object] = OrderedDict()  # stamp -> command sent
+        self.references: OrderedDict[int, object] = OrderedDict()  # stamp -> (R, δ)
+        self.estimates: OrderedDict[int, np.ndarray] = OrderedDict()  # stamp -> p̂_F (m)
+        self.measurements: OrderedDict[int, np.ndarray] = OrderedDict()  # kalman off
+        self.latest: dict = {}  # realtime: input -> (stamp, value)
+        self.counts = dict(cycles=0, zero=0, invalid=0, stale=0, limited=0)
+        self.last_out = None
+        self.burst_reason = ""
+        self.next_diag_ns = 0
+        self.clock_zero_ns = -1  # realtime: stamp of the last watchdog zero
+
+        sensor = qos.profile_for(topics.ROLE_SENSOR, self.mode)
+        self.cmd_pub = self.create_publisher(message_class(topics.JOINT_STATE_TYPE),
+                                             topics.JOINT_COMMAND,
+                                             qos.profile_for(topics.ROLE_COMMAND, self.mode))
+        self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
+                                              topics.DIAGNOSTICS,
+                                              qos.profile_for(topics.ROLE_STATUS, self.mode))
+
+        def sub(type_name, topic, input_name):
+            self.create_subscription(message_class(type_name), topic,
+                                     lambda m: self.on_input(input_name, m), sensor)
+
+        sub(topics.JOINT_STATE_TYPE, topics.JOINT_STATES, "joint_states")
+        sub(topics.WRENCH_TYPE, topics.WRENCH, "wrench")
+        sub(topics.POSE_TYPE, topics.TRAJECTORY_REFERENCE, "reference")
+        sub(topics.POSE_COVARIANCE_TYPE, topics.FULCRUM_ESTIMATE, "estimate")
+        if not self.kalman:
+            sub(topics.POINT_TYPE, topics.FULCRUM_MEASUREMENT, "measurement")
+            sub(topics.JOINT_STATE_TYPE, topics.FULCRUM_CASE, "case")
+        if p["use_tissue_state"]:
+            sub(topics.JOINT_STATE_TYPE, topics.TISSUE_STATE, "tissue")
+        if self.mode == qos.REALTIME_MODE:
+            self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK,
+                                     self.on_clock, sensor)
+        self.get_logger().info(
+            f"arm {self.arm}, {self.mode}: fulcrum from "
+            f"{'/fulcrum/estimate' if self.kalman else topics.fulcrum_measurement(self.arm)} "
+            f"(prior {prior.round(4).tolist()} m), waits for {self.required}, K_J {law.K_J:g} "
+            f"1/s, force feedback {'on' if law.force_feedback else 'off'}, qdot_max "
+            f"{self.model.qdot_max.round(3).tolist()} rad/s")
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _read(self, name: str, msg):
+        """(stamp_ns, value) of a message; value is _Invalid when it cannot be used."""
+        try:
+            stamp = convert.stamp_from_msg(msg.header.stamp, f"{name}.header.stamp")
+        except ValueError:
+            return None, None
+        try:
+            if name == "joint_states":
+                js = convert.joint_state_from_msg(msg)
+                return stamp, js.position[[js.names.index(n) for n in self.joint_names]]
+            if name == "wrench":
+                return stamp, convert.wrench_from_msg(msg).wrench
+            if name == "reference":
+                T = convert.pose_stamped_from_msg(msg).pose
+                return stamp, (T[:3, :3], insertion_depth(T, "reference"))
+            if name == "estimate":
+                return stamp, convert.pose_with_covariance_from_msg(msg).mean
+            if name == "measurement":
+                return stamp, convert.point_from_msg(msg).vector
+            if name == "case":
+                used = convert.fusion_case_from_msg(msg).arms_used
+                return stamp, self.arm <= len(used) and used[self.arm - 1]
+            return stamp, convert.tissue_state_from_msg(msg).contact
+        except ValueError as exc:
+            return stamp, _Invalid(name, str(exc))
+
+    def on_input(self, name: str, msg) -> None:
+        stamp, value = self._read(name, msg)
+        if stamp is None:
+            return self.note_bad(name, "unreadable header stamp")
+        if not isinstance(value, _Invalid):
+            if name == "reference":
+                _put(self.references, stamp, value, self.period_ns)
+            elif name == "estimate":
+                _put(self.estimates, stamp, value, self.period_ns)
+            elif name == "measurement":
+                _put(self.measurements, stamp, value, self.period_ns)
+        if name == "measurement":  # read when the sample is computed; may complete one
+            if stamp in self.samples and self.mode == qos.LOCKSTEP_MODE:
+                self.try_answer(stamp)
+            return None
+        if self.mode == qos.REALTIME_MODE:
+            self.latest[name] = (stamp, value)
+            if name == "wrench":
+                self.realtime_cycle(stamp)
+            return None
+        if stamp in self.answers:  # a re-sent sample: answer again, never recompute
+            if name == "wrench":
+                self.cmd_pub.publish(self.answers[stamp])
+            return None
+        if self.answers and stamp < next(reversed(self.answers)):
+            return None  # older than the last answer: nothing asks for it any more
+        self.samples.setdefault(stamp, {})[name] = value
+        _prune(self.samples, self.period_ns)
+        self.try_answer(stamp)
+
+    def try_answer(self, stamp: int) -> None:
+        """Lockstep: answer sample `stamp` if everything it waits for is in."""
+        slots = self.samples.get(stamp, {})
+        if not all(k in slots for k in self.required):
+            return
+        if slots.get("case") is True and stamp not in self.measurements:
+            return  # the estimator published this arm's measurement(t_k): wait for it
+        del self.samples[stamp]
+        self.answer(stamp, slots)
+
+    def on_clock(self, msg) -> None:
+        """Realtime watchdog: no wrench for more than `stale_cycles` cycles → zero command,
+        stamped with the clock (a later wrench of that stamp may still be answered)."""
+        try:
+            now = convert.clock_from_msg(msg)
+        except ValueError:
+            return
+        wrench = self.latest.get("wrench")
+        if (wrench is None or now - wrench[0] > self.stale_ns) and now > self.clock_zero_ns:
+            self.clock_zero_ns = now
+            age = "none yet" if wrench is None else f"{(now - wrench[0]) / 1e6:.0f} ms old"
+            self.zero(now, "stale", f"wrench {age} at t = {now / 1e9:.3f} s", remember=False)
+
+    # -- cycles ---------------------------------------------------------------------------
+    def realtime_cycle(self, stamp: int) -> None:
+        if self.answers and stamp <= next(reversed(self.answers)):
+            return  # repeated or late sample: already answered
+        slots = {k: v for k, (s, v) in self.latest.items() if k != "joint_states"}
+        js = self.latest.get("joint_states")
+        if js is None or stamp - js[0] > self.stale_ns:
+            age = "none" if js is None else f"{(stamp - js[0]) / 1e6:.0f} ms older than wrench"
+            return self.zero(stamp, "stale", f"joint_states {age}")
+        slots["joint_states"] = js[1]
+        if "reference" not in slots:
+            return self.zero(stamp, "invalid", "no trajectory/reference yet")
+        self.answer(stamp, slots)
+
+    def answer(self, stamp: int, slots: dict) -> None:
+        bad = next((v for v in slots.values() if isinstance(v, _Invalid)), None)
+        if bad is not None:
+            return self.zero(stamp, "invalid", f"{bad.name}: {bad.reason}")
+        self.update_fulcrum(stamp)
+        q = slots["joint_states"]
+        R_ref, delta_ref = slots["reference"]
+        T_sensor = self.model.sensor_pose(q)
+        d_HF = axis_point_distance(T_sensor, self.p_F_hat)[1]
+        omega_ref, delta_dot_ref = self.reference_rates(stamp, R_ref, delta_ref)
+        out = self.law.step(T_sensor, self.model.shaft_point_jacobian(q, d_HF), d_HF,
+                            self.p_F_hat, R_ref, delta_ref, self.L_tip_m, slots["wrench"],
+                            bool(slots.get("tissue", False)), self.dt_s, omega_ref,
+                            delta_dot_ref)
+        if not out.valid:
+            return self.zero(stamp, "invalid", f"controller input {out.invalid_input} "
+                                               "not finite")
+        self.last_out = out
+        self.counts["cycles"] += 1
+        self.counts["limited"] += out.velocity_limited
+        self.send(stamp, out.qdot_rad_s)
+        if self.burst_reason:
+            self.get_logger().info(f"commanding again after: {self.burst_reason}")
+            self.burst_reason = ""
+            self.report(stamp, DiagnosticLevel.OK, "recovered")
+        elif stamp >= self.next_diag_ns:
+            self.report(stamp, DiagnosticLevel.OK, "ok")
+
+    def update_fulcrum(self, stamp: int) -> None:
+        """p̂_F for sample `stamp`: the newest estimate (kalman) or this arm's measurement
+        (kalman off) stamped at or before it; unchanged (the prior at first) if none."""
+        source = self.estimates if self.kalman else self.measurements
+        stamps = [s for s in source if s <= stamp]
+        if stamps:
+            self.p_F_hat = source[max(stamps)]
+            self.fulcrum_source = "estimate" if self.kalman else "measurement"
+
+    def reference_rates(self, stamp: int, R_ref, delta_ref):
+        """Backward difference of the references of t_k and t_k-1 (module docstring)."""
+        before = [s for s in self.references if s < stamp]
+        if not before or not 0 < stamp - max(before) <= 2 * self.period_ns:
+            return None, 0.0
+        R_prev, delta_prev = self.references[max(before)]
+        dt = (stamp - max(before)) / 1e9
+        return rotation_log(R_ref @ R_prev.T) / dt, (delta_ref - delta_prev) / dt
+
+    # -- outputs --------------------------------------------------------------------------
+    def send(self, stamp: int, qdot, remember: bool = True) -> None:
+        msg = convert.joint_state_to_msg(self.joint_names, velocity=qdot, stamp=stamp)
+        if remember:  # the answer to sample `stamp`, re-sent if the sample is re-sent
+            self.answers[stamp] = msg
+            _prune(self.answers, self.period_ns)
+        self.cmd_pub.publish(msg)
+
+    def zero(self, stamp: int, kind: str, reason: str, remember: bool = True) -> None:
+        """An explicit zero command for sample `stamp`; logged and reported once per burst."""
+        self.counts["zero"] += 1
+        self.counts[kind] += 1
+        self.send(stamp, np.zeros(len(self.joint_names)), remember)
+        if not self.burst_reason:
+            self.burst_reason = reason
+            self.get_logger().warning(f"zero command ({kind}): {reason} (the rest of this "
+                                      "burst is counted, not logged)")
+            self.report(stamp, DiagnosticLevel.WARN, f"zero command ({kind}): {reason}")
+
+    def note_bad(self, name: str, reason: str) -> None:
+        self.counts["invalid"] += 1
+        if not self.burst_reason:
+            self.burst_reason = f"{name}: {reason}"
+            self.get_logger().warning(f"dropped {name}: {reason}")
+
+    def report(self, stamp: int, level: DiagnosticLevel, message: str) -> None:
+        self.next_diag_ns = stamp + self.diag_period_ns
+        values = {k: str(v) for k, v in self.counts.items()}
+        values["fulcrum_source"] = self.fulcrum_source
+        values["p_F_hat_m"] = str(np.round(self.p_F_hat, 5).tolist())
+        out = self.last_out
+        if out is not None:
+            values.update(
+                e_p_mm=f"{1e3 * math.sqrt(float(out.e_p_m @ out.e_p_m)):.3f}",
+                e_omega_mrad=f"{1e3 * math.sqrt(float(out.e_omega_rad @ out.e_omega_rad)):.3f}",
+                insertion_error_mm=f"{1e3 * out.insertion_error_m:.3f}",
+                delta_P_F_mm=str(np.round(1e3 * out.delta_P_F_m, 3).tolist()),
+                F_lat_n=f"{out.F_lat_n:.4f}", gain_m_per_n_s=f"{out.gain_m_per_n_s:.5f}",
+                velocity_scale=f"{out.velocity_scale:.4f}", sigma_min=f"{out.sigma_min:.4f}",
+                damping_lambda=f"{out.damping_lambda:.5f}")
+        entry = convert.DiagnosticEntry(f"{topics.arm_name(self.arm)}/force_position_controller",
+                                        level, message, values, topics.arm_name(self.arm))
+        self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
+
+
+def _put(buffer: OrderedDict, stamp: int, value, period_ns: int) -> None:
+    buffer[stamp] = value
+    _prune(buffer, period_ns)
+
+
+def _prune(buffer: OrderedDict, period_ns: int) -> None:
+    """Drop entries older than the newest stamp by more than BUFFER_CYCLES cycles."""
+    newest = max(buffer)
+    for s in [s for s in buffer if s < newest - BUFFER_CYCLES * period_ns]:
+        del buffer[s]
+
+
+def main(args=None) -> int:
+    return run_node(ForcePositionControllerNode, args, name="force_position_controller")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
