@@ -1,0 +1,141 @@
+"""experiment: runs a scenario's plan on simulated time (issue 4 item 4) — the timed goals and
+gripper commands of `actions`, the `scenario.motion` rotation of every arm about the fulcrum —
+and ends the run after `scenario.duration`. The sequencing is spas_control.experiment_plan's
+(pure, unit-tested); this node only turns stamps and references into its calls and its
+results into messages.
+
+In: `/clock` (simulated time, from sim_bridge; the node keys everything to these stamps, not to
+a timer, so a lockstep run fires every action on the same sample every time) and each arm's
+`/armN/trajectory/reference` (the pose a goal is relative to). Out: `/armN/trajectory/goal`
+(convert.trajectory_to_msg: tip poses in the `fulcrum` frame, time_from_start, header stamp =
+the reference sample it was computed from, i.e. its start) and `/armN/gripper/command`.
+
+End: at the first /clock ≥ the duration it logs "scenario complete" with what was sent and
+reached, shuts down its context and the executable exits 0 (the launcher's "scenario
+completed"). A plan file that does not parse exits 2 before the first sample.
+
+Parameters: `plan_file` (str, required: the scenario YAML with every override applied, as the
+launcher writes it; relative: under the package's config/), `arms` (int: arms 1..N), `mode`
+(QoS), `duration_s` (float, 0: scenario.duration; > 0 ends the run then, dropping later
+actions), `goal_grace_s` (how long after a goal's end its reference may still arrive before it
+is reported not reached). `use_sim_time` should be true (log stamps); timing uses /clock.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rclpy.node import Node
+
+from spas_control.experiment_plan import PlanRunner, load_plan
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+
+PARAMS = (
+    ParamSpec("plan_file", "", "scenario YAML (scenario.duration, scenario.motion, actions) with "
+              "the overrides applied; relative: under the package config/"),
+    ParamSpec("arms", 2, "number of arms of the run (1..N)", min=1, max=64),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the streams: lockstep (reliable) or realtime "
+              "(best effort)", choices=qos.MODES),
+    ParamSpec("duration_s", 0.0, "end the run after this simulated time, s (0: "
+              "scenario.duration of the plan file)", min=0.0),
+    ParamSpec("goal_grace_s", 0.5, "time after a goal's end to wait for its reference before "
+              "reporting it not reached, s", min=0.0, max=60.0),
+)
+
+
+class Experiment(Node):
+    def __init__(self, **kwargs):
+        super().__init__("experiment", **kwargs)
+        p = declare_all(self, PARAMS)
+        if not p["plan_file"]:
+            raise ConfigError("parameter 'plan_file': required (the scenario YAML to run)")
+        path = Path(p["plan_file"]).expanduser()
+        path = path if path.is_absolute() else config_path(p["plan_file"])
+        arms = tuple(range(1, p["arms"] + 1))
+        try:
+            plan = load_plan(path, arms)
+        except ValueError as exc:
+            raise ConfigError(f"parameter 'plan_file': {exc}") from exc
+        if p["duration_s"] > 0.0:
+            shorter = plan.with_duration(p["duration_s"])
+            if plan.dropped_by(shorter):
+                self.get_logger().warning(
+                    f"duration_s = {p['duration_s']:g} s: {plan.dropped_by(shorter)} action(s) "
+                    f"at or after it are not run")
+            plan = shorter
+        self.runner = PlanRunner(plan, grace_s=p["goal_grace_s"])
+        self.done = False
+        sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
+        command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
+        self.goal_pub = {a: self.create_publisher(message_class(topics.TRAJECTORY_TYPE),
+                                                  topics.trajectory_goal(a), command)
+                         for a in arms}
+        self.gripper_pub = {a: self.create_publisher(message_class(topics.FLOAT64_TYPE),
+                                                     topics.gripper_command(a), command)
+                            for a in arms}
+        for a in arms:
+            self.create_subscription(message_class(topics.POSE_TYPE),
+                                     topics.trajectory_reference(a),
+                                     lambda m, a=a: self.on_reference(a, m), sensor)
+        self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK, self.on_clock,
+                                 sensor)
+        self.get_logger().info(f"plan {path}: {plan.summary()}")
+
+    def on_reference(self, arm: int, msg) -> None:
+        if self.done:
+            return
+        try:
+            ref = convert.pose_stamped_from_msg(msg)
+            goals, reports = self.runner.on_reference(arm, ref.stamp_ns, ref.pose)
+        except ValueError as exc:
+            self.get_logger().error(f"arm{arm}: unusable reference, goals held: {exc}")
+            return
+        for g in goals:
+            self.goal_pub[arm].publish(convert.trajectory_to_msg(
+                g.points, frames.tip_frame(arm), frames.FULCRUM, g.stamp_ns))
+            self.get_logger().info(
+                f"t = {g.stamp_ns / 1e9:.3f} s: arm{arm} goal {g.action.name}, "
+                f"{len(g.points)} point(s), ends at "
+                f"{(g.stamp_ns + g.action.duration_ns) / 1e9:.3f} s")
+        for r in reports:
+            log = self.get_logger().info if r.outcome == "reached" else self.get_logger().warning
+            log(f"t = {r.stamp_ns / 1e9:.3f} s: arm{arm} goal {r.action.name} {r.outcome} "
+                f"(reference off by {r.rotation_error_rad:.2e} rad, {r.position_error_m:.2e} m)")
+
+    def on_clock(self, msg) -> None:
+        if self.done:
+            return
+        try:
+            now = convert.clock_from_msg(msg)
+        except ValueError:
+            return
+        for c in self.runner.on_clock(now):
+            self.gripper_pub[c.arm].publish(convert.gripper_command_to_msg(c.closure))
+            self.get_logger().info(f"t = {now / 1e9:.3f} s: arm{c.arm} gripper {c.closure:g} "
+                                   f"({c.action.name})")
+        if self.runner.finished(now):
+            self.finish(now)
+
+    def finish(self, now: int) -> None:
+        self.done = True
+        r = self.runner
+        reached = sum(rep.outcome == "reached" for rep in r.reports)
+        missed = [a.name for a in r.pending()] + [f"{a.name} (arm{a.arm}, open)"
+                                                  for a in r.open_goals()]
+        if missed or reached < len(r.reports):
+            self.get_logger().warning(f"not completed: {missed or 'goals not reached'}")
+        self.get_logger().info(
+            f"scenario complete at t = {now / 1e9:.3f} s: {r.goals_sent} goal(s) sent, "
+            f"{reached} reached, {r.gripper_sent} gripper command(s)")
+        self.context.try_shutdown()
+
+
+def main(args=None) -> int:
+    return run_node(Experiment, args, name="experiment")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
