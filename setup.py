@@ -16,6 +16,7 @@ NODES = {
     "force_position_controller": "spas_control.nodes.force_position_controller:main",
     "experiment": "spas_control.nodes.experiment:main",
     "recorder": "spas_control.nodes.recorder:main",
+    "tissue_detector": "spas_control.nodes.tissue_detector:main",
 }
 TOOLS = {
     "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",
@@ -23,6 +24,7 @@ TOOLS = {
     "spas-launch": "spas_control.launch.cli:main",
     "spas-analyze": "spas_control.tools.analyze:main",
     "spas-topic": "spas_control.tools.topic:main",
+    "spas-train-hmm": "spas_control.tools.train_hmm:main",
 }
 
 

@@ -1,0 +1,233 @@
+"""tissue_detector (one per arm, namespace /armN): the interaction-with-tissue detector of section
+III — each sample's Table II observation (spas_control.tissue_features) decoded by the circular
+HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_hmm.WindowedViterbi).
+
+Subscribes `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`; publishes
+`tissue/observation` and `tissue/state` (posteriors, decoded state, contact flag ⇔ S3), both
+stamped with the sample's t_k, once it has wrench(t_k) and joint_states(t_k) (docs/CONVENTIONS.md,
+"The cycle protocol"). Samples are decoded in stamp order: a sample whose pair completes after a
+newer one was decoded is dropped; a repeated stamp is answered again with the same two messages
+(re-published when its wrench comes again) and never pushed twice. The gripper state of a sample
+is the latest `gripper/command` received when the sample is decoded (open until the first).
+Non-finite or malformed input is rejected and counted, logged once per burst, on `/diagnostics`.
+
+Parameters (validated before the first sample; a bad value or model file exits with code 2):
+- `arm` (int >= 1): which arm (kinematic model from config/platform.yaml, joint names).
+- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
+- `model_file` (str): the λ = (A, B, π) YAML written by spas-train-hmm; relative → under the
+  package's config/ (default `tissue_hmm.yaml`, the shipped model). Missing, malformed or wrong
+  shape → one message naming the file and the field, exit 2.
+- `window` (int, n of eq. (5)): previous observations in the Viterbi window.
+- `prior` ("pi" | "filtered"): the window's first-state prior (see WindowedViterbi).
+- `F_min_n`, `F_max_n`, `v_min_m_s`: the Table II thresholds. They must equal the ones stored
+  in the model file (within 1e-9), else the node REFUSES to start: B = P(symbol | state) was
+  estimated with the stored quantizer, and other thresholds would feed it symbols of another
+  meaning with no visible failure — the fulcrum estimator would gate on a silently degraded
+  detector. Other thresholds need a model trained with them (`spas-train-hmm --F-min-n ...`).
+- `tip_velocity` ("jacobian" | "difference"): how the tip velocity is obtained
+  (tissue_features); refused, like the thresholds, if the model's provenance names another.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from pathlib import Path
+
+from rclpy.node import Node
+
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
+from spas_control.tissue_hmm import DEFAULT_THRESHOLDS, CircularHMM, WindowedViterbi
+from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py.enums import DiagnosticLevel
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+from spas_sim.platform import load_platform
+
+BUFFER = 11
+"""Samples kept per input stream while waiting for the other half of a pair: the protocol's
+"drop entries older than the newest by > 10 cycles" at one sample per cycle."""
+
+PARAMS = (
+    ParamSpec("arm", 1, "1-based index of the arm this detector serves (namespace /armN)",
+              min=1, max=64),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the streams: lockstep (reliable) or realtime "
+              "(best effort)", choices=qos.MODES),
+    ParamSpec("model_file", "tissue_hmm.yaml", "circular HMM model YAML from spas-train-hmm "
+              "(relative: under the package config/)"),
+    ParamSpec("window", 10, "n of eq. (5): previous observations in the Viterbi window",
+              min=1, max=1000),
+    ParamSpec("prior", "pi", "first state of each window: pi (eq. 5 literally) or filtered "
+              "(forward-filtered from the observations that left the window)",
+              choices=("pi", "filtered")),
+    ParamSpec("F_min_n", DEFAULT_THRESHOLDS.F_min_n, "Table II F_min, N; must equal the "
+              "model's", min=0.0),
+    ParamSpec("F_max_n", DEFAULT_THRESHOLDS.F_max_n, "Table II F_max, N; must equal the "
+              "model's", min=0.0),
+    ParamSpec("v_min_m_s", DEFAULT_THRESHOLDS.v_min_m_s, "tip speed below which there is no "
+              "movement (Table II), m/s; must equal the model's", min=0.0),
+    ParamSpec("tip_velocity", "jacobian", "tip velocity from J_P(q)·qdot (jacobian) or the "
+              "finite difference of FK (difference); must match the model's training",
+              choices=VELOCITY_METHODS),
+)
+
+
+def resolve_model_file(value: str) -> Path:
+    """An absolute path as given; a relative one under the package's config/ directory."""
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else config_path(value)
+
+
+def load_model(p: dict) -> CircularHMM:
+    """The model file of the parameters, checked against them (ConfigError naming the field)."""
+    path = resolve_model_file(p["model_file"])
+    try:
+        model = CircularHMM.load(path)
+    except FileNotFoundError:
+        raise ConfigError(f"parameter 'model_file': tissue HMM model file not found: "
+                          f"{path}") from None
+    except ValueError as exc:
+        raise ConfigError(f"parameter 'model_file': {exc}") from None
+    stored = model.thresholds.to_dict()
+    for name in ("F_min_n", "F_max_n", "v_min_m_s"):
+        if not math.isclose(p[name], stored[name], rel_tol=1e-9, abs_tol=1e-12):
+            raise ConfigError(
+                f"parameter '{name}' = {p[name]} differs from the model file {path} (field "
+                f"'quantizer.{name}' = {stored[name]}): the model was trained with its "
+                f"thresholds; set the parameter to {stored[name]} or retrain with "
+                f"spas-train-hmm")
+    trained = (model.provenance.get("features") or {}).get("tip_velocity")
+    if trained is not None and trained != p["tip_velocity"]:
+        raise ConfigError(f"parameter 'tip_velocity' = {p['tip_velocity']!r} differs from the "
+                          f"model file {path} (field 'provenance.features.tip_velocity' = "
+                          f"{trained!r})")
+    return model
+
+
+class TissueDetector(Node):
+    def __init__(self, **kwargs):
+        super().__init__("tissue_detector", **kwargs)
+        p = declare_all(self, PARAMS)
+        self.model = load_model(p)
+        self.path = resolve_model_file(p["model_file"])
+        arms = load_platform().arms
+        if topics.arm_name(p["arm"]) not in arms:
+            raise ConfigError(f"parameter 'arm' = {p['arm']}: config/platform.yaml has only "
+                              f"{list(arms)}")
+        self.features = OnlineTableIIInputs(arms[topics.arm_name(p["arm"])].model,
+                                            p["tip_velocity"])
+        self.decoder = WindowedViterbi(self.model, p["window"], p["prior"])
+        self.joint_names = frames.arm_joint_names(p["arm"])
+        self.frame_id = frames.ft_sensor_frame(p["arm"])
+        self.joints: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (q, qd)
+        self.wrenches: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (w, header stamp)
+        self.closure = 0.0  # latest gripper command, 0 open … 1 closed
+        self.last_stamp_ns = -1
+        self.last_out = None  # (observation msg, state msg) of last_stamp_ns
+        self.decoded = 0
+        self.rejected: dict[str, int] = {}
+        self.burst = 0
+        sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
+        command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
+        status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
+        js_type = message_class(topics.JOINT_STATE_TYPE)
+        self.obs_pub = self.create_publisher(js_type, topics.TISSUE_OBSERVATION, sensor)
+        self.state_pub = self.create_publisher(js_type, topics.TISSUE_STATE, sensor)
+        self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
+                                              topics.DIAGNOSTICS, status)
+        self.create_subscription(js_type, topics.JOINT_STATES, self.on_joint_state, sensor)
+        self.create_subscription(message_class(topics.WRENCH_TYPE), topics.WRENCH,
+                                 self.on_wrench, sensor)
+        self.create_subscription(message_class(topics.FLOAT64_TYPE), topics.GRIPPER_COMMAND,
+                                 self.on_gripper, command)
+        t = self.model.thresholds
+        self.get_logger().info(
+            f"arm {p['arm']}: model {self.path} (window n = {p['window']}, prior "
+            f"{p['prior']}, F_min {t.F_min_n} N, F_max {t.F_max_n} N, v_min {t.v_min_m_s} m/s, "
+            f"tip velocity {p['tip_velocity']})")
+
+    def on_gripper(self, msg) -> None:
+        try:
+            self.closure = convert.gripper_command_from_msg(msg)
+        except ValueError as exc:
+            self.reject("gripper_command", exc)
+
+    def on_joint_state(self, msg) -> None:
+        try:
+            js = convert.joint_state_from_msg(msg)
+            index = [js.names.index(n) for n in self.joint_names]
+        except ValueError as exc:
+            return self.reject("joint_state", exc)
+        self.store(self.joints, js.stamp_ns, (js.position[index], js.velocity[index]))
+
+    def on_wrench(self, msg) -> None:
+        try:
+            w = convert.wrench_from_msg(msg)
+        except ValueError as exc:
+            return self.reject("wrench", exc)
+        if w.frame_id != self.frame_id:
+            return self.reject("frame", f"frame_id {w.frame_id!r}, expected {self.frame_id!r}")
+        if w.stamp_ns == self.last_stamp_ns and self.last_out is not None:
+            return self.publish(*self.last_out)  # the re-sent sample: answer again
+        self.store(self.wrenches, w.stamp_ns, (w.wrench, msg.header.stamp))
+
+    def store(self, buffer: OrderedDict, stamp_ns: int, value) -> None:
+        if stamp_ns <= self.last_stamp_ns:
+            return None  # decoded already, or older than the last decoded sample
+        buffer[stamp_ns] = value
+        while len(buffer) > BUFFER:
+            buffer.popitem(last=False)
+        if stamp_ns in self.joints and stamp_ns in self.wrenches:
+            self.decode(stamp_ns)
+
+    def decode(self, stamp_ns: int) -> None:
+        q, qd = self.joints[stamp_ns]
+        wrench, stamp = self.wrenches[stamp_ns]
+        for buffer in (self.joints, self.wrenches):
+            while buffer and next(iter(buffer)) <= stamp_ns:
+                buffer.popitem(last=False)
+        try:
+            inputs = self.features.update(stamp_ns, q, qd, wrench, self.closure)
+            symbol = inputs.symbol(self.model.thresholds)
+            state = self.decoder.push(symbol)
+            out = (convert.tissue_observation_to_msg(symbol, stamp),
+                   convert.tissue_state_to_msg(state, self.decoder.posteriors.copy(), stamp))
+        except ValueError as exc:
+            return self.reject("sample", exc)
+        self.last_stamp_ns, self.last_out = stamp_ns, out
+        self.decoded += 1
+        self.publish(*out)
+        if self.burst:
+            self.get_logger().info(f"accepting input again after {self.burst} rejected")
+            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs", stamp)
+            self.burst = 0
+
+    def publish(self, observation_msg, state_msg) -> None:
+        self.obs_pub.publish(observation_msg)
+        self.state_pub.publish(state_msg)
+
+    def reject(self, cause: str, reason) -> None:
+        """Count a rejected input; log and report only the first of a burst."""
+        self.rejected[cause] = self.rejected.get(cause, 0) + 1
+        self.burst += 1
+        if self.burst == 1:
+            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
+                                      f"burst are counted, not logged)")
+            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
+                        self.get_clock().now())
+
+    def report(self, level, message: str, stamp) -> None:
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
+        values.update(burst=str(self.burst), decoded=str(self.decoded))
+        entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/tissue_detector",
+                                        level, message, values, self.frame_id)
+        self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
+
+
+def main(args=None) -> int:
+    return run_node(TissueDetector, args, name="tissue_detector")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
