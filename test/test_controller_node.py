@@ -143,7 +143,7 @@ def test_a_large_reference_error_is_commanded_at_the_urdf_velocity_limits(ros_co
             assert cmd.stamp_ns == stamp and cmd.names == frames.arm_joint_names(1)
             ratios.append(np.abs(cmd.velocity) / qdot_max)
         print(f"\nqdot_max (URDF) {qdot_max.tolist()} rad/s; max |qdot_i|/qdot_max_i for 0.8 rad "
-              f"about x, -0.8 about y, 0.3 about z: {[round(r.max(), 12) for r in ratios]}")
+              f"about x, -0.8 about y, 0.3 about z: {[round(float(r.max()), 12) for r in ratios]}")
         for r in ratios:
             assert r.max() <= 1.0 + 1e-12  # never beyond a limit
             assert r.max() == pytest.approx(1.0, abs=1e-12)  # the binding joint is at it
