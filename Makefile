@@ -7,7 +7,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spas-installed
 
-.PHONY: venv test lint unit demo clean-venv
+.PHONY: venv test lint unit demo clean-venv bench
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,9 @@ demo:
 	@echo "make demo: not built yet. It will run the paper's control experiment (exp4) once the"
 	@echo "closed loop (issue 4) and the launcher (issue 6) exist. Until then: make test."
 	@exit 2
+
+bench: $(STAMP)
+	$(PY) -m bench.run $(BENCH_ARGS)
 
 clean-venv:
 	rm -rf $(VENV)
