@@ -1,0 +1,22 @@
+"""The launcher: scenario files, per-node parameters, process supervision and the composed run.
+
+- `scenario`: load a scenario YAML (config/experiments/*.yaml), apply `--set key=value`
+  overrides, validate everything, and produce each node's parameters (the one table that maps
+  scenario keys to node parameters lives there).
+- `supervisor`: every node as its own process, as `ros2 launch` would run them.
+- `compose`: every node in one process on the EventsExecutor; `run_scenario()` is the Python API.
+- `cli`: `spas-launch`.
+
+Importing this package does not import rclpy (the scenario layer is usable without ROS).
+"""
+
+from spas_control.launch.scenario import Scenario, ScenarioError, load_scenario, parse_set
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_set", "run_scenario"]
+
+
+def run_scenario(*args, **kwargs):
+    """`spas_control.launch.compose.run_scenario` (imported on use: it needs rclpy)."""
+    from spas_control.launch.compose import run_scenario as run
+
+    return run(*args, **kwargs)

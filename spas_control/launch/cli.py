@@ -1,0 +1,128 @@
+"""`spas-launch`: run a scenario on the spas graph, each node its own process (or composed).
+
+The launcher reads the scenario (a name in config/experiments/ or a path), applies `--set`,
+validates everything (exit 2, naming the key, before any process starts), writes the run
+directory (scenario.yaml, params/<node>.yaml, logs/<node>.log) and runs the nodes of DESIGN.md's
+table: spas_control.launch.supervisor (processes) or spas_control.launch.compose (one process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from spas_control.launch.scenario import (
+    EXIT_CONFIG,
+    KIND,
+    ScenarioError,
+    load_scenario,
+    node_available,
+    parse_set,
+)
+
+EPILOG = """\
+scenario keys (DESIGN.md "Experiments"; any dotted key of the file works with --set):
+  scenario.fulcrum=[x,y,z]      true fulcrum, m, world (the start poses move with it)
+  scenario.abdomen_stiffness=K  K_a, N/m            scenario.seed=N   noise seed
+  scenario.motion={axis: [0,1,0], angle: 0.5236, duration: 1.5, start: 0.5}
+  scenario.breathing={amplitude: 0.005, frequency: 0.25}   (m, Hz)
+  estimator.prior_error=0.035   m                  estimator.kalman=true|false
+  controller.force_feedback=true|false             tissue.stiffness=N/m  tissue.depth=m
+  A mapping value is merged into the file's mapping; any other value replaces it.
+
+environment:
+  ROS_DOMAIN_ID is used when set; otherwise a free domain is reserved and printed. Discovery
+  is localhost-only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless --network is given.
+
+exit status: 0 the scenario completed; 1 a node died (named, with its exit code) or the run
+timed out; 2 the scenario (or a node's configuration) was refused; 130 interrupted (Ctrl-C).
+
+examples:
+  spas-launch exp4 --bag runs                  # Table III exp. 4, recorded under runs/
+  spas-launch exp1 --set scenario.seed=3 --set estimator.prior_error=0.055
+  spas-launch grasp --realtime --gui
+  spas-launch exp4 --check                     # validate, write the params files, start nothing
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="spas-launch", description="Run a spas scenario: sim_bridge, wrench compensators, "
+        "trajectory generators, fulcrum estimator, force-position controllers and the "
+        "experiment, each in its own process (like `ros2 launch`).", epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="scenario name (config/experiments/NAME.yaml: exp1..exp4, grasp, push, "
+                   "free_motion) or path to a scenario YAML")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep",
+                      help="override scenario.mode: advance when every controller answered "
+                      "(deterministic, faster than real time)")
+    mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
+                      help="override scenario.mode: paced to the wall clock")
+    p.add_argument("--composed", action="store_true",
+                   help="all nodes in one process on the EventsExecutor (faster start-up)")
+    p.add_argument("--bag", metavar="DIR",
+                   help="record every topic with the recorder node: DIR is the bag if it does "
+                   "not exist, else the bag is created inside it, named like the run dir")
+    p.add_argument("--duration", metavar="S", type=float,
+                   help="override scenario.duration (simulated s)")
+    p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
+    p.add_argument("--set", dest="overrides", metavar="KEY=VALUE", action="extend", nargs="+",
+                   default=[], help="override a dotted scenario key, value parsed as YAML "
+                   "(repeatable; put SCENARIO before it)")
+    p.add_argument("--run-dir", metavar="DIR",
+                   help="where scenario.yaml, params/ and logs/ go (default runs/NAME-TIME)")
+    p.add_argument("--network", action="store_true",
+                   help="do not restrict discovery to localhost (other machines see the graph)")
+    p.add_argument("--nodes", metavar="A,B", type=lambda s: [x for x in s.split(",") if x],
+                   help=f"run only these node kinds (of: {', '.join(KIND)}); without the "
+                   "experiment the run ends at scenario.duration (needs --realtime without "
+                   "controllers)")
+    p.add_argument("--timeout", metavar="S", type=float,
+                   help="wall-clock limit after start-up (default 60 s + 30 x duration)")
+    p.add_argument("--check", action="store_true",
+                   help="validate the scenario and write the run dir, start nothing")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from spas_control.launch.supervisor import Printer, prepare_run, run_processes
+
+    printer = Printer()
+    try:
+        overrides = [parse_set(o) for o in args.overrides]
+        if args.mode is not None:
+            overrides.append(("scenario.mode", args.mode))
+        if args.duration is not None:
+            overrides.append(("scenario.duration", args.duration))
+        scenario = load_scenario(args.scenario, overrides, nodes=args.nodes)
+        for note in scenario.warnings:
+            printer.launch(f"note: {note}")
+        if args.bag is not None and not node_available("recorder"):
+            raise ScenarioError("--bag needs the recorder node (spas_control/nodes/recorder.py), "
+                                "which is not installed", source="--bag")
+        plan = prepare_run(scenario, run_dir=args.run_dir, bag=args.bag, gui=args.gui,
+                           nodes=args.nodes)
+    except ScenarioError as exc:
+        print(f"spas-launch: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    if args.check:
+        printer.launch(f"scenario {scenario.name!r} is valid; run dir {plan.run_dir}")
+        for node in plan.nodes:
+            printer.launch(f"  {node.fqn}: {plan.params_files[node.fqn]}")
+        return 0
+    if args.composed:
+        from spas_control.launch.compose import run_composed
+
+        result = run_composed(plan, network=args.network, printer=printer,
+                              timeout_s=args.timeout)
+    else:
+        result = run_processes(plan, network=args.network, printer=printer,
+                               timeout_s=args.timeout)
+    return result.exit_code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,223 @@
+"""Every node of a scenario in one process (`spas-launch --composed`), and `run_scenario()`.
+
+The same nodes as the separate-process run, with the same parameters (the dicts of
+`scenario.node_parameters`, given as `parameter_overrides`), names and namespaces
+(`Node(..., namespace="/armN")`), on one `rclpy.experimental.EventsExecutor` driven by a
+`spin_once` loop (never `.spin()`: on these Jazzy wheels it busy-loops without running timers;
+docs/CONVENTIONS.md). Nodes are constructed in start-up order, the bridge last, in a Context of
+the run's own (its ROS_DOMAIN_ID), so the same process can run several scenarios one after the
+other (tests, benchmarks).
+
+End of the run: the experiment node shuts the context down when the scenario is complete
+(without an experiment node: the bridge at its `stop_after_s`). Completed = the experiment says
+so (its `done` flag, set when it logs "scenario complete"), or, without an experiment, the
+bridge's `finished`.
+A node's exception in a callback ends the run (reported, exit code 1); Ctrl-C gives 130.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import inspect
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from spas_control.launch.scenario import EXIT_CONFIG, Scenario, ScenarioError, load_scenario
+from spas_control.launch.supervisor import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    Printer,
+    RunPlan,
+    RunResult,
+    finish_bag,
+    prepare_run,
+    ros_domain,
+    run_processes,
+)
+
+
+def node_class(module_name: str):
+    """The rclpy Node subclass defined in a node module (one per module)."""
+    from rclpy.node import Node
+
+    module = importlib.import_module(module_name)
+    classes = [c for _, c in inspect.getmembers(module, inspect.isclass)
+               if issubclass(c, Node) and c is not Node and c.__module__ == module.__name__]
+    if len(classes) != 1:
+        raise ScenarioError(f"{module_name}: expected one Node subclass, found "
+                            f"{[c.__name__ for c in classes]}", source="launcher")
+    return classes[0]
+
+
+def parameter_overrides(parameters: Mapping[str, Any]) -> list:
+    """rclpy Parameters of a node's typed dict (the same values its params file carries)."""
+    from rclpy.parameter import Parameter
+
+    return [Parameter(name, value=value) for name, value in parameters.items()]
+
+
+def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
+                 timeout_s: float | None = None,
+                 on_start: Callable[[dict, Any], None] | None = None) -> RunResult:
+    """Run a plan with every node in this process (module docstring).
+
+    on_start(nodes, executor): called once every node exists, before the first spin (tests
+    and benchmarks add their own nodes to the executor there; `nodes` maps labels to nodes).
+    timeout_s: wall-clock limit of the run (None: 60 s + 30 × scenario.duration).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from spas_control.nodes._common import ConfigError
+
+    printer = printer or Printer()
+    say = printer.launch
+    scn = plan.scenario
+    timeout_s = timeout_s if timeout_s is not None else 60.0 + 30.0 * scn.duration_s
+    t0 = time.monotonic()
+    nodes: dict[str, Any] = {}
+    with ros_domain() as (domain, chosen):
+        if not network:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        say(f"scenario {scn.name!r} ({scn.source}), {scn.mode}, {scn.duration_s:g} s simulated, "
+            f"composed: {len(plan.nodes)} nodes in one process")
+        say(f"run dir {plan.run_dir}")
+        say(f"ROS_DOMAIN_ID={domain}" + (" (picked free)" if chosen else " (from the environment)"))
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        executor = EventsExecutor(context=context)
+        code, completed, reason = EXIT_FAILED, False, ""
+        startup = run_s = 0.0
+        sim_time = None
+        try:
+            try:
+                for inst in plan.nodes:
+                    cls = node_class(inst.module)
+                    node = cls(context=context, namespace=inst.namespace or None,
+                               parameter_overrides=parameter_overrides(inst.parameters))
+                    nodes[inst.label] = node
+                    executor.add_node(node)
+            except ConfigError as exc:
+                code, reason = EXIT_CONFIG, f"{inst.label}: configuration error: {exc}"
+                raise _Stop from None
+            if on_start is not None:
+                on_start(nodes, executor)
+            startup = time.monotonic() - t0
+            say(f"all {len(nodes)} nodes constructed in {startup:.2f} s")
+            t_run = time.monotonic()
+            deadline = t_run + timeout_s
+            try:
+                while context.ok():
+                    executor.spin_once(timeout_sec=0.1)
+                    if time.monotonic() > deadline:
+                        reason = f"timeout: not complete after {timeout_s:g} s wall"
+                        break
+            except ExternalShutdownException:
+                pass  # a node shut the context down inside spin_once: the end of the run
+            except KeyboardInterrupt:
+                code, reason = EXIT_INTERRUPTED, "interrupted"
+            except Exception:
+                reason = "a node raised in a callback:\n" + traceback.format_exc()
+            run_s = time.monotonic() - t_run
+            sim_time = _sim_time(nodes)
+            if not reason:
+                completed = _completed(plan, nodes, sim_time)
+                if completed:
+                    code, reason = EXIT_OK, "the scenario ran to its end"
+                else:
+                    reason = f"the graph shut down before the end (simulated time {sim_time})"
+        except _Stop:
+            pass
+        finally:
+            t_stop = time.monotonic()
+            for node in reversed(list(nodes.values())):
+                with contextlib.suppress(Exception):
+                    executor.remove_node(node)
+                with contextlib.suppress(Exception):
+                    node.destroy_node()
+            with contextlib.suppress(Exception):
+                executor.shutdown(timeout_sec=1.0)
+            rclpy.try_shutdown(context=context)
+            shutdown = time.monotonic() - t_stop
+    finish_bag(plan)
+    result = RunResult(code, completed, reason, plan.run_dir, plan.bag_dir, sim_time, startup,
+                       run_s, shutdown, time.monotonic() - t0, nodes=nodes)
+    say(("scenario complete: " if completed else "run ended: ") + reason)
+    say(f"timings: {result.timings()}")
+    say(f"run dir {plan.run_dir}" + (f", bag {plan.bag_dir}" if plan.bag_dir else ""))
+    return result
+
+
+class _Stop(Exception):
+    pass
+
+
+def _sim_time(nodes: dict) -> float | None:
+    bridge = nodes.get("sim_bridge")
+    scene = getattr(bridge, "scene", None)
+    return None if scene is None else float(scene.sim_time_s)
+
+
+def _completed(plan: RunPlan, nodes: dict, sim_time: float | None) -> bool:
+    experiment = nodes.get("experiment")
+    if experiment is not None:
+        for name in ("completed", "done"):  # the experiment's "scenario complete" flag
+            flag = getattr(experiment, name, None)
+            if isinstance(flag, bool):
+                return flag
+    if experiment is None and "sim_bridge" in nodes:
+        return bool(getattr(nodes["sim_bridge"], "finished", False))
+    period = plan.scenario.control_period_s
+    return sim_time is not None and sim_time >= plan.scenario.duration_s - period - 1e-9
+
+
+def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable = (),
+                 composed: bool = True, *, mode: str | None = None,
+                 duration: float | None = None, bag: str | Path | None = None,
+                 run_dir: str | Path | None = None, gui: bool = False,
+                 nodes: Iterable[str] | None = None, network: bool = False,
+                 timeout_s: float | None = None, quiet: bool = False, out=None,
+                 on_start: Callable[[dict, Any], None] | None = None) -> RunResult:
+    """Validate and run a scenario; returns when it completes (or fails) with a RunResult.
+
+    scenario: a name (config/experiments/NAME.yaml), a path, a dict or a loaded Scenario;
+    overrides: "key=value" strings or (key, value) pairs (`--set`); composed: every node in
+    this process (True) or each in its own process (False); mode/duration: as --lockstep /
+    --realtime / --duration; bag: record to this bag directory (`--bag`); run_dir: default
+    runs/<name>-<time>; nodes: a subset of the node kinds; quiet: no output (out: a stream).
+    Raises ScenarioError (nothing started) when the scenario does not validate.
+    """
+    extra = list(overrides)
+    if mode is not None:
+        extra.append(("scenario.mode", mode))
+    if duration is not None:
+        extra.append(("scenario.duration", float(duration)))
+    node_list = list(nodes) if nodes is not None else None
+    if isinstance(scenario, Scenario):
+        if extra:
+            raise ScenarioError("give overrides when loading, not with a loaded Scenario")
+        scn = scenario
+    else:
+        scn = load_scenario(scenario, extra, nodes=node_list)
+    plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list)
+    stream = open(os.devnull, "w") if quiet else (out or sys.stdout)  # noqa: SIM115
+    try:
+        printer = Printer(stream)
+        if composed:
+            return run_composed(plan, network=network, printer=printer, timeout_s=timeout_s,
+                                on_start=on_start)
+        return run_processes(plan, network=network, printer=printer, timeout_s=timeout_s)
+    finally:
+        if quiet:
+            stream.close()
+
+
+__all__ = ["run_scenario", "run_composed", "node_class", "parameter_overrides"]

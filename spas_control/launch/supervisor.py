@@ -1,0 +1,536 @@
+"""Process supervision: every node of a scenario as its own process, as `ros2 launch` runs them.
+
+Per node: `<executable> --ros-args -r __node:=NAME -r __ns:=/armN --params-file FILE` (the
+console script of the venv, or `python -m module` when it is not on PATH), in its own session
+(`start_new_session`: a Ctrl-C at the terminal reaches only the launcher, which then stops the
+children in order), with PYTHONUNBUFFERED=1, the run's ROS_DOMAIN_ID, localhost-only discovery
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless `network`), ROS_LOG_DIR under the run dir, and
+its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/logs/<node>.log`.
+
+Start-up is ordered by `NodeKind.stage` (scenario.py): each stage's processes start together,
+and the next stage starts when each of them is up: it appears on the graph and subscribes to
+its trigger input (the first of `NodeKind.inputs`). The bridge starts last, so simulated time
+begins with the graph complete (in realtime mode nothing misses the first seconds); then every
+node's inputs must be matched (each input topic it subscribes has a publisher). The launcher
+polls the graph with a small rclpy node of its own (`_spas_launch`, hidden; get_node_names_and_
+namespaces, get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
+
+End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
+of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
+its `stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive
+after 5 s, SIGKILL after 5 more. The same happens on Ctrl-C / SIGTERM of the launcher (a second
+Ctrl-C skips to the next step), when a required node dies (every node of the run is required;
+the launcher names it and its exit code) and on the wall-clock timeout.
+
+Exit codes: 0 the scenario completed; 1 a node died or the run timed out; 2 a node refused its
+configuration during start-up (its exit code 2); 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any, TextIO
+
+from spas_control.launch.scenario import (
+    EXIT_CONFIG,
+    NodeInstance,
+    Scenario,
+    ScenarioError,
+    node_parameters,
+    write_params_files,
+)
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+SIGINT_GRACE_S = 5.0
+SIGTERM_GRACE_S = 5.0
+LAUNCHER_NODE = "_spas_launch"
+_COLOURS = ("36", "33", "32", "35", "34", "31", "96", "93", "92", "95", "94", "91")
+
+
+# ================================================================================ the run plan
+
+
+@dataclass
+class RunPlan:
+    """What one run starts: the validated scenario, the nodes with their parameters, and where
+    its files go (run_dir/scenario.yaml, run_dir/params/, run_dir/logs/, the bag)."""
+
+    scenario: Scenario
+    nodes: list[NodeInstance]
+    run_dir: Path
+    bag_dir: Path | None = None
+    params_files: dict[str, Path] = field(default_factory=dict)
+    gui: bool = False
+
+    @property
+    def has_experiment(self) -> bool:
+        return any(n.kind == "experiment" for n in self.nodes)
+
+
+@dataclass
+class RunResult:
+    """How a run ended. exit_code as the CLI's; completed: the scenario ran to its end;
+    reason: one line; sim_time_s: the last /clock seen; timings (wall s): startup_s (first
+    start → graph matched), run_s (→ end of scenario or failure), shutdown_s, total_s;
+    exit_codes: {node label: process exit code (negative: signal)}; nodes: the composed run's
+    node objects (destroyed) or empty."""
+
+    exit_code: int
+    completed: bool
+    reason: str
+    run_dir: Path
+    bag_dir: Path | None
+    sim_time_s: float | None = None
+    startup_s: float = 0.0
+    run_s: float = 0.0
+    shutdown_s: float = 0.0
+    total_s: float = 0.0
+    exit_codes: dict[str, int] = field(default_factory=dict)
+    nodes: dict[str, Any] = field(default_factory=dict)
+
+    def timings(self) -> str:
+        rtf = ""
+        if self.sim_time_s and self.run_s > 0:
+            rtf = f" ({self.sim_time_s / self.run_s:.2f}x real time)"
+        sim = f"{self.sim_time_s:.3f} s" if self.sim_time_s is not None else "n/a"
+        return (f"start-up {self.startup_s:.2f} s, run {self.run_s:.2f} s for {sim} simulated"
+                f"{rtf}, shutdown {self.shutdown_s:.2f} s, total {self.total_s:.2f} s wall")
+
+
+def default_run_dir(scenario: Scenario, root: Path | str = "runs") -> Path:
+    return Path(root) / f"{scenario.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def resolve_bag_dir(bag: str | Path | None, run_dir: Path) -> Path | None:
+    """`--bag DIR`: DIR itself when it does not exist (as `ros2 bag record -o DIR`); inside an
+    existing directory, a bag named after the run (`DIR/<run dir name>`); an existing bag
+    (metadata.yaml) is refused."""
+    if bag is None:
+        return None
+    path = Path(bag).expanduser()
+    if path.exists():
+        if not path.is_dir():
+            raise ScenarioError(f"{str(path)!r} exists and is not a directory", source="--bag")
+        if (path / "metadata.yaml").exists():
+            raise ScenarioError(f"{str(path)!r} is an existing bag: choose a new name or the "
+                                "directory that should hold the bag", source="--bag")
+        path = path / Path(run_dir).name
+        if path.exists():
+            raise ScenarioError(f"{str(path)!r} exists", source="--bag")
+    return path.resolve()
+
+
+def prepare_run(scenario: Scenario, *, run_dir: Path | str | None = None,
+                bag: str | Path | None = None, gui: bool = False,
+                nodes: Sequence[str] | None = None) -> RunPlan:
+    """Per-node parameters and the run directory: `scenario.yaml` (the effective scenario, the
+    experiment node's plan file) and `params/<fqn>.yaml`. Raises ScenarioError before anything
+    is started."""
+    run_dir = Path(run_dir) if run_dir is not None else default_run_dir(scenario)
+    run_dir = run_dir.expanduser().resolve()
+    bag_dir = resolve_bag_dir(bag, run_dir)
+    instances = node_parameters(scenario, run_dir=run_dir, bag_dir=bag_dir, gui=gui, nodes=nodes)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "scenario.yaml").write_text(scenario.to_yaml())
+    files = write_params_files(instances, run_dir)
+    return RunPlan(scenario, instances, run_dir, bag_dir, files, gui)
+
+
+def finish_bag(plan: RunPlan) -> None:
+    """Put the effective scenario beside the bag's metadata (analysis reads it from there)."""
+    if plan.bag_dir is not None and plan.bag_dir.is_dir():
+        with contextlib.suppress(OSError):
+            shutil.copyfile(plan.run_dir / "scenario.yaml", plan.bag_dir / "scenario.yaml")
+
+
+# ============================================================================ environment
+
+
+@contextlib.contextmanager
+def ros_domain():
+    """(domain id, chosen here): ROS_DOMAIN_ID when set, else a free one reserved with
+    domain_coordinator for the duration of the run."""
+    env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if env:
+        if not env.isdigit():
+            raise ScenarioError(f"ROS_DOMAIN_ID={env!r} is not a domain id (0-232)",
+                                source="environment")
+        yield int(env), False
+        return
+    import domain_coordinator
+
+    with domain_coordinator.domain_id() as domain:
+        yield int(domain), True
+
+
+def ros_environment(domain: int, run_dir: Path, network: bool, colour: bool) -> dict[str, str]:
+    """The environment of the run's processes (module docstring)."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    if not network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
+    if colour:
+        env.setdefault("RCUTILS_COLORIZED_OUTPUT", "1")
+    return env
+
+
+def command_for(node: NodeInstance, params_file: Path) -> list[str]:
+    """The node's command line: its console script (venv first, then PATH) or `python -m`."""
+    bindir = str(Path(sys.executable).parent)
+    exe = shutil.which(node.kind, path=os.pathsep.join([bindir, os.environ.get("PATH", "")]))
+    head = [exe] if exe else [sys.executable, "-m", node.module]
+    return head + ["--ros-args", "-r", f"__node:={node.kind}", "-r",
+                   f"__ns:={node.namespace or '/'}", "--params-file", str(params_file)]
+
+
+def _signal_name(code: int) -> str:
+    if code < 0:
+        with contextlib.suppress(ValueError):
+            return f"{code} ({signal.Signals(-code).name})"
+    return str(code)
+
+
+# ================================================================================ the printer
+
+
+class Printer:
+    """Line-wise output of the launcher and its children, `[name] line`, coloured on a TTY."""
+
+    def __init__(self, out: TextIO | None = None, colour: bool | None = None):
+        self.out = out if out is not None else sys.stdout
+        self.colour = self.out.isatty() if colour is None else colour
+        self.lock = threading.Lock()
+        self.colours: dict[str, str] = {}
+
+    def line(self, name: str, text: str) -> None:
+        prefix = f"[{name}]"
+        if self.colour:
+            code = self.colours.setdefault(name, _COLOURS[len(self.colours) % len(_COLOURS)])
+            prefix = f"\033[{'1' if name == 'launch' else code}m{prefix}\033[0m"
+        with self.lock:
+            try:
+                self.out.write(f"{prefix} {text}\n")
+                self.out.flush()
+            except (ValueError, OSError):  # closed output: keep running
+                pass
+
+    def launch(self, text: str) -> None:
+        self.line("launch", text)
+
+
+# ================================================================================= processes
+
+
+class Child:
+    """One node process, its output pump and its log file."""
+
+    def __init__(self, node: NodeInstance, cmd: list[str], env: dict, log_path: Path,
+                 printer: Printer):
+        self.node, self.cmd = node, cmd
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        self.log = open(log_path, "w", buffering=1)  # noqa: SIM115 - closed by the pump
+        self.log.write("$ " + " ".join(cmd) + "\n")
+        self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        self.pump = threading.Thread(target=self._pump, args=(printer,), daemon=True,
+                                     name=f"out:{node.label}")
+        self.pump.start()
+
+    def _pump(self, printer: Printer) -> None:
+        try:
+            for raw in iter(self.proc.stdout.readline, b""):
+                text = raw.decode("utf-8", errors="replace").rstrip("\n")
+                printer.line(self.node.label, text)
+                with contextlib.suppress(ValueError):
+                    self.log.write(text + "\n")
+        finally:
+            self.proc.stdout.close()
+            self.log.close()
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def poll(self) -> int | None:
+        return self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(self.proc.pid, sig)
+
+
+class GraphProbe:
+    """The launcher's own rclpy node: graph queries for readiness, and /clock for progress."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(LAUNCHER_NODE, context=self.context,
+                                      start_parameter_services=False)
+        self.sim_time_s: float | None = None
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos_profile_sensor_data)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_clock(self, msg) -> None:
+        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def spin(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def names(self) -> set[str]:
+        return {(ns.rstrip("/") + "/" + name) for name, ns in
+                self.node.get_node_names_and_namespaces()}
+
+    def subscriptions(self, node: NodeInstance) -> set[str]:
+        try:
+            return {t for t, _ in self.node.get_subscriber_names_and_types_by_node(
+                node.kind, node.namespace or "/")}
+        except Exception:  # NodeNameNonExistentError until it is discovered
+            return set()
+
+    def publishers(self, topic: str) -> int:
+        return self.node.count_publishers(topic)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=0.5)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+# ============================================================================== the supervisor
+
+
+class Supervisor:
+    """Runs a `RunPlan` as separate processes (module docstring). `run()` returns a RunResult.
+
+    startup_timeout_s: wall time allowed for each stage and for the final matching; timeout_s:
+    wall time allowed for the whole run after start-up (None: 60 s + 30 × scenario.duration).
+    """
+
+    def __init__(self, plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
+                 startup_timeout_s: float = 60.0, timeout_s: float | None = None):
+        self.plan = plan
+        self.network = network
+        self.printer = printer or Printer()
+        self.startup_timeout_s = startup_timeout_s
+        self.timeout_s = (timeout_s if timeout_s is not None
+                          else 60.0 + 30.0 * plan.scenario.duration_s)
+        self.children: list[Child] = []
+        self.interrupts = 0
+        self.probe: GraphProbe | None = None
+
+    # -- signals -----------------------------------------------------------------------------
+    def _on_signal(self, signum, _frame) -> None:
+        self.interrupts += 1
+        if self.interrupts == 1:
+            self.printer.launch(f"{signal.Signals(signum).name} received: stopping the run")
+
+    @contextlib.contextmanager
+    def _signals(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    # -- the run -----------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        t0 = time.monotonic()
+        plan, say = self.plan, self.printer.launch
+        with self._signals(), ros_domain() as (domain, chosen):
+            env = ros_environment(domain, plan.run_dir, self.network, self.printer.colour)
+            say(f"scenario {plan.scenario.name!r} ({plan.scenario.source}), "
+                f"{plan.scenario.mode}, {plan.scenario.duration_s:g} s simulated")
+            say(f"run dir {plan.run_dir}")
+            say(f"ROS_DOMAIN_ID={domain}" + (" (picked free; set ROS_DOMAIN_ID to choose)"
+                                             if chosen else " (from the environment)")
+                + ("" if self.network else ", discovery LOCALHOST (--network to open it)"))
+            if plan.bag_dir is not None:
+                say(f"bag {plan.bag_dir}")
+            if not self.network:
+                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            self.probe = GraphProbe(domain)
+            result = None
+            try:
+                result = self._run(env, t0)
+            finally:
+                t_stop = time.monotonic()
+                self._stop_all()
+                if result is not None:
+                    result.shutdown_s = time.monotonic() - t_stop
+                self.probe.close()
+        for c in self.children:
+            c.pump.join(timeout=2.0)
+        finish_bag(plan)
+        result.exit_codes = {c.node.label: c.poll() for c in self.children}
+        if result.sim_time_s is None:
+            result.sim_time_s = self.probe.sim_time_s
+        result.total_s = time.monotonic() - t0
+        for label, code in result.exit_codes.items():
+            if code not in (0, None):
+                say(f"{label} exit code {_signal_name(code)}")
+        say(("scenario complete: " if result.completed else "run ended: ") + result.reason)
+        say(f"timings: {result.timings()}")
+        say(f"run dir {plan.run_dir}" + (f", bag {plan.bag_dir}" if plan.bag_dir else ""))
+        return result
+
+    def _result(self, code: int, completed: bool, reason: str, **times) -> RunResult:
+        return RunResult(code, completed, reason, self.plan.run_dir, self.plan.bag_dir, **times)
+
+    def _run(self, env: dict, t0: float) -> RunResult:
+        plan = self.plan
+        stages = sorted({n.stage for n in plan.nodes})
+        for stage in stages:
+            batch = [n for n in plan.nodes if n.stage == stage]
+            for node in batch:
+                cmd = command_for(node, plan.params_files[node.fqn])
+                child = Child(node, cmd, env, plan.run_dir / "logs" / f"{node.label}.log",
+                              self.printer)
+                self.children.append(child)
+                self.printer.launch(f"started {node.label} (pid {child.pid})")
+            failed = self._wait(lambda b=batch: all(self._up(n) for n in b),
+                                f"{', '.join(n.label for n in batch)} to come up", t0)
+            if failed is not None:
+                return failed
+            self.printer.launch(f"up at {time.monotonic() - t0:.2f} s: "
+                                f"{', '.join(n.label for n in batch)}")
+        failed = self._wait(self._matched, "every node's inputs to be matched", t0)
+        if failed is not None:
+            return failed
+        startup = time.monotonic() - t0
+        self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
+        t_run = time.monotonic()
+        deadline = t_run + self.timeout_s
+        while True:
+            self.probe.spin(0.05)
+            if self.interrupts:
+                return self._result(EXIT_INTERRUPTED, False, "interrupted", startup_s=startup,
+                                    run_s=time.monotonic() - t_run)
+            ended = self._ended(startup, time.monotonic() - t_run)
+            if ended is not None:
+                return ended
+            if time.monotonic() > deadline:
+                return self._result(EXIT_FAILED, False, f"timeout: not complete after "
+                                    f"{self.timeout_s:g} s wall (simulated time "
+                                    f"{self.probe.sim_time_s})", startup_s=startup,
+                                    run_s=time.monotonic() - t_run)
+
+    def _wait(self, ready, what: str, t0: float) -> RunResult | None:
+        """Poll until ready(); a dead child, a signal or the start-up timeout ends the run."""
+        deadline = time.monotonic() + self.startup_timeout_s
+        while not ready():
+            self.probe.spin(0.05)
+            if self.interrupts:
+                return self._result(EXIT_INTERRUPTED, False, f"interrupted while waiting for "
+                                    f"{what}", startup_s=time.monotonic() - t0)
+            ended = self._ended(None, 0.0)
+            if ended is not None:
+                ended.startup_s = time.monotonic() - t0
+                return ended
+            if time.monotonic() > deadline:
+                return self._result(EXIT_FAILED, False, f"timeout: {self.startup_timeout_s:g} s "
+                                    f"waiting for {what}", startup_s=time.monotonic() - t0)
+        return None
+
+    def _ended(self, startup: float | None, run_s: float) -> RunResult | None:
+        """The run's end if a child has exited: the end of the scenario (the experiment, or the
+        bridge without an experiment, exits 0), else a failure naming the node. startup: None
+        while starting up."""
+        for child in self.children:
+            code = child.poll()
+            if code is None:
+                continue
+            node = child.node
+            end = node.kind == "experiment" or (node.kind == "sim_bridge"
+                                                and not self.plan.has_experiment)
+            times = {"startup_s": startup if startup is not None else 0.0, "run_s": run_s}
+            if end and code == 0:
+                return self._result(EXIT_OK, True, f"{node.label} exited 0 at the end of the "
+                                    "scenario", sim_time_s=self.probe.sim_time_s, **times)
+            during = " during start-up" if startup is None else ""
+            if code == EXIT_CONFIG and startup is None:
+                return self._result(EXIT_CONFIG, False, f"required node {node.label} exited "
+                                    f"with code 2 during start-up (configuration refused)",
+                                    **times)
+            return self._result(EXIT_FAILED, False, f"required node {node.label} exited with "
+                                f"code {_signal_name(code)}{during}", **times)
+        return None
+
+    def _up(self, node: NodeInstance) -> bool:
+        if node.fqn not in self.probe.names():
+            return False
+        inputs = node.inputs(self.plan.scenario.arm_count)
+        return not inputs or inputs[0][0] in self.probe.subscriptions(node)
+
+    def _matched(self) -> bool:
+        """Every input a node subscribes, whose producer is part of the run, has a publisher."""
+        n = self.plan.scenario.arm_count
+        running = {node.kind for node in self.plan.nodes}
+        for node in self.plan.nodes:
+            subscribed = self.probe.subscriptions(node)
+            for topic, producer in node.inputs(n):
+                if (producer in running and topic in subscribed
+                        and self.probe.publishers(topic) < 1):
+                    return False
+        return True
+
+    # -- shutdown ----------------------------------------------------------------------------
+    def _stop_all(self) -> None:
+        """SIGINT to all; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C skips ahead)."""
+        steps = ((signal.SIGINT, SIGINT_GRACE_S), (signal.SIGTERM, SIGTERM_GRACE_S),
+                 (signal.SIGKILL, 5.0))
+        for sig, grace in steps:
+            alive = [c for c in self.children if c.poll() is None]
+            if not alive:
+                return
+            if sig != signal.SIGINT:
+                self.printer.launch(f"{sig.name} to {', '.join(c.node.label for c in alive)}")
+            for c in alive:
+                c.signal(sig)
+            seen = self.interrupts
+            deadline = time.monotonic() + grace
+            while time.monotonic() < deadline and any(c.poll() is None for c in alive):
+                if self.interrupts > seen:
+                    break  # another Ctrl-C: next step now
+                time.sleep(0.02)
+
+
+def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
+                  startup_timeout_s: float = 60.0, timeout_s: float | None = None) -> RunResult:
+    """Run a plan as separate processes; see `Supervisor`."""
+    return Supervisor(plan, network=network, printer=printer,
+                      startup_timeout_s=startup_timeout_s, timeout_s=timeout_s).run()
+
+
+__all__ = ["RunPlan", "RunResult", "prepare_run", "resolve_bag_dir", "default_run_dir",
+           "ros_domain", "ros_environment", "command_for", "Printer", "Supervisor",
+           "run_processes", "finish_bag", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]
