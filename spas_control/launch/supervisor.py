@@ -9,11 +9,14 @@ its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/l
 
 Start-up is ordered by `NodeKind.stage` (scenario.py): each stage's processes start together,
 and the next stage starts when each of them is up: it appears on the graph and subscribes to
-its trigger input (the first of `NodeKind.inputs`). The bridge starts last, so simulated time
-begins with the graph complete (in realtime mode nothing misses the first seconds); then every
-node's inputs must be matched (each input topic it subscribes has a publisher). The launcher
-polls the graph with a small rclpy node of its own (`_spas_launch`, hidden; get_node_names_and_
-namespaces, get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
+its trigger input (the first of `NodeKind.inputs`). The control stack (compensators, trajectory
+generators, detectors, estimator, controllers, experiment, recorder) is one stage, since nothing
+flows before the bridge publishes; the bridge comes last, so simulated time begins with the
+graph in place (in realtime mode nothing misses the first seconds, in lockstep the first sample
+is answered at once). Then every node's inputs must be matched: each input topic it subscribes,
+whose producer is part of the run, has a publisher. The launcher polls the graph with a small
+rclpy node of its own (`_spas_launch`, hidden; get_node_names_and_namespaces,
+get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
 
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
 of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
@@ -100,11 +103,14 @@ class RunResult:
     total_s: float = 0.0
     exit_codes: dict[str, int] = field(default_factory=dict)
     nodes: dict[str, Any] = field(default_factory=dict)
+    sim_start_s: float = 0.0
+    """Simulated time when the run phase began (> 0 in realtime: the clock runs from the
+    bridge's start, before the graph is matched)."""
 
     def timings(self) -> str:
         rtf = ""
         if self.sim_time_s and self.run_s > 0:
-            rtf = f" ({self.sim_time_s / self.run_s:.2f}x real time)"
+            rtf = f" ({(self.sim_time_s - self.sim_start_s) / self.run_s:.2f}x real time)"
         sim = f"{self.sim_time_s:.3f} s" if self.sim_time_s is not None else "n/a"
         return (f"start-up {self.startup_s:.2f} s, run {self.run_s:.2f} s for {sim} simulated"
                 f"{rtf}, shutdown {self.shutdown_s:.2f} s, total {self.total_s:.2f} s wall")
@@ -343,6 +349,7 @@ class Supervisor:
         self.children: list[Child] = []
         self.interrupts = 0
         self.probe: GraphProbe | None = None
+        self.sim_start_s = 0.0
 
     # -- signals -----------------------------------------------------------------------------
     def _on_signal(self, signum, _frame) -> None:
@@ -404,7 +411,8 @@ class Supervisor:
         return result
 
     def _result(self, code: int, completed: bool, reason: str, **times) -> RunResult:
-        return RunResult(code, completed, reason, self.plan.run_dir, self.plan.bag_dir, **times)
+        return RunResult(code, completed, reason, self.plan.run_dir, self.plan.bag_dir,
+                         sim_start_s=self.sim_start_s, **times)
 
     def _run(self, env: dict, t0: float) -> RunResult:
         plan = self.plan
@@ -427,6 +435,7 @@ class Supervisor:
         if failed is not None:
             return failed
         startup = time.monotonic() - t0
+        self.sim_start_s = self.probe.sim_time_s or 0.0
         self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
         t_run = time.monotonic()
         deadline = t_run + self.timeout_s

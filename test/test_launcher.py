@@ -1,0 +1,178 @@
+"""spas-launch as `ros2 launch` users expect it: a short scenario with every node in its own
+process runs to its end and exits 0; Ctrl-C (SIGINT) mid-run stops every node on the first
+signal (no SIGTERM needed) and leaves a finalised, readable bag; `kill -9` of one node makes the
+launcher stop the others and exit non-zero naming it and its exit code; the composed run (one
+process, `run_scenario`) completes the same scenario.
+
+The launcher runs as a subprocess on the test session's ROS_DOMAIN_ID (test/conftest.py). Waits
+are bounded guards against a hang, not timing assertions; the measured times are printed."""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from spas_control.launch.scenario import node_available
+
+FULL_GRAPH = all(node_available(k) for k in (
+    "wrench_compensator", "trajectory_generator", "fulcrum_estimator",
+    "force_position_controller", "experiment"))
+
+
+class Launcher:
+    """`spas-launch ARGS` as a subprocess, its output collected line by line."""
+
+    def __init__(self, *args):
+        self.proc = subprocess.Popen([sys.executable, "-m", "spas_control.launch.cli", *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self.pump = threading.Thread(target=self._read, daemon=True)
+        self.pump.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    def pids(self) -> dict[str, int]:
+        return {m[1]: int(m[2]) for m in re.finditer(r"\[launch\] started (\S+) \(pid (\d+)\)",
+                                                     self.text)}
+
+    def wait_for(self, pattern: str, limit_s: float = 90.0) -> bool:
+        end = time.monotonic() + limit_s  # a guard against a hang
+        while time.monotonic() < end and self.proc.poll() is None:
+            if re.search(pattern, self.text):
+                return True
+            time.sleep(0.05)
+        return re.search(pattern, self.text) is not None
+
+    def wait(self, limit_s: float = 90.0) -> int:
+        code = self.proc.wait(timeout=limit_s)
+        self.pump.join(timeout=5.0)
+        return code
+
+    def cleanup(self):
+        """Leave no process behind, whatever the test did."""
+        pids = self.pids()
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        for pid in pids.values():
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+    def alive(self) -> list[str]:
+        alive = []
+        for label, pid in self.pids().items():
+            try:
+                os.kill(pid, 0)
+                with open(f"/proc/{pid}/stat") as f:
+                    if f.read().split(")")[-1].split()[0] != "Z":
+                        alive.append(label)
+            except (ProcessLookupError, FileNotFoundError):
+                pass
+        return alive
+
+
+@pytest.fixture
+def launcher():
+    started = []
+
+    def start(*args):
+        started.append(Launcher(*args))
+        return started[-1]
+
+    yield start
+    for run in started:
+        run.cleanup()
+
+
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launcher, tmp_path):
+    run_dir = tmp_path / "run"
+    t0 = time.monotonic()
+    run = launcher("exp4", "--duration", "1.0", "--run-dir", str(run_dir))
+    code = run.wait(limit_s=120.0)
+    wall = time.monotonic() - t0
+    print("\n".join(line for line in run.lines if line.startswith("[launch]")))
+    print(f"exit {code} after {wall:.1f} s wall")
+    assert code == 0, run.text
+    labels = set(run.pids())
+    assert labels == {"sim_bridge", "fulcrum_estimator", "experiment"} | {
+        f"arm{a}/{k}" for a in (1, 2) for k in ("wrench_compensator", "trajectory_generator",
+                                                "force_position_controller")}
+    assert "[launch] scenario complete: experiment exited 0 at the end of the scenario" in run.text
+    assert re.search(r"\[experiment\] .*scenario complete at t = 1\.0\d\d s", run.text)
+    assert re.search(r"\[arm1/force_position_controller\] ", run.text)  # prefixed output
+    assert run.alive() == []
+    for label in labels:
+        assert (run_dir / "params" / f"{label}.yaml").is_file()
+        assert (run_dir / "logs" / f"{label}.log").is_file()
+    assert (run_dir / "scenario.yaml").is_file()
+
+
+def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "bag"
+    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator,recorder", "--realtime",
+                   "--duration", "60", "--set", "sim.arm_count=1", "--bag", str(bag),
+                   "--run-dir", str(tmp_path / "run"))
+    assert run.wait_for(r"all \d+ nodes up and matched"), run.text
+    assert run.wait_for(r"\[recorder\] .*recording"), run.text
+    time.sleep(1.0)  # let it record a second of the run
+    t0 = time.monotonic()
+    run.proc.send_signal(signal.SIGINT)
+    code = run.wait(limit_s=30.0)
+    stop_s = time.monotonic() - t0
+    print("\n".join(line for line in run.lines if line.startswith("[launch]")))
+    print(f"SIGINT -> launcher exit {code} in {stop_s:.2f} s")
+    assert code == 130
+    assert "SIGTERM" not in run.text  # every node ended on the first signal, within its 5 s
+    assert run.alive() == []
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        clock = [c for c in reader.connections if c.topic == "/clock"]
+        stamps = [t for _, t, _ in reader.messages(connections=clock)]
+    print(f"bag {bag}: {sum(counts.values())} messages, /clock {len(stamps)} samples, last "
+          f"{stamps[-1] / 1e9:.3f} s")
+    assert len(stamps) > 10 and counts["/arm1/ft_sensor/wrench"] > 10
+    assert (bag / "scenario.yaml").is_file()
+
+
+def test_kill_9_of_one_node_stops_the_others_and_names_it(launcher, tmp_path):
+    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator", "--realtime",
+                   "--duration", "60", "--set", "sim.arm_count=1", "--run-dir",
+                   str(tmp_path / "run"))
+    assert run.wait_for(r"all \d+ nodes up and matched"), run.text
+    victim = run.pids()["arm1/wrench_compensator"]
+    os.kill(victim, signal.SIGKILL)
+    code = run.wait(limit_s=30.0)
+    print("\n".join(line for line in run.lines if line.startswith("[launch]")))
+    assert code == 1
+    assert ("[launch] run ended: required node arm1/wrench_compensator exited with code -9 "
+            "(SIGKILL)") in run.text
+    assert run.alive() == []
+
+
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
+    from spas_control.launch import run_scenario
+
+    result = run_scenario("exp4", ["scenario.seed=2"], duration=1.0, run_dir=tmp_path / "run",
+                          quiet=True)
+    print(f"composed exp4 (1 s): exit {result.exit_code}, {result.reason}; {result.timings()}")
+    assert (result.exit_code, result.completed) == (0, True)
+    assert result.sim_time_s == pytest.approx(1.005)  # the first sample at or after 1 s
+    assert set(result.nodes) >= {"sim_bridge", "experiment", "arm2/force_position_controller"}
+    assert (tmp_path / "run" / "params" / "arm2" / "force_position_controller.yaml").is_file()
