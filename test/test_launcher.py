@@ -176,3 +176,39 @@ def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
     assert result.sim_time_s == pytest.approx(1.005)  # the first sample at or after 1 s
     assert set(result.nodes) >= {"sim_bridge", "experiment", "arm2/force_position_controller"}
     assert (tmp_path / "run" / "params" / "arm2" / "force_position_controller.yaml").is_file()
+
+
+def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigkill(
+        monkeypatch, tmp_path):
+    """The launch escalation SIGINT -> (grace) SIGTERM -> (grace) SIGKILL, with the 5 s graces
+    shortened to 0.3 s for the test."""
+    import io
+
+    from spas_control.launch import supervisor
+    from spas_control.launch.scenario import NodeInstance
+
+    monkeypatch.setattr(supervisor, "SIGINT_GRACE_S", 0.3)
+    monkeypatch.setattr(supervisor, "SIGTERM_GRACE_S", 0.3)
+    stubborn = ("import signal, sys, time\n"
+                "for s in sys.argv[1:]: signal.signal(getattr(signal, s), signal.SIG_IGN)\n"
+                "print('ready', flush=True)\ntime.sleep(60)\n")
+    out = io.StringIO()
+    printer = supervisor.Printer(out, colour=False)
+    sup = supervisor.Supervisor.__new__(supervisor.Supervisor)
+    sup.printer, sup.interrupts, sup.children = printer, 0, []
+    for name, ignores in (("polite", []), ("deaf_to_sigint", ["SIGINT"]),
+                          ("deaf", ["SIGINT", "SIGTERM"])):
+        node = NodeInstance(name, "", None, {})
+        sup.children.append(supervisor.Child(node, [sys.executable, "-c", stubborn, *ignores],
+                                             dict(os.environ), tmp_path / f"{name}.log",
+                                             printer))
+    end = time.monotonic() + 30.0  # a guard
+    while out.getvalue().count("ready") < 3 and time.monotonic() < end:
+        time.sleep(0.02)
+    sup._stop_all()
+    codes = {c.node.label: c.poll() for c in sup.children}
+    print(out.getvalue(), codes)
+    assert codes == {"polite": -signal.SIGINT, "deaf_to_sigint": -signal.SIGTERM,
+                     "deaf": -signal.SIGKILL}
+    assert "[launch] SIGTERM to deaf_to_sigint, deaf" in out.getvalue()
+    assert "[launch] SIGKILL to deaf" in out.getvalue()

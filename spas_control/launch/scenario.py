@@ -88,12 +88,12 @@ class NodeKind:
     class; params: attributes of the module holding its `ParamSpec`s (a callable is called);
     per_arm: one per arm in `/armN`; section: the scenario section whose keys are its
     parameters; stage: start-up order (a stage starts when the one before is up): the stack
-    together (nothing flows before the bridge, so their order does not matter and starting
-    them at once halves the start-up on two cores), then the bridge, so simulated time starts
-    when the graph is up; inputs(arm, arm_count): (topic, producer kind) of what it may
-    subscribe (readiness: each one it does subscribe is matched to a publisher when the
-    producer is part of the run); when: "always", "detector" (detector.enabled),
-    "bag" (--bag).
+    together (nothing flows before the bridge, so their order does not matter; one stage per
+    kind took 17.7 s to bring exp4's ten nodes up on two cores, one stage 6.8 s), then the
+    bridge, so simulated time starts when the graph is up; inputs(arm, arm_count): (topic,
+    producer kind) of what it may subscribe (readiness: each one it does subscribe is matched
+    to a publisher when the producer is part of the run); when: "always", "detector"
+    (detector.enabled), "bag" (--bag).
     """
 
     name: str
@@ -159,8 +159,9 @@ SECTION_NODE = {k.section: k.name for k in NODE_KINDS if k.section}
 @dataclass(frozen=True)
 class Route:
     """`source` → parameter `parameter` of node `node`. source: a scenario key (its value, or
-    its owner's default when unset) or `@name` (derived, `_derived`). node "*": every node
-    that declares the parameter; a named node must declare it (else the table is out of date).
+    its owner's default when unset) or `@name` (derived, computed in `node_parameters`).
+    node "*": every node that declares the parameter; a named node must declare it (else the
+    table is out of date).
     """
 
     source: str

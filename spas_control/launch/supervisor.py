@@ -226,8 +226,9 @@ class Printer:
     def line(self, name: str, text: str) -> None:
         prefix = f"[{name}]"
         if self.colour:
-            code = self.colours.setdefault(name, _COLOURS[len(self.colours) % len(_COLOURS)])
-            prefix = f"\033[{'1' if name == 'launch' else code}m{prefix}\033[0m"
+            code = "1" if name == "launch" else self.colours.setdefault(
+                name, _COLOURS[len(self.colours) % len(_COLOURS)])
+            prefix = f"\033[{code}m{prefix}\033[0m"
         with self.lock:
             try:
                 self.out.write(f"{prefix} {text}\n")
