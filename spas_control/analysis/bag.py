@@ -1,0 +1,350 @@
+"""Read a rosbag2 bag (the recorder's MCAP, or any rosbag2 bag of the contract's topics) into
+per-topic numpy arrays, decoded with rosbags' ROS2_JAZZY type store (no rclpy needed).
+
+`read_bag(path)` returns a `Bag`: `bag.topics[name]` is a `TopicData` with
+- `stamp_ns` (int64, n): the sample stamp of each message (header stamp; `/clock` its value;
+  types without a header, or a zero header stamp: the bag timestamp, which the recorder sets to
+  the simulated time of receipt),
+- `log_ns` (int64, n): the bag timestamps,
+- `values`: the decoded fields as arrays, by type (SI units, `world` unless the topic says
+  otherwise; the per-type layout is `FIELDS` below),
+- `messages`: the decoded rosbags objects, kept only for event types (diagnostics, goals).
+
+Per-sample streams are sorted by stamp and keep the FIRST message of each stamp: in lockstep the
+bridge re-sends an unanswered sample with the same stamp (docs/CONVENTIONS.md, cycle protocol),
+and a node may answer it again; counting those twice would bias every mean. Event topics
+(/diagnostics, goals, gripper commands, /estop) keep every message, in bag order.
+
+The run's scenario (the launcher's scenario YAML) is found, in order: `scenario=` given by the
+caller; the bag metadata's custom_data `spas.scenario` (written by the recorder); the file
+`scenario.yaml` in the bag directory; `scenario.yaml` in its parent (the launcher's run dir).
+
+Values with no standard stamped type are JointStates with fixed names (spas_msgs_py.convert):
+tissue state (position = posteriors, velocity = decoded one-hot, effort[0] = contact), tissue
+observation (position one-hot over Table II), fusion case, true tip contact (position[0]).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from spas_msgs_py import topics
+
+#: The recorder's own channel (never on the graph): per command, sample -> command latency, s.
+#: sensor_msgs/JointState stamped t_k, name [armN], position [latency_s] (see the recorder).
+COMMAND_LATENCY_TOPIC = "/recorder/command_latency"
+SCENARIO_FILE_NAME = "scenario.yaml"
+NS_PER_S = 1_000_000_000
+
+#: Types whose messages are events, not one per sample: every message is kept.
+EVENT_TYPES = {
+    topics.DIAGNOSTICS_TYPE,
+    topics.TRAJECTORY_TYPE,
+    topics.FLOAT64_TYPE,
+    topics.BOOL_TYPE,
+}
+
+#: `TopicData.values` keys per type (shapes for n messages).
+FIELDS = {
+    topics.WRENCH_TYPE: {"wrench": "(n, 6) [Fx, Fy, Fz, Mx, My, Mz], N and N*m"},
+    topics.VECTOR_TYPE: {"vector": "(n, 3)"},
+    topics.POINT_TYPE: {"point": "(n, 3) m"},
+    topics.POSE_TYPE: {"position": "(n, 3) m", "quaternion": "(n, 4) x, y, z, w"},
+    topics.POSE_COVARIANCE_TYPE: {"position": "(n, 3) m",
+                                  "covariance": "(n, 3, 3) m^2, position block"},
+    topics.JOINT_STATE_TYPE: {"position": "(n, k)", "velocity": "(n, k)", "effort": "(n, k)"},
+    topics.FLOAT64_TYPE: {"data": "(n,)"},
+    topics.BOOL_TYPE: {"data": "(n,) bool"},
+    topics.TRAJECTORY_TYPE: {"start_ns": "(n,) goal start (stamp, or receipt if 0)",
+                             "end_ns": "(n,) start + last point's time_from_start"},
+    topics.CLOCK_TYPE: {},
+    topics.DIAGNOSTICS_TYPE: {},
+}
+
+
+@dataclass
+class TopicData:
+    """One topic of a bag as arrays (module docstring)."""
+
+    name: str
+    type: str
+    stamp_ns: np.ndarray
+    log_ns: np.ndarray
+    values: dict[str, np.ndarray] = field(default_factory=dict)
+    names: tuple[str, ...] = ()  # JointState: the joint (or label) names of every message
+    messages: list | None = None
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        """Stamps in seconds (float, for plots; compare stamps as the integer `stamp_ns`)."""
+        return self.stamp_ns / NS_PER_S
+
+
+@dataclass
+class Bag:
+    """A bag read into arrays."""
+
+    path: Path
+    topics: dict[str, TopicData]
+    custom_data: dict[str, str]
+    scenario: dict | None
+    scenario_source: str | None
+
+    def get(self, name: str) -> TopicData | None:
+        """The topic's data, or None if the bag has no message on it."""
+        data = self.topics.get(name)
+        return data if data is not None and len(data) else None
+
+    @property
+    def arms(self) -> list[int]:
+        """Arm indices with any topic in the bag (from /armN/... and /sim/armN/... names)."""
+        found = set()
+        for name in self.topics:
+            spec = topics.find_topic(name)
+            if spec is not None and ("/arm" in name):
+                found.add(topics.arm_index(name.split("/")[2 if name.startswith("/sim/") else 1]))
+        return sorted(found)
+
+    @property
+    def mode(self) -> str | None:
+        """"lockstep" | "realtime": the recorder's, else the scenario's, else None."""
+        if "spas.mode" in self.custom_data:
+            return self.custom_data["spas.mode"]
+        section = (self.scenario or {}).get("scenario") or {}
+        return section.get("mode")
+
+    @property
+    def scenario_name(self) -> str | None:
+        section = (self.scenario or {}).get("scenario") or {}
+        name = section.get("name")
+        return str(name) if name is not None else None
+
+
+# ----------------------------------------------------------------------------- decoding
+
+
+def _stamp(header_stamp) -> int:
+    return int(header_stamp.sec) * NS_PER_S + int(header_stamp.nanosec)
+
+
+def _xyz(v) -> tuple[float, float, float]:
+    return (v.x, v.y, v.z)
+
+
+def _decode_rows(type_name: str, msgs: list) -> tuple[dict[str, np.ndarray], tuple[str, ...]]:
+    """The `values` arrays of one topic's decoded messages (FIELDS)."""
+    n = len(msgs)
+    if type_name == topics.WRENCH_TYPE:
+        rows = [(*_xyz(m.wrench.force), *_xyz(m.wrench.torque)) for m in msgs]
+        return {"wrench": np.array(rows, dtype=float).reshape(n, 6)}, ()
+    if type_name == topics.VECTOR_TYPE:
+        return {"vector": np.array([_xyz(m.vector) for m in msgs], float).reshape(n, 3)}, ()
+    if type_name == topics.POINT_TYPE:
+        return {"point": np.array([_xyz(m.point) for m in msgs], float).reshape(n, 3)}, ()
+    if type_name == topics.POSE_TYPE:
+        p = np.array([_xyz(m.pose.position) for m in msgs], float).reshape(n, 3)
+        q = np.array([(*_xyz(m.pose.orientation), m.pose.orientation.w) for m in msgs],
+                     float).reshape(n, 4)
+        return {"position": p, "quaternion": q}, ()
+    if type_name == topics.POSE_COVARIANCE_TYPE:
+        p = np.array([_xyz(m.pose.pose.position) for m in msgs], float).reshape(n, 3)
+        full = np.array([m.pose.covariance for m in msgs], float).reshape(n, 6, 6)
+        return {"position": p, "covariance": full[:, :3, :3].copy()}, ()
+    if type_name == topics.JOINT_STATE_TYPE:
+        return _joint_rows(msgs)
+    if type_name in (topics.FLOAT64_TYPE, topics.BOOL_TYPE):
+        dtype = float if type_name == topics.FLOAT64_TYPE else bool
+        return {"data": np.array([m.data for m in msgs], dtype=dtype)}, ()
+    if type_name == topics.TRAJECTORY_TYPE:
+        return {}, ()  # filled by the caller, which knows the receipt times
+    return {}, ()
+
+
+def _joint_rows(msgs: list) -> tuple[dict[str, np.ndarray], tuple[str, ...]]:
+    if not msgs:
+        return {"position": np.zeros((0, 0)), "velocity": np.zeros((0, 0)),
+                "effort": np.zeros((0, 0))}, ()
+    names = tuple(msgs[0].name)
+    k = len(names)
+    out = {}
+    for key in ("position", "velocity", "effort"):
+        rows = np.zeros((len(msgs), k))
+        for i, m in enumerate(msgs):
+            values = getattr(m, key)
+            if len(values) == k:
+                rows[i] = values
+            elif len(values) != 0:  # an empty array reads as zeros (convert's rule)
+                raise ValueError(f"{key}: message {i} has {len(values)} values for {k} names")
+        out[key] = rows
+    for i, m in enumerate(msgs):
+        if tuple(m.name) != names:
+            raise ValueError(f"name: message {i} names {list(m.name)}, the first {list(names)}")
+    return out, names
+
+
+def _topic_data(name: str, type_name: str, log_ns: list[int], msgs: list) -> TopicData:
+    has_header = bool(msgs) and hasattr(msgs[0], "header")
+    log = np.asarray(log_ns, dtype=np.int64)
+    if type_name == topics.CLOCK_TYPE:
+        stamps = np.array([_stamp(m.clock) for m in msgs], dtype=np.int64)
+    elif has_header:
+        stamps = np.array([_stamp(m.header.stamp) for m in msgs], dtype=np.int64)
+        stamps = np.where(stamps == 0, log, stamps)  # zero stamp: "now" (e.g. a goal)
+    else:
+        stamps = log.copy()
+    event = type_name in EVENT_TYPES
+    if not event and len(stamps):
+        order = np.argsort(stamps, kind="stable")
+        stamps, first = np.unique(stamps[order], return_index=True)
+        keep = order[first]
+        log = log[keep]
+        msgs = [msgs[i] for i in keep]
+    try:
+        values, names = _decode_rows(type_name, msgs)
+    except ValueError as exc:
+        raise ValueError(f"topic {name}: {exc}") from None
+    if type_name == topics.TRAJECTORY_TYPE:
+        ends = [s + (_duration_ns(m.points[-1].time_from_start) if m.points else 0)
+                for s, m in zip(stamps.tolist(), msgs)]
+        values = {"start_ns": stamps.copy(), "end_ns": np.array(ends, dtype=np.int64)}
+    return TopicData(name, type_name, stamps, log, values, names,
+                     msgs if event or type_name not in FIELDS else None)
+
+
+def _duration_ns(d) -> int:
+    return int(d.sec) * NS_PER_S + int(d.nanosec)
+
+
+# ----------------------------------------------------------------------------- bags
+
+
+def _custom_data(path: Path) -> dict[str, str]:
+    import yaml
+
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        return {}
+    info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information") or {}
+    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+
+
+def load_scenario(path: str | Path) -> dict:
+    """A scenario YAML file as a dict (ValueError naming the file if it is not a mapping)."""
+    import yaml
+
+    text = Path(path).read_text()
+    data = yaml.safe_load(text)
+    if not isinstance(data, dict):
+        raise ValueError(f"scenario {path}: expected a YAML mapping, got {type(data).__name__}")
+    return data
+
+
+def _find_scenario(path: Path, custom: dict[str, str], scenario) -> tuple[dict | None, str | None]:
+    import yaml
+
+    if isinstance(scenario, dict):
+        return scenario, "given"
+    if scenario is not None:
+        return load_scenario(scenario), str(scenario)
+    text = custom.get("spas.scenario")
+    if text:
+        data = yaml.safe_load(text)
+        if isinstance(data, dict):
+            return data, f"{path}/metadata.yaml (custom_data spas.scenario)"
+    for candidate in (path / SCENARIO_FILE_NAME, path.parent / SCENARIO_FILE_NAME):
+        if candidate.is_file():
+            return load_scenario(candidate), str(candidate)
+    return None, None
+
+
+def read_bag(path: str | Path, topic_names=None, scenario=None) -> Bag:
+    """Read a bag directory (or one .mcap file) into arrays; `topic_names` limits the topics.
+
+    `scenario` (a path or a dict) overrides the scenario found with the bag.
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"bag: {path} does not exist")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    wanted = None if topic_names is None else set(topic_names)
+    per_topic: dict[str, tuple[str, list[int], list]] = {}
+    with Reader(path) as reader:
+        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        for c in connections:
+            if c.msgtype not in store.fielddefs:
+                # a type rosbags' Jazzy store lacks: take the bag's own definition
+                from rosbags.typesys import get_types_from_msg
+
+                store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+            per_topic.setdefault(c.topic, (c.msgtype, [], []))
+        deserialize = store.deserialize_cdr
+        for conn, timestamp, raw in reader.messages(connections=connections):
+            _type, log, msgs = per_topic[conn.topic]
+            log.append(timestamp)
+            msgs.append(deserialize(raw, conn.msgtype))
+    data = {name: _topic_data(name, type_name, log, msgs)
+            for name, (type_name, log, msgs) in sorted(per_topic.items())}
+    bag_dir = path if path.is_dir() else path.parent
+    custom = _custom_data(bag_dir)
+    found, source = _find_scenario(bag_dir, custom, scenario)
+    return Bag(bag_dir, data, custom, found, source)
+
+
+def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
+    """Read several bags, with a progress bar on stderr when there is more than one (tqdm if it
+    is installed, else a one-line bar); `progress` forces it on or off."""
+    paths = [Path(p) for p in paths]
+    show = progress if progress is not None else len(paths) > 1
+    bar = _progress(len(paths)) if show else None
+    bags = []
+    for i, p in enumerate(paths):
+        bags.append(read_bag(p, scenario=scenario))
+        if bar is not None:
+            bar(i + 1, p.name)
+    if bar is not None:
+        bar(None, "")
+    return bags
+
+
+def _progress(total: int):
+    try:
+        from tqdm import tqdm  # not in the venv today; used when present
+    except ImportError:
+        tqdm = None
+    if tqdm is not None:
+        t = tqdm(total=total, desc="reading bags", unit="bag", file=sys.stderr)
+
+        def update(done, label):
+            if done is None:
+                t.close()
+            else:
+                t.set_postfix_str(label)
+                t.update(1)
+
+        return update
+
+    def update(done, label):
+        if done is None:
+            sys.stderr.write("\n")
+        else:
+            width = 30
+            filled = round(width * done / total)
+            sys.stderr.write(f"\rreading bags [{'#' * filled}{'.' * (width - filled)}] "
+                             f"{done}/{total} {label[:40]:<40}")
+        sys.stderr.flush()
+
+    return update
+
+
+__all__ = ["Bag", "TopicData", "read_bag", "read_bags", "load_scenario",
+           "COMMAND_LATENCY_TOPIC", "FIELDS", "EVENT_TYPES"]

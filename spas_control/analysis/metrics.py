@@ -1,0 +1,340 @@
+"""The metrics of DESIGN.md "Metrics", computed from arrays (pure numpy; `run_metrics` reads them
+out of a `bag.Bag`). Definitions are part of the contract; the paper's counterparts are Table III
+(peak force, steady-state force, steady-state estimation error) and Fig. 10.
+
+Time base. Every stream is keyed by its integer-ns sample stamp. The run spans the bag's `/clock`
+samples [t_start, t_end]; `sim_duration_s` = t_end - t_start. The hold is the part of the run after
+the last commanded motion ends: hold_start = the latest goal end, where a goal ends at its start
+(its header stamp, or its receipt time when the stamp is 0 = "start on receipt") plus its last
+point's time_from_start, taken from the goals recorded on `/armN/trajectory/goal` and, when the
+scenario is known, from `scenario.motion` (start + duration); with neither, the whole run.
+A caller may give hold_start itself (`spas-analyze --hold-start`).
+
+Per arm N:
+- `peak_force_n`: `true` = max over the run of |F| of `/sim/armN/abdominal_force` (the force the
+  port exerts on the instrument, N); `sensor` = max of |F_H| = |force part of
+  `/armN/ft_sensor/wrench`| (compensated: the external force on the instrument, the paper's
+  |F_H|, Fig. 10 rows 1-2).
+- `steady_force_n`: the mean of the same magnitudes over the samples with t >= t_end - 0.5 s.
+- `est_error_mm`: error of the arm's measurement-based estimate. The per-arm estimate at sample t
+  is the arm's latest `/armN/fulcrum/measurement` (eqs. (3)-(4)) stamped at or before t: the
+  estimator publishes a measurement only when it is valid, so this is "the latest valid
+  measurement, held". With Kalman estimation disabled (Table III exps 1 and 3) it is what the arm
+  pivots about (fulcrum_estimator's rule); with it enabled the arms pivot about the fused
+  estimate, and this error shows what the arm alone would give. Samples before the arm's first
+  measurement are not scored. Error(t) = |estimate(t) - true fulcrum(t)| against `/sim/fulcrum`
+  at t (it moves when breathing is on). `end` = error at the last scored sample; `rms_hold` =
+  sqrt(mean error^2) over the scored samples with t >= hold_start. mm.
+- `tissue`: the detector's contact flag (`/armN/tissue/state` effort[0]) against the truth
+  (`/sim/armN/tip_contact` position[0]) on the samples both have. `accuracy` = fraction of equal
+  frames (null without both streams); precision, recall and F1 of the touching class; onset
+  latency = mean over true contact onsets (truth rising edges) of the time from the onset to the
+  first sample, before the next onset, at which the detector says touching (0 if it already did);
+  release latency likewise from each true release to the first non-touching sample. All of these
+  but `accuracy` are null when the run has no true contact; a latency is null when no edge was
+  followed by a detection. ms.
+Fused: `est_error_mm` of `/fulcrum/estimate` (eqs. (6)-(7); its position, held) as above.
+Loop: `cycles` = number of distinct `/clock` samples; `deadline_misses` = the last count the bridge
+reported on `/diagnostics` ("sim_bridge: loop", value `deadline_misses`; null without one);
+`latency_ms` {p50, p99} of the recorder's sample -> command latencies
+(`bag.COMMAND_LATENCY_TOPIC`, every arm's commands together); null in lockstep, where the bridge
+waits for the commands and sim time says nothing about the loop's speed.
+
+A metric that does not apply is None (JSON null), never left out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from spas_control.analysis.bag import COMMAND_LATENCY_TOPIC
+from spas_msgs_py import topics
+
+NS_PER_S = 1_000_000_000
+STEADY_WINDOW_S = 0.5
+BRIDGE_LOOP_STATUS = "sim_bridge: loop"
+
+# ----------------------------------------------------------------------------- array metrics
+
+
+def _as_int64(t, field: str) -> np.ndarray:
+    a = np.asarray(t)
+    if a.ndim != 1:
+        raise ValueError(f"{field}: expected a 1-D array of integer ns stamps, got {a.shape}")
+    if a.size and not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"{field}: stamps must be integer ns, got {a.dtype}")
+    return a.astype(np.int64)
+
+
+def _finite(values, field: str) -> np.ndarray:
+    a = np.asarray(values, dtype=float)
+    if not np.isfinite(a).all():
+        raise ValueError(f"{field}: contains NaN or Inf")
+    return a
+
+
+def magnitudes(vectors, field: str = "vectors") -> np.ndarray:
+    """|v| of each row of an (n, 3) array (an (n, 6) wrench: of its force part), N."""
+    a = _finite(vectors, field)
+    if a.ndim != 2 or a.shape[1] not in (3, 6):
+        raise ValueError(f"{field}: expected (n, 3) or (n, 6), got {a.shape}")
+    return np.linalg.norm(a[:, :3], axis=1)
+
+
+def peak(values) -> float | None:
+    """max of the values; None if there are none."""
+    a = _finite(values, "values")
+    return float(a.max()) if a.size else None
+
+
+def steady_mean(t_ns, values, t_end_ns: int, window_s: float = STEADY_WINDOW_S) -> float | None:
+    """Mean of the values with t_end - window <= t <= t_end; None if there are none."""
+    t = _as_int64(t_ns, "t_ns")
+    a = _finite(values, "values")
+    if a.shape[:1] != t.shape:
+        raise ValueError(f"values: {a.shape[0] if a.ndim else 0} values for {t.size} stamps")
+    sel = (t >= t_end_ns - round(window_s * NS_PER_S)) & (t <= t_end_ns)
+    return float(a[sel].mean()) if sel.any() else None
+
+
+def held(t_query_ns, t_ns, values) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order hold: for each query stamp, the value stamped at or before it, and whether
+    there is one (`t_ns` sorted ascending)."""
+    tq = _as_int64(t_query_ns, "t_query_ns")
+    t = _as_int64(t_ns, "t_ns")
+    a = np.asarray(values, dtype=float)
+    if a.shape[:1] != t.shape:
+        raise ValueError(f"values: {a.shape[0] if a.ndim else 0} rows for {t.size} stamps")
+    if t.size == 0:
+        return np.zeros((tq.size, *a.shape[1:])), np.zeros(tq.size, dtype=bool)
+    idx = np.searchsorted(t, tq, side="right") - 1
+    return a[np.clip(idx, 0, None)], idx >= 0
+
+
+def estimate_error_m(t_true_ns, p_true, t_est_ns, p_est) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps, |held estimate - true|) on the true-fulcrum samples that have an estimate, m."""
+    t_true = _as_int64(t_true_ns, "t_true_ns")
+    truth = _finite(p_true, "p_true").reshape(-1, 3)
+    estimate = _finite(p_est, "p_est").reshape(-1, 3)
+    value, valid = held(t_true, t_est_ns, estimate)
+    error = np.linalg.norm(value - truth, axis=1)
+    return t_true[valid], error[valid]
+
+
+def error_summary_mm(t_ns, error_m, hold_start_ns: int) -> dict:
+    """{"end": error at the last sample, "rms_hold": RMS over t >= hold_start}, mm (None if no
+    sample)."""
+    t = _as_int64(t_ns, "t_ns")
+    e = _finite(error_m, "error_m")
+    if t.size == 0:
+        return {"end": None, "rms_hold": None}
+    sel = t >= hold_start_ns
+    rms = float(np.sqrt(np.mean(e[sel] ** 2)) * 1e3) if sel.any() else None
+    return {"end": float(e[-1] * 1e3), "rms_hold": rms}
+
+
+_NO_TISSUE = {"accuracy": None, "precision": None, "recall": None, "f1": None,
+              "onset_latency_ms": None, "release_latency_ms": None}
+
+
+def detection_metrics(t_true_ns, contact_true, t_pred_ns, contact_pred) -> dict:
+    """Frame accuracy, precision/recall/F1 of touching, onset/release latency (ms) of a contact
+    detector against the true contact, on the stamps both streams have (module docstring)."""
+    t_true = _as_int64(t_true_ns, "t_true_ns")
+    t_pred = _as_int64(t_pred_ns, "t_pred_ns")
+    truth = np.asarray(contact_true, dtype=bool)
+    pred = np.asarray(contact_pred, dtype=bool)
+    if truth.shape != t_true.shape or pred.shape != t_pred.shape:
+        raise ValueError("contact: one flag per stamp expected")
+    t, i, j = np.intersect1d(t_true, t_pred, assume_unique=False, return_indices=True)
+    if t.size == 0:
+        return dict(_NO_TISSUE)
+    y, p = truth[i], pred[j]
+    out = dict(_NO_TISSUE, accuracy=float(np.mean(y == p)))
+    if not y.any():
+        return out  # no true contact: the touching-class metrics do not apply
+    tp = int(np.sum(y & p))
+    fp = int(np.sum(~y & p))
+    fn = int(np.sum(y & ~p))
+    precision = tp / (tp + fp) if tp + fp else None
+    recall = tp / (tp + fn)
+    f1 = None
+    if precision is not None:
+        f1 = 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
+    out.update(precision=precision, recall=recall, f1=f1,
+               onset_latency_ms=_edge_latency_ms(t, y, p, True),
+               release_latency_ms=_edge_latency_ms(t, y, p, False))
+    return out
+
+
+def _edge_latency_ms(t: np.ndarray, y: np.ndarray, p: np.ndarray, rising: bool) -> float | None:
+    """Mean time from each truth edge into `rising` to the detector's first agreeing sample
+    before the next such edge; None if none agrees."""
+    edges = np.flatnonzero((y[1:] != y[:-1]) & (y[1:] == rising)) + 1
+    latencies = []
+    for n, k in enumerate(edges):
+        stop = edges[n + 1] if n + 1 < len(edges) else len(t)
+        hit = np.flatnonzero(p[k:stop] == rising)
+        if hit.size:
+            latencies.append(int(t[k + hit[0]] - t[k]))
+    return float(np.mean(latencies) / 1e6) if latencies else None
+
+
+def latency_percentiles_ms(latency_s) -> dict:
+    """{"p50", "p99"} of latencies given in s, as ms (None if there are none)."""
+    a = _finite(latency_s, "latency_s").ravel()
+    if a.size == 0:
+        return {"p50": None, "p99": None}
+    p50, p99 = np.percentile(a, [50, 99])
+    return {"p50": float(p50 * 1e3), "p99": float(p99 * 1e3)}
+
+
+def deadline_misses(diagnostics: list) -> int | None:
+    """The bridge's last reported deadline-miss count from decoded DiagnosticArray messages (the
+    count is cumulative, so the maximum is the last); None if the bridge reported none."""
+    counts = []
+    for msg in diagnostics:
+        for status in msg.status:
+            if status.name != BRIDGE_LOOP_STATUS:
+                continue
+            for kv in status.values:
+                if kv.key == "deadline_misses":
+                    try:
+                        counts.append(int(kv.value))
+                    except ValueError:
+                        pass
+    return max(counts) if counts else None
+
+
+def hold_start_ns(goal_end_ns, scenario: dict | None, t_start_ns: int) -> int:
+    """The latest goal end (recorded goals, and `scenario.motion` start + duration); t_start when
+    there is neither (module docstring)."""
+    ends = [int(e) for e in np.asarray(goal_end_ns, dtype=np.int64).ravel()]
+    motion = ((scenario or {}).get("scenario") or {}).get("motion")
+    if isinstance(motion, dict) and "duration" in motion:
+        try:
+            start = float(motion.get("start", 0.0) or 0.0)
+            ends.append(round((start + float(motion["duration"])) * NS_PER_S))
+        except (TypeError, ValueError):
+            pass
+    return max(ends) if ends else int(t_start_ns)
+
+
+# ----------------------------------------------------------------------------- one run
+
+
+@dataclass
+class RunResult:
+    """The metrics of one bag (`metrics` has DESIGN.md's JSON shape) and what they were taken
+    over."""
+
+    bag: object  # bag.Bag
+    metrics: dict
+    t_start_ns: int
+    t_end_ns: int
+    hold_start_ns: int
+
+    @property
+    def scenario(self) -> dict | None:
+        return self.bag.scenario
+
+
+def _run_span(bag) -> tuple[int, int]:
+    clock = bag.get(topics.CLOCK)
+    if clock is not None:
+        return int(clock.stamp_ns[0]), int(clock.stamp_ns[-1])
+    stamps = [d.stamp_ns for d in bag.topics.values() if len(d)]
+    if not stamps:
+        raise ValueError(f"bag {bag.path}: no messages")
+    allst = np.concatenate(stamps)
+    return int(allst.min()), int(allst.max())
+
+
+def _force(bag, name: str, field: str):
+    data = bag.get(name)
+    if data is None:
+        return None
+    return data.stamp_ns, magnitudes(data.values[field], name)
+
+
+def _error_of(bag, name: str, field: str, truth, hold_ns: int) -> dict:
+    data = bag.get(name)
+    if data is None or truth is None:
+        return {"end": None, "rms_hold": None}
+    t, e = estimate_error_m(truth.stamp_ns, truth.values["point"], data.stamp_ns,
+                            data.values[field])
+    return error_summary_mm(t, e, hold_ns)
+
+
+def estimate_error_series(bag, arm: int | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """(stamps, error m) of arm N's per-arm estimate (arm None: the fused one), for plots."""
+    truth = bag.get(topics.SIM_FULCRUM)
+    name, field = ((topics.FULCRUM_ESTIMATE, "position") if arm is None
+                   else (topics.fulcrum_measurement(arm), "point"))
+    data = bag.get(name)
+    if truth is None or data is None:
+        return None
+    return estimate_error_m(truth.stamp_ns, truth.values["point"], data.stamp_ns,
+                            data.values[field])
+
+
+def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
+    """Every metric of DESIGN.md for one bag (module docstring)."""
+    t_start, t_end = _run_span(bag)
+    goals = [d.values["end_ns"] for n in bag.arms
+             if (d := bag.get(topics.trajectory_goal(n))) is not None]
+    hold_ns = (round(hold_start_s * NS_PER_S) if hold_start_s is not None
+               else hold_start_ns(np.concatenate(goals) if goals else [], bag.scenario, t_start))
+    truth = bag.get(topics.SIM_FULCRUM)
+    arms = {}
+    for n in bag.arms:
+        true_f = _force(bag, topics.sim_abdominal_force(n), "vector")
+        sensor_f = _force(bag, topics.wrench(n), "wrench")
+        peak_f = {"true": None if true_f is None else peak(true_f[1]),
+                  "sensor": None if sensor_f is None else peak(sensor_f[1])}
+        steady_f = {"true": None if true_f is None else steady_mean(*true_f, t_end),
+                    "sensor": None if sensor_f is None else steady_mean(*sensor_f, t_end)}
+        contact = bag.get(topics.sim_tip_contact(n))
+        state = bag.get(topics.tissue_state(n))
+        if contact is None or state is None:
+            tissue = dict(_NO_TISSUE)
+        else:
+            tissue = detection_metrics(contact.stamp_ns, contact.values["position"][:, 0] > 0.5,
+                                       state.stamp_ns, state.values["effort"][:, 0] > 0.5)
+        arms[topics.arm_name(n)] = {
+            "peak_force_n": peak_f,
+            "steady_force_n": steady_f,
+            "est_error_mm": _error_of(bag, topics.fulcrum_measurement(n), "point", truth, hold_ns),
+            "tissue": tissue,
+        }
+    clock = bag.get(topics.CLOCK)
+    diagnostics = bag.get(topics.DIAGNOSTICS)
+    latency = bag.get(COMMAND_LATENCY_TOPIC)
+    if bag.mode == "lockstep" or latency is None:
+        latency_ms = {"p50": None, "p99": None}
+    else:
+        latency_ms = latency_percentiles_ms(latency.values["position"][:, 0])
+    metrics = {
+        "bag": str(bag.path),
+        "scenario": bag.scenario_name,
+        "sim_duration_s": (t_end - t_start) / NS_PER_S,
+        "arms": arms,
+        "fused": {"est_error_mm": _error_of(bag, topics.FULCRUM_ESTIMATE, "position", truth,
+                                            hold_ns)},
+        "loop": {
+            "cycles": None if clock is None else int(len(clock)),
+            "deadline_misses": None if diagnostics is None else deadline_misses(
+                diagnostics.messages),
+            "latency_ms": latency_ms,
+        },
+    }
+    return RunResult(bag, metrics, t_start, t_end, hold_ns)
+
+
+__all__ = [
+    "magnitudes", "peak", "steady_mean", "held", "estimate_error_m", "error_summary_mm",
+    "detection_metrics", "latency_percentiles_ms", "deadline_misses", "hold_start_ns",
+    "run_metrics", "estimate_error_series", "RunResult", "STEADY_WINDOW_S",
+]

@@ -1,0 +1,191 @@
+"""Figs. 9 and 10 of the paper from a recorded run, as PNG (matplotlib, Agg backend, imported
+inside the functions).
+
+- `fig10(result, path)`: the control scheme experiment (section V.C, Fig. 10). One row per arm
+  with the abdominal force magnitude — the F/T sensor's |F_H| (compensated,
+  `/armN/ft_sensor/wrench`) and the true one (`/sim/armN/abdominal_force`) — then one row per arm
+  with the fulcrum estimation error of that arm's measurement-based estimate and of the fused
+  estimate (metrics.py defines both), mm, against simulated time. A dotted line marks the start
+  of the hold (metrics.py).
+- `fig9(result, path)`: the interaction-with-tissue experiment (section V.B, Fig. 9), one column
+  per arm with a tissue detector: tip height z in `world` (mm, FK of `/armN/joint_states` with the
+  platform's arm model), |F_H| (N), the Table II observation and the Table I state decoded by the
+  HMM, with the true contact intervals (`/sim/armN/tip_contact`) shaded. None if no arm has a
+  detector in the bag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from spas_control.analysis import metrics
+from spas_msgs_py import frames, topics
+from spas_msgs_py.enums import OBSERVATION_ABBREVS, STATE_ABBREVS
+
+DPI = 110
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _t(result, stamps_ns) -> np.ndarray:
+    """Seconds from the first sample of the run."""
+    return (np.asarray(stamps_ns, dtype=np.int64) - result.t_start_ns) / 1e9
+
+
+def _mark_hold(ax, result) -> None:
+    if result.hold_start_ns > result.t_start_ns:
+        ax.axvline(_t(result, [result.hold_start_ns])[0], color="0.4", ls=":", lw=1,
+                   label="hold starts")
+
+
+def _title(result, figure: str) -> str:
+    name = result.metrics.get("scenario")
+    bag = result.bag.path.name
+    return f"{figure} — {name} ({bag})" if name and name != bag else f"{figure} — {bag}"
+
+
+def fig10(result, path) -> Path:
+    """Write Fig. 10 of a run (module docstring); returns the PNG's path."""
+    plt = _pyplot()
+    bag = result.bag
+    arms = bag.arms or [1]
+    fig, axes = plt.subplots(2 * len(arms), 1, figsize=(8, 2.1 * 2 * len(arms)), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
+    for row, n in enumerate(arms):
+        ax = axes[row]
+        sensor = bag.get(topics.wrench(n))
+        true = bag.get(topics.sim_abdominal_force(n))
+        if sensor is not None:
+            ax.plot(_t(result, sensor.stamp_ns), metrics.magnitudes(sensor.values["wrench"]),
+                    lw=1, label="|F_H| sensor (compensated)")
+        if true is not None:
+            ax.plot(_t(result, true.stamp_ns), metrics.magnitudes(true.values["vector"]),
+                    lw=1, ls="--", label="true abdominal force")
+        ax.set_ylabel(f"arm {n}\n|F| (N)")
+        ax.ticklabel_format(axis="y", useOffset=False)
+        _mark_hold(ax, result)
+        ax.legend(loc="best", fontsize=7)
+        ax.grid(alpha=0.3)
+    fused = metrics.estimate_error_series(bag, None)
+    for row, n in enumerate(arms):
+        ax = axes[len(arms) + row]
+        own = metrics.estimate_error_series(bag, n)
+        if own is not None:
+            ax.plot(_t(result, own[0]), own[1] * 1e3, lw=1, label=f"arm {n} measurement-based")
+        if fused is not None:
+            ax.plot(_t(result, fused[0]), fused[1] * 1e3, lw=1, ls="--",
+                    label="fused (Kalman)")
+        if own is None and fused is None:
+            ax.text(0.5, 0.5, "no fulcrum estimate in the bag", ha="center",
+                    transform=ax.transAxes)
+        ax.set_ylabel(f"arm {n}\nest. error (mm)")
+        _mark_hold(ax, result)
+        ax.legend(loc="best", fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("simulated time (s)")
+    fig.suptitle(_title(result, "Fig. 10: abdominal force and fulcrum estimation error"),
+                 fontsize=10)
+    fig.tight_layout()
+    return _save(fig, plt, path)
+
+
+def _save(fig, plt, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _contact_spans(result, contact) -> list[tuple[float, float]]:
+    """[(t_on, t_off)] s of the true contact intervals."""
+    if contact is None:
+        return []
+    t = _t(result, contact.stamp_ns)
+    on = contact.values["position"][:, 0] > 0.5
+    spans, start = [], None
+    for ti, c in zip(t, on):
+        if c and start is None:
+            start = ti
+        elif not c and start is not None:
+            spans.append((start, ti))
+            start = None
+    if start is not None:
+        spans.append((start, t[-1]))
+    return spans
+
+
+def _tip_z_mm(bag, n: int):
+    joints = bag.get(topics.joint_states(n))
+    if joints is None:
+        return None
+    from spas_sim.platform import load_platform
+
+    model = load_platform().arms[topics.arm_name(n)].model
+    index = [joints.names.index(j) for j in frames.arm_joint_names(n)]
+    z = np.array([model.tip_pose(q[index])[2, 3] for q in joints.values["position"]])
+    return joints.stamp_ns, z * 1e3
+
+
+def fig9(result, path) -> Path | None:
+    """Write Fig. 9 of a run (module docstring); None if no arm has a tissue detector."""
+    bag = result.bag
+    arms = [n for n in bag.arms if bag.get(topics.tissue_state(n)) is not None]
+    if not arms:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(4, len(arms), figsize=(7 * len(arms), 8), sharex=True,
+                             squeeze=False)
+    for col, n in enumerate(arms):
+        ax_z, ax_f, ax_o, ax_s = axes[:, col]
+        spans = _contact_spans(result, bag.get(topics.sim_tip_contact(n)))
+        z = _tip_z_mm(bag, n)
+        if z is not None:
+            ax_z.plot(_t(result, z[0]), z[1], lw=1)
+        ax_z.set_ylabel("tip z (mm)")
+        ax_z.set_title(f"arm {n}", fontsize=9)
+        wrench = bag.get(topics.wrench(n))
+        if wrench is not None:
+            ax_f.plot(_t(result, wrench.stamp_ns), metrics.magnitudes(wrench.values["wrench"]),
+                      lw=1)
+        ax_f.set_ylabel("|F_H| (N)")
+        for ax in (ax_z, ax_f):
+            ax.ticklabel_format(axis="y", useOffset=False)
+        observation = bag.get(topics.tissue_observation(n))
+        if observation is not None:
+            ax_o.step(_t(result, observation.stamp_ns),
+                      np.argmax(observation.values["position"], axis=1) + 1, where="post", lw=1)
+        ax_o.set_yticks(range(1, len(OBSERVATION_ABBREVS) + 1))
+        ax_o.set_yticklabels([f"e{i + 1} {a}" for i, a in enumerate(OBSERVATION_ABBREVS)],
+                             fontsize=6)
+        ax_o.set_ylabel("observation")
+        state = bag.get(topics.tissue_state(n))
+        ax_s.step(_t(result, state.stamp_ns), np.argmax(state.values["velocity"], axis=1) + 1,
+                  where="post", lw=1)
+        ax_s.set_yticks(range(1, len(STATE_ABBREVS) + 1))
+        ax_s.set_yticklabels([f"S{i + 1} {a}" for i, a in enumerate(STATE_ABBREVS)], fontsize=7)
+        ax_s.set_ylabel("state")
+        ax_s.set_xlabel("simulated time (s)")
+        for ax in (ax_z, ax_f, ax_o, ax_s):
+            for i, (a, b) in enumerate(spans):
+                ax.axvspan(a, b, color="tab:orange", alpha=0.2,
+                           label="true contact" if i == 0 else None)
+            ax.grid(alpha=0.3)
+        if spans:
+            ax_z.legend(loc="best", fontsize=7)
+    fig.suptitle(_title(result, "Fig. 9: interaction with tissue"), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, plt, path)
+
+
+__all__ = ["fig9", "fig10"]

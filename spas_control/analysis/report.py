@@ -1,0 +1,211 @@
+"""Reports of analysed runs: Table III of the paper with its values beside ours (Markdown), a
+per-run metrics table (Markdown) and DESIGN.md's JSON.
+
+Table III (the paper's control experiment, section V.C): four runs of the same π/6 rotation about
+the fulcrum, with force feedback and Kalman estimation switched on and off. Its columns, and what
+we put beside them (the paper reports one number per experiment, the worse of the two arms where
+it speaks of both — "the maximum peak level is 3.18 N in manipulator 2"):
+- Peak force: max over the arms of `peak_force_n.sensor` (the paper's |F_H|, read by the F/T
+  sensors); the true abdominal force (`peak_force_n.true`) in brackets.
+- Steady state force: max over the arms of `steady_force_n.sensor` (true in brackets).
+- Steady state est. error: the end error of the estimate the arms pivot about — the fused one
+  (`fused.est_error_mm.end`) when Kalman estimation is enabled, else the worse arm's
+  (`arms.armN.est_error_mm.end`); the RMS over the hold in brackets.
+A run is an experiment of Table III when its scenario's `scenario.name` is exp1 ... exp4 (or,
+without a scenario, when its bag directory's name starts with one); the switches are read from
+the scenario (`controller.force_feedback`, `estimator.kalman`), else taken from the paper's row.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from typing import NamedTuple
+
+
+class PaperRow(NamedTuple):
+    """One row of the paper's Table III (forces N, error mm; `steady_text` as printed)."""
+
+    force_feedback: bool
+    kalman: bool
+    peak_force_n: float
+    steady_text: str
+    steady_force_n: float
+    est_error_mm: float
+
+
+#: Table III of the paper, as printed ("> 6.5 N": the force had not settled below the peak).
+PAPER_TABLE_III = {
+    "exp1": PaperRow(False, False, 6.5, "> 6.5", 6.5, 35.0),
+    "exp2": PaperRow(False, True, 4.84, "> 4.84", 4.84, 21.6),
+    "exp3": PaperRow(True, False, 3.87, "1.5", 1.5, 36.0),
+    "exp4": PaperRow(True, True, 3.18, "1.5", 1.5, 6.5),
+}
+
+_EXP = re.compile(r"^(exp[1-4])(?:$|[^0-9])")
+NA = "n/a"
+
+
+def experiment_id(result) -> str | None:
+    """"exp1" ... "exp4" if the run is one of Table III's experiments, else None."""
+    name = result.metrics.get("scenario")
+    if name in PAPER_TABLE_III:
+        return name
+    if name is None:
+        match = _EXP.match(result.bag.path.name)
+        if match:
+            return match.group(1)
+    return None
+
+
+def _switches(result, exp: str) -> tuple[bool, bool, bool]:
+    """(force_feedback, kalman, taken from the scenario)."""
+    scenario = result.scenario or {}
+    controller = scenario.get("controller") or {}
+    estimator = scenario.get("estimator") or {}
+    paper = PAPER_TABLE_III[exp]
+    if "force_feedback" in controller or "kalman" in estimator:
+        return (bool(controller.get("force_feedback", paper.force_feedback)),
+                bool(estimator.get("kalman", paper.kalman)), True)
+    return paper.force_feedback, paper.kalman, False
+
+
+def _worst(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return max(values) if values else None
+
+
+def _n(value, digits: int = 2, unit: str = "") -> str:
+    if value is None:
+        return NA
+    text = f"{value:.{digits}f}"
+    return f"{text} {unit}".rstrip() if unit else text
+
+
+def table_iii_values(result) -> dict:
+    """Our numbers for the run's Table III row (module docstring): forces N, errors mm."""
+    arms = result.metrics["arms"].values()
+    exp = experiment_id(result)
+    _ff, kalman, _given = _switches(result, exp) if exp else (None, True, False)
+    if kalman:
+        error = result.metrics["fused"]["est_error_mm"]
+        which = "fused"
+    else:
+        ends = {name: a["est_error_mm"]["end"] for name, a in result.metrics["arms"].items()}
+        which = max((k for k in ends if ends[k] is not None), key=lambda k: ends[k],
+                    default=None)
+        error = (result.metrics["arms"][which]["est_error_mm"] if which
+                 else {"end": None, "rms_hold": None})
+    return {
+        "peak_sensor": _worst(a["peak_force_n"]["sensor"] for a in arms),
+        "peak_true": _worst(a["peak_force_n"]["true"] for a in arms),
+        "steady_sensor": _worst(a["steady_force_n"]["sensor"] for a in arms),
+        "steady_true": _worst(a["steady_force_n"]["true"] for a in arms),
+        "error_end": error["end"],
+        "error_rms_hold": error["rms_hold"],
+        "error_of": which,
+    }
+
+
+TABLE_III_HEADER = (
+    "| Exp. | Force feedback | Kalman estimation | Peak force: paper | ours |F_H| (true) "
+    "| Steady state force: paper | ours |F_H| (true) | Steady state est. error: paper "
+    "| ours end (RMS hold) |\n"
+    "|---|---|---|---|---|---|---|---|---|")
+
+
+def table_iii_row(result) -> str | None:
+    """The Markdown row of a Table III run, None for other runs."""
+    exp = experiment_id(result)
+    if exp is None:
+        return None
+    paper = PAPER_TABLE_III[exp]
+    ff, kalman, given = _switches(result, exp)
+    ours = table_iii_values(result)
+    on = {True: "Enabled", False: "Disabled"}
+    note = "" if given else " (paper's; no scenario)"
+    error_of = f", {ours['error_of']}" if ours["error_of"] else ""
+    return (f"| {exp[3:]} | {on[ff]}{note} | {on[kalman]}{note} "
+            f"| {paper.peak_force_n:g} N | {_n(ours['peak_sensor'])} N "
+            f"({_n(ours['peak_true'])} N) "
+            f"| {paper.steady_text} N | {_n(ours['steady_sensor'])} N "
+            f"({_n(ours['steady_true'])} N) "
+            f"| {paper.est_error_mm:g} mm | {_n(ours['error_end'], 1)} mm "
+            f"({_n(ours['error_rms_hold'], 1)} mm{error_of}) |")
+
+
+def table_iii_markdown(results) -> str | None:
+    """Table III with the paper's values beside ours, one row per exp1-exp4 run (in order);
+    None if no run is one of them."""
+    rows = sorted(((experiment_id(r), table_iii_row(r)) for r in results
+                   if experiment_id(r) is not None), key=lambda x: x[0])
+    if not rows:
+        return None
+    lines = ["TABLE III. Experimental results: the paper's and ours (F/T sensor |F_H|; true "
+             "abdominal force in brackets; the estimate the arms pivot about: fused with Kalman "
+             "estimation, else the worse arm)", "", TABLE_III_HEADER]
+    lines.extend(row for _exp, row in rows)
+    return "\n".join(lines)
+
+
+def run_markdown(result) -> str:
+    """One run's metrics as a Markdown table (arms and fused as columns) plus the loop line."""
+    m = result.metrics
+    arm_names = list(m["arms"])
+    cols = [*arm_names, "fused"]
+    hold_s = (result.hold_start_ns - result.t_start_ns) / 1e9
+    lines = [f"### {m['bag']}",
+             "",
+             f"scenario {m['scenario'] or NA}, mode {result.bag.mode or NA}, "
+             f"{m['sim_duration_s']:.3f} s simulated, hold from "
+             f"t = {result.hold_start_ns / 1e9:.3f} s ({hold_s:.3f} s after the first sample)",
+             "",
+             "| metric | " + " | ".join(cols) + " |",
+             "|---|" + "---|" * len(cols)]
+
+    def row(label, get, digits=2, fused=None):
+        cells = [_n(get(m["arms"][a]), digits) for a in arm_names]
+        cells.append(NA if fused is None else _n(fused, digits))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    row("peak force true, N", lambda a: a["peak_force_n"]["true"])
+    row("peak force sensor |F_H|, N", lambda a: a["peak_force_n"]["sensor"])
+    row("steady force true, N", lambda a: a["steady_force_n"]["true"])
+    row("steady force sensor |F_H|, N", lambda a: a["steady_force_n"]["sensor"])
+    fused = m["fused"]["est_error_mm"]
+    row("est. error end, mm", lambda a: a["est_error_mm"]["end"], 1, fused["end"])
+    row("est. error RMS hold, mm", lambda a: a["est_error_mm"]["rms_hold"], 1,
+        fused["rms_hold"])
+    row("tissue accuracy", lambda a: a["tissue"]["accuracy"], 3)
+    row("tissue precision", lambda a: a["tissue"]["precision"], 3)
+    row("tissue recall", lambda a: a["tissue"]["recall"], 3)
+    row("tissue F1", lambda a: a["tissue"]["f1"], 3)
+    row("tissue onset latency, ms", lambda a: a["tissue"]["onset_latency_ms"], 0)
+    row("tissue release latency, ms", lambda a: a["tissue"]["release_latency_ms"], 0)
+    loop = m["loop"]
+    lines += ["", f"loop: {loop['cycles'] if loop['cycles'] is not None else NA} cycles, "
+              f"{loop['deadline_misses'] if loop['deadline_misses'] is not None else NA} "
+              f"deadline misses, sample -> command latency p50 "
+              f"{_n(loop['latency_ms']['p50'])} ms, p99 {_n(loop['latency_ms']['p99'])} ms"]
+    return "\n".join(lines)
+
+
+def markdown(results) -> str:
+    """The whole report: Table III (when runs are exp1-exp4), then every run."""
+    parts = []
+    table = table_iii_markdown(results)
+    if table is not None:
+        parts += ["## Table III", "", table, ""]
+    parts += ["## Runs", ""]
+    for r in results:
+        parts += [run_markdown(r), ""]
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def to_json(results, indent: int | None = 2) -> str:
+    """DESIGN.md's JSON: {"runs": [one metrics object per run]}; null where nothing applies."""
+    return json.dumps({"runs": [r.metrics for r in results]}, indent=indent, allow_nan=False)
+
+
+__all__ = ["PAPER_TABLE_III", "PaperRow", "experiment_id", "table_iii_values", "table_iii_row",
+           "table_iii_markdown", "run_markdown", "markdown", "to_json"]

@@ -1,0 +1,329 @@
+"""recorder: every topic of a run, as the serialized CDR the publishers sent, into a rosbag2 bag
+in MCAP (the Jazzy default storage), written with rosbags (DESIGN.md "Nodes"; issue 6 item 2).
+
+The bag is what `ros2 bag record -s mcap` would write: one directory `output_dir` holding
+`<name>.mcap` and `metadata.yaml` (rosbag2 version 9), each topic with its type, its message
+definition (from rosbags' ROS2_JAZZY type store, so readers that know nothing of spas decode it)
+and the offered QoS of the contract (spas_msgs_py.qos). Nothing is deserialized on the way in:
+subscriptions are `raw=True`, and the bytes go to the writer as they came.
+
+Timestamps are simulated time, integer ns: the message's own header stamp when its type starts
+with a `std_msgs/Header` (read from the CDR: the stamp is the first 8 bytes after the 4-byte
+encapsulation header), `/clock` by its own value (its first field is the Time), and otherwise
+(Float64, Bool, or a zero header stamp such as a goal meaning "start on receipt") the latest
+`/clock` the recorder has received. Re-sent lockstep samples (same stamp) are recorded as
+re-sent; the analysis keeps the first of each stamp.
+
+Besides the graph's topics, the bag holds one channel of the recorder's own (never published on
+the graph): `/recorder/command_latency` (spas_control.analysis.bag.COMMAND_LATENCY_TOPIC),
+sensor_msgs/JointState stamped with sample t_k, name [armN], position [latency s], velocity and
+effort [0]: for the first `/armN/joint_command` stamped t_k, the wall time between the recorder
+receiving `/clock` t_k and receiving that command. Both arrive at this process the same way, so
+it measures the loop "sample published -> command delivered" as any subscriber (the bridge) sees
+it, to within the recorder's callback scheduling. (Message info with source timestamps would be
+finer, but rclpy's EventsExecutor does not deliver it on these wheels.)
+
+Finalised (MCAP summary and index, then metadata.yaml) on every end: the node's context shutting
+down, `destroy_node()` (the composed launcher), and SIGINT / SIGTERM, whose handlers `main()`
+installs: they only set a flag, the spin loop sees it within 0.1 s and the writer is closed
+outside any callback, so a signal can never cut a record in half. SIGKILL loses the bag.
+
+Cost: the callback is one dict lookup, one `struct.unpack_from` and rosbags' `Writer.write`
+(records go to an in-memory chunk, flushed to disk every 1 MiB), with no deserialization.
+
+Parameters (validated before the first message; a bad value exits with code 2):
+- `output_dir` (str): the bag directory to create (like `ros2 bag record -o`); it must not
+  exist; parents are created. Empty: `rosbag2_<YYYY_MM_DD-HH_MM_SS>` in the working directory.
+- `topics` (str[]): absolute topic names; `all` stands for every topic of
+  `spas_msgs_py.topics.topic_table(arms)` (which includes /clock, /diagnostics, /estop and the
+  /sim ground truth). Names must be contract topics (their type comes from the table).
+- `arms` (int): arm count, for `all`.
+- `mode` ("lockstep" | "realtime"): lockstep subscribes everything reliable (nothing is dropped:
+  the bridge does not wait for the recorder, so the queues are deep); realtime subscribes sensor
+  streams best effort, as they are published.
+- `queue_depth` (int): history depth of every subscription (at least the contract's).
+- `scenario_file` (str): a scenario YAML (the launcher's `<run_dir>/scenario.yaml`) copied into
+  the bag directory as `scenario.yaml` and stored in the bag metadata's custom_data
+  (`spas.scenario`), so the analysis knows the run. Empty: none.
+"""
+
+from __future__ import annotations
+
+import signal
+import struct
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
+
+from spas_control.analysis.bag import COMMAND_LATENCY_TOPIC
+from spas_control.nodes._common import EXIT_CONFIG, ConfigError, ParamSpec, declare_all
+from spas_msgs_py import convert, qos, topics
+from spas_msgs_py.msg_types import message_class
+
+ALL_TOPICS = "all"
+BAG_VERSION = 9
+SCENARIO_FILE_NAME = "scenario.yaml"
+
+PARAMS = (
+    ParamSpec("output_dir", "", "bag directory to create (must not exist); empty: "
+              "rosbag2_<date-time> in the working directory"),
+    ParamSpec("topics", [ALL_TOPICS], "absolute topic names to record; 'all' = every topic of "
+              "the contract's table for 'arms' arms"),
+    ParamSpec("arms", 2, "number of arms, for 'all'", min=1, max=64),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the subscriptions: lockstep (reliable) or "
+              "realtime (as published)", choices=qos.MODES),
+    ParamSpec("queue_depth", 1000, "history depth of every subscription (at least the "
+              "contract profile's)", min=1, max=100000),
+    ParamSpec("scenario_file", "", "scenario YAML copied into the bag as scenario.yaml and "
+              "stored in its metadata; empty: none"),
+)
+
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (CDR LE)
+_STAMP_BE = struct.Struct(">iI")
+_NS = convert.NS_PER_S
+
+
+def resolve_topics(names, arms: int) -> list[topics.TopicSpec]:
+    """The table rows to record, in table order for `all`, duplicates removed."""
+    rows, seen = [], set()
+    for name in names:
+        if name == ALL_TOPICS:
+            found = list(topics.topic_table(arms))
+        else:
+            spec = topics.find_topic(name)
+            if spec is None:
+                raise ConfigError(f"parameter 'topics': {name!r} is not a spas contract topic "
+                                  f"(spas_msgs_py.topics; use absolute names or '{ALL_TOPICS}')")
+            found = [spec]
+        for spec in found:
+            if spec.name not in seen:
+                seen.add(spec.name)
+                rows.append(spec)
+    return rows
+
+
+def stamp_offset(typestore, type_name: str) -> bool:
+    """True if the type's CDR starts with a Time (a Header first, or rosgraph_msgs/Clock)."""
+    fields = typestore.fielddefs[type_name][1]
+    if not fields:
+        return False
+    _name, (_kind, sub) = fields[0]
+    return sub in ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+def stamp_from_cdr(data: bytes) -> int:
+    """The leading builtin_interfaces/Time of a CDR message, integer ns (0 if absent)."""
+    if len(data) < 12:
+        return 0
+    sec, nanosec = (_STAMP if data[1] & 1 else _STAMP_BE).unpack_from(data, 4)
+    return sec * _NS + nanosec
+
+
+def bag_qos(profile: QoSProfile):
+    """The rosbags Qos record of an rclpy profile (offered_qos_profiles in metadata.yaml)."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def t(duration) -> QosTime:
+        sec, nsec = divmod(int(duration.nanoseconds), _NS)
+        return QosTime(sec, nsec)
+
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               t(profile.deadline), t(profile.lifespan), QosLiveliness(int(profile.liveliness)),
+               t(profile.liveliness_lease_duration), bool(profile.avoid_ros_namespace_conventions))
+
+
+def subscription_qos(role: str, mode: str, depth: int) -> QoSProfile:
+    """The contract profile of the role, with a deeper history (matching depends not on it)."""
+    base = qos.profile_for(role, mode)
+    return QoSProfile(reliability=base.reliability, durability=base.durability,
+                      history=base.history, depth=max(base.depth, depth))
+
+
+class Recorder(Node):
+    """Raw subscriptions into a rosbags MCAP writer (module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+
+        p = declare_all(self, PARAMS)
+        self.mode = p["mode"]
+        specs = resolve_topics(p["topics"], p["arms"])
+        scenario_text = self._read_scenario(p["scenario_file"])
+        path = Path(p["output_dir"] or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+        path = path.expanduser().resolve()
+        if path.exists():
+            raise ConfigError(f"parameter 'output_dir': {path} exists already; a bag is never "
+                              "overwritten")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        store = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self.writer.set_custom_data("spas.mode", self.mode)
+        self.writer.set_custom_data("spas.arms", str(p["arms"]))
+        if scenario_text is not None:
+            self.writer.set_custom_data("spas.scenario", scenario_text)
+        self.writer.open()
+        self.closed = False
+        if scenario_text is not None:
+            (path / SCENARIO_FILE_NAME).write_text(scenario_text)
+
+        self.sim_time_ns = 0  # latest /clock
+        self.clock_wall_ns: dict[int, int] = {}  # stamp -> wall ns of its first /clock
+        self.answered: set[tuple[int, int]] = set()  # (arm, stamp) with a latency written
+        self.latency_conn = None
+        try:
+            self._subscribe(specs, store, p["queue_depth"])
+        except Exception:
+            self.close()  # a bag that was opened is always finalised
+            raise
+        self.get_logger().info(f"recording {len(specs)} topics ({self.mode}) into {path}")
+
+    def _subscribe(self, specs, store, depth: int) -> None:
+        commands = {topics.joint_command(a): a for a in range(1, 65)}
+        for spec in specs:
+            profile = qos.profile_for(spec.role, self.mode)
+            conn = self.writer.add_connection(spec.name, spec.type, typestore=store,
+                                              offered_qos_profiles=[bag_qos(profile)])
+            if spec.name == topics.CLOCK:
+                callback = self._clock_callback(conn)
+            elif spec.name in commands:
+                callback = self._command_callback(conn, commands[spec.name])
+            elif stamp_offset(store, spec.type):
+                callback = self._stamped_callback(conn)
+            else:
+                callback = self._unstamped_callback(conn)
+            self.create_subscription(message_class(spec.type), spec.name, callback,
+                                     subscription_qos(spec.role, self.mode, depth), raw=True)
+        recorded = {spec.name for spec in specs}
+        if topics.CLOCK in recorded and recorded & set(commands):
+            self.latency_conn = self.writer.add_connection(
+                COMMAND_LATENCY_TOPIC, topics.JOINT_STATE_TYPE, typestore=store)
+
+    # -- callbacks: one closure per topic, so the hot path looks nothing up ----------------
+    def _clock_callback(self, conn):
+        write = self.writer.write
+
+        def on_clock(data: bytes) -> None:
+            stamp = stamp_from_cdr(data)
+            if stamp not in self.clock_wall_ns:
+                self.clock_wall_ns[stamp] = time.monotonic_ns()
+                if len(self.clock_wall_ns) > 256:  # 10 cycles is all a command may lag here
+                    del self.clock_wall_ns[next(iter(self.clock_wall_ns))]
+            self.sim_time_ns = max(self.sim_time_ns, stamp)
+            write(conn, stamp, data)
+
+        return on_clock
+
+    def _stamped_callback(self, conn):
+        write = self.writer.write
+
+        def on_stamped(data: bytes) -> None:
+            write(conn, stamp_from_cdr(data) or self.sim_time_ns, data)
+
+        return on_stamped
+
+    def _unstamped_callback(self, conn):
+        write = self.writer.write
+
+        def on_unstamped(data: bytes) -> None:
+            write(conn, self.sim_time_ns, data)
+
+        return on_unstamped
+
+    def _command_callback(self, conn, arm: int):
+        write = self.writer.write
+
+        def on_command(data: bytes) -> None:
+            stamp = stamp_from_cdr(data) or self.sim_time_ns
+            write(conn, stamp, data)
+            sent = self.clock_wall_ns.get(stamp)
+            if self.latency_conn is not None and sent is not None \
+                    and (arm, stamp) not in self.answered:
+                self.answered.add((arm, stamp))
+                if len(self.answered) > 1024:
+                    self.answered = {k for k in self.answered if k[1] >= stamp - 10**9}
+                self._write_latency(arm, stamp, (time.monotonic_ns() - sent) / _NS)
+
+        return on_command
+
+    def _write_latency(self, arm: int, stamp: int, latency_s: float) -> None:
+        msg = convert.joint_state_to_msg([topics.arm_name(arm)], [latency_s], [0.0], [0.0],
+                                         stamp)
+        self.writer.write(self.latency_conn, stamp, serialize_message(msg))
+
+    # -- ending -----------------------------------------------------------------------------
+    @staticmethod
+    def _read_scenario(value: str) -> str | None:
+        if not value:
+            return None
+        try:
+            return Path(value).expanduser().read_text()
+        except OSError as exc:
+            raise ConfigError(f"parameter 'scenario_file': cannot read {value!r}: {exc}") from exc
+
+    def close(self) -> None:
+        """Finalise the bag (MCAP summary, metadata.yaml). Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        self.writer.close()
+        total = sum(self.writer.counts.values())
+        self.get_logger().info(f"bag closed: {total} messages in {self.path}")
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Like `_common.run_node`, with SIGINT/SIGTERM handlers that end the spin loop so the bag is
+    closed outside any callback (module docstring)."""
+    stop = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = Recorder()
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=node.context)
+        executor.add_node(node)
+        while not stop and rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.1)  # never .spin() (_common.spin)
+    except ConfigError as exc:
+        print(f"[recorder] configuration error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0
+
+
+__all__ = ["Recorder", "PARAMS", "main", "resolve_topics", "stamp_from_cdr"]
+
+if __name__ == "__main__":
+    raise SystemExit(main())

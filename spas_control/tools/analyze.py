@@ -1,0 +1,99 @@
+"""spas-analyze: the metrics of DESIGN.md for recorded runs, as Markdown (Table III with the
+paper's values beside ours when the runs are exp1-exp4, then every run) or as the JSON of the
+contract, and Figs. 9 and 10 as PNG.
+
+    spas-analyze BAG... [--json] [--plots DIR] [--out DIR] [--scenario FILE] [--hold-start S]
+
+Each BAG is a rosbag2 directory (the recorder's, or `ros2 bag record -s mcap`'s) or an .mcap file.
+Exit code 0; 2 when a bag cannot be read or a scenario file is unusable (the message names it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="spas-analyze",
+        description="Metrics of recorded spas runs (DESIGN.md 'Metrics'): Table III beside the "
+                    "paper's, per-run tables or JSON, and Figs. 9/10 as PNG.",
+        epilog="The run's scenario comes from the bag (recorder metadata, or scenario.yaml in "
+               "the bag directory or its parent) unless --scenario is given. The hold (for RMS "
+               "errors) starts when the last goal ends, unless --hold-start is given.")
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
+    parser.add_argument("--json", action="store_true",
+                        help="print DESIGN.md's JSON ({\"runs\": [...]}) instead of Markdown")
+    parser.add_argument("--plots", metavar="DIR",
+                        help="write <bag>_fig10.png for every run and <bag>_fig9.png for runs "
+                             "with a tissue detector into DIR")
+    parser.add_argument("--out", metavar="DIR",
+                        help="also write report.md and metrics.json into DIR")
+    parser.add_argument("--scenario", metavar="FILE",
+                        help="scenario YAML of the runs (overrides the one stored with a bag)")
+    parser.add_argument("--hold-start", type=float, metavar="S",
+                        help="simulated time (s) at which the hold starts (overrides the goals)")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar on stderr while reading several bags")
+    return parser
+
+
+def analyze(paths, scenario=None, hold_start_s=None, progress=None) -> list:
+    """RunResults (analysis.metrics) of the bags at `paths`."""
+    from spas_control.analysis.bag import read_bags
+    from spas_control.analysis.metrics import run_metrics
+
+    return [run_metrics(bag, hold_start_s) for bag in read_bags(paths, scenario, progress)]
+
+
+def _plot_names(results) -> list[str]:
+    names, seen = [], {}
+    for r in results:
+        name = r.bag.path.name
+        seen[name] = seen.get(name, 0) + 1
+        names.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
+    return names
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from spas_control.analysis import plots, report
+
+    for p in args.bags:
+        if not Path(p).exists():
+            print(f"spas-analyze: bag {p}: no such file or directory", file=sys.stderr)
+            return EXIT_USAGE
+    try:
+        results = analyze(args.bags, args.scenario, args.hold_start,
+                          False if args.no_progress else None)
+    except (OSError, ValueError) as exc:
+        print(f"spas-analyze: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # rosbags' reader errors name the file
+        print(f"spas-analyze: cannot read: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    text_json = report.to_json(results)
+    text_md = report.markdown(results)
+    print(text_json if args.json else text_md, end="\n" if args.json else "", flush=True)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.md").write_text(text_md)
+        (out / "metrics.json").write_text(text_json + "\n")
+        print(f"report: {out / 'report.md'}\nmetrics: {out / 'metrics.json'}", file=sys.stderr)
+    if args.plots:
+        for r, name in zip(results, _plot_names(results)):
+            written = [plots.fig10(r, Path(args.plots) / f"{name}_fig10.png"),
+                       plots.fig9(r, Path(args.plots) / f"{name}_fig9.png")]
+            for path in written:
+                if path is not None:
+                    print(f"figure: {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
