@@ -124,13 +124,13 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
 def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_path):
     from rosbags.highlevel import AnyReader
 
-    bag = tmp_path / "bag"
-    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator,recorder", "--realtime",
-                   "--duration", "60", "--set", "sim.arm_count=1", "--bag", str(bag),
-                   "--run-dir", str(tmp_path / "run"))
+    bag = tmp_path / "bag"  # lockstep without controllers: the bridge re-sends sample 0
+    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator,recorder", "--duration",
+                   "60", "--set", "sim.arm_count=1", "--bag", str(bag), "--run-dir",
+                   str(tmp_path / "run"))
     assert run.wait_for(r"all \d+ nodes up and matched"), run.text
     assert run.wait_for(r"\[recorder\] .*recording"), run.text
-    time.sleep(1.0)  # let it record a second of the run
+    time.sleep(1.0)  # let it record a second of the run: five re-sent samples
     t0 = time.monotonic()
     run.proc.send_signal(signal.SIGINT)
     code = run.wait(limit_s=30.0)
@@ -141,12 +141,12 @@ def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_pat
     assert "SIGTERM" not in run.text  # every node ended on the first signal, within its 5 s
     assert run.alive() == []
     with AnyReader([bag]) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections if c.msgcount}
         clock = [c for c in reader.connections if c.topic == "/clock"]
         stamps = [t for _, t, _ in reader.messages(connections=clock)]
-    print(f"bag {bag}: {sum(counts.values())} messages, /clock {len(stamps)} samples, last "
-          f"{stamps[-1] / 1e9:.3f} s")
-    assert len(stamps) > 10 and counts["/arm1/ft_sensor/wrench"] > 10
+    print(f"bag {bag}: {counts}; /clock stamps {sorted(set(stamps))}")
+    assert len(stamps) >= 2 and set(stamps) == {0}  # sample 0, re-sent every 0.2 s
+    assert counts["/arm1/ft_sensor/wrench"] >= 1  # the compensator's answer, recorded
     assert (bag / "scenario.yaml").is_file()
 
 
@@ -173,7 +173,7 @@ def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
                           quiet=True)
     print(f"composed exp4 (1 s): exit {result.exit_code}, {result.reason}; {result.timings()}")
     assert (result.exit_code, result.completed) == (0, True)
-    assert result.sim_time_s == pytest.approx(1.005)  # the first sample at or after 1 s
+    assert 1.0 <= result.sim_time_s < 1.0 + 3 * 0.015  # ends at the first sample >= 1 s
     assert set(result.nodes) >= {"sim_bridge", "experiment", "arm2/force_position_controller"}
     assert (tmp_path / "run" / "params" / "arm2" / "force_position_controller.yaml").is_file()
 

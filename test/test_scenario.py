@@ -180,8 +180,8 @@ def test_params_files_are_read_by_rcl_with_floats_as_floats(tmp_path):
                       nodes=INSTALLED)
     nodes = node_parameters(s, run_dir=tmp_path, nodes=["sim_bridge", "wrench_compensator"])
     write_params_files(nodes, tmp_path)
-    bridge, compensator = nodes[2], nodes[0]
-    assert (bridge.fqn, compensator.fqn) == ("/sim_bridge", "/arm1/wrench_compensator")
+    bridge, compensator = (next(n for n in nodes if n.fqn == fqn)
+                           for fqn in ("/sim_bridge", "/arm1/wrench_compensator"))
     got = {}
     for inst in (bridge, compensator):
         context = rclpy.Context()

@@ -36,7 +36,6 @@ from spas_control.launch.supervisor import (
     Printer,
     RunPlan,
     RunResult,
-    finish_bag,
     prepare_run,
     ros_domain,
     run_processes,
@@ -147,7 +146,6 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
                 executor.shutdown(timeout_sec=1.0)
             rclpy.try_shutdown(context=context)
             shutdown = time.monotonic() - t_stop
-    finish_bag(plan)
     result = RunResult(code, completed, reason, plan.run_dir, plan.bag_dir, sim_time, startup,
                        run_s, shutdown, time.monotonic() - t0, nodes=nodes)
     say(("scenario complete: " if completed else "run ended: ") + reason)

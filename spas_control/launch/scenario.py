@@ -87,10 +87,8 @@ class NodeKind:
     name: node name = console-script name; module: Python module with `main()` and the Node
     class; params: attributes of the module holding its `ParamSpec`s (a callable is called);
     per_arm: one per arm in `/armN`; section: the scenario section whose keys are its
-    parameters; stage: start-up order (a stage starts when the one before is up): the stack
-    together (nothing flows before the bridge, so their order does not matter; one stage per
-    kind took 17.7 s to bring exp4's ten nodes up on two cores, one stage 6.8 s), then the
-    bridge, so simulated time starts when the graph is up; inputs(arm, arm_count): (topic,
+    parameters; stages: start-up stage (lockstep, realtime), see `start_stages`;
+    inputs(arm, arm_count): (topic,
     producer kind) of what it may subscribe (readiness: each one it does subscribe is matched
     to a publisher when the producer is part of the run); when: "always", "detector"
     (detector.enabled), "bag" (--bag).
@@ -101,7 +99,7 @@ class NodeKind:
     params: tuple[str, ...]
     per_arm: bool
     section: str | None
-    stage: int
+    stages: tuple[int, int]
     inputs: Callable[[int | None, int], tuple[tuple[str, str], ...]]
     when: str = "always"
 
@@ -118,39 +116,59 @@ def _per_arm(n: int, *pairs) -> tuple[tuple[str, str], ...]:
 
 
 NODE_KINDS: tuple[NodeKind, ...] = (
-    NodeKind("recorder", "spas_control.nodes.recorder", ("PARAMS",), False, None, 1,
+    NodeKind("recorder", "spas_control.nodes.recorder", ("PARAMS",), False, None, (0, 0),
              lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="bag"),
     NodeKind("wrench_compensator", "spas_control.nodes.wrench_compensator", ("PARAMS",), True,
-             None, 1, lambda a, n: ((_t().joint_states(a), "sim_bridge"),
+             None, (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
                                     (_t().wrench_raw(a), "sim_bridge"))),
     NodeKind("trajectory_generator", "spas_control.nodes.trajectory_generator", ("PARAMS",),
-             True, "trajectory", 1, lambda a, n: ((_t().joint_states(a), "sim_bridge"),
+             True, "trajectory", (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
                                                   (_t().trajectory_goal(a), "experiment"))),
     NodeKind("tissue_detector", "spas_control.nodes.tissue_detector", ("PARAMS",), True,
-             "detector", 1, lambda a, n: ((_t().wrench(a), "wrench_compensator"),
+             "detector", (1, 0), lambda a, n: ((_t().wrench(a), "wrench_compensator"),
                                           (_t().joint_states(a), "sim_bridge")),
              when="detector"),
     NodeKind("fulcrum_estimator", "spas_control.nodes.fulcrum_estimator", ("_param_specs",),
              False,
-             "estimator", 1, lambda a, n: _per_arm(n, (_t().wrench, "wrench_compensator"),
+             "estimator", (1, 0), lambda a, n: _per_arm(n, (_t().wrench, "wrench_compensator"),
                                                    (_t().joint_states, "sim_bridge"),
                                                    (_t().tissue_state, "tissue_detector"))),
     NodeKind("force_position_controller", "spas_control.nodes.force_position_controller",
-             ("PARAMS",), True, "controller", 1,
+             ("PARAMS",), True, "controller", (2, 0),
              lambda a, n: ((_t().joint_states(a), "sim_bridge"),
                            (_t().wrench(a), "wrench_compensator"),
                            (_t().trajectory_reference(a), "trajectory_generator"),
                            (_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),
                            (_t().fulcrum_measurement(a), "fulcrum_estimator"),
                            (_t().tissue_state(a), "tissue_detector"))),
-    NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, 1,
+    NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, (1, 0),
              lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"))),
     NodeKind("sim_bridge", "spas_sim.bridge_node", ("BRIDGE_PARAMETERS", "_scene_specs"), False,
-             "sim", 2, lambda a, n: _per_arm(n, (_t().joint_command, "force_position_controller"),
-                                             (_t().gripper_command, "experiment"))),
+             "sim", (0, 1),
+             lambda a, n: _per_arm(n, (_t().joint_command, "force_position_controller"),
+                                   (_t().gripper_command, "experiment"))),
 )
 KIND = {k.name: k for k in NODE_KINDS}
 SECTION_NODE = {k.section: k.name for k in NODE_KINDS if k.section}
+
+
+def start_stages(mode: str) -> dict[str, int]:
+    """{node kind: start-up stage} in a mode; a stage starts once the one before is up and
+    matched, and the LAST stage is the one that sets the loop going, so it starts after a
+    settle time for DDS endpoint matching (the graph can list an endpoint a second before a
+    given subscriber has matched it).
+
+    lockstep: (0) the bridge and the recorder: the bridge publishes sample 0 and waits, so the
+    recorder has the stack's start-up to match it; (1) compensators, trajectory generators,
+    detectors, estimator, experiment: answering re-sent sample 0 is idempotent; (2) the
+    controllers, whose first command starts the loop: nothing that nobody waits for (the
+    experiment's goals, the recorder) can fall behind the first samples.
+    realtime: (0) everything but the bridge, (1) the bridge: simulated time starts with the
+    clock, so everything is there first.
+    Starting the stack as one stage, not one kind at a time, matters on two cores: exp4's ten
+    processes took 17.7 s to come up one kind per stage, 6.8 s in one."""
+    column = 0 if mode == "lockstep" else 1
+    return {k.name: k.stages[column] for k in NODE_KINDS}
 
 
 # =============================================================================== the route table
@@ -538,7 +556,8 @@ class Scenario:
 
 
 def _yaml_inline(value: Any) -> str:
-    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("\n...")
+    return yaml.safe_dump(value, default_flow_style=True, sort_keys=False).strip().removesuffix(
+        "\n...")
 
 
 def section_target(key: str) -> tuple[str, str] | None:
@@ -867,9 +886,8 @@ class NodeInstance:
     def module(self) -> str:
         return KIND[self.kind].module
 
-    @property
-    def stage(self) -> int:
-        return KIND[self.kind].stage
+    def stage(self, mode: str) -> int:
+        return start_stages(mode)[self.kind]
 
     def inputs(self, arm_count: int) -> tuple[tuple[str, str], ...]:
         """(topic, producer kind) of what this node may subscribe (readiness)."""
@@ -880,7 +898,8 @@ def selected_kinds(scenario: Scenario, *, bag: bool, nodes: Sequence[str] | None
                    ) -> list[str]:
     """The node kinds of this run, in start-up order."""
     kinds = []
-    for k in sorted(NODE_KINDS, key=lambda k: k.stage):
+    stages = start_stages(scenario.mode)
+    for k in sorted(NODE_KINDS, key=lambda k: stages[k.name]):
         if nodes is not None and k.name not in nodes:
             continue
         if k.when == "detector" and not scenario.detector_enabled:

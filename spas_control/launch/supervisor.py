@@ -7,15 +7,16 @@ children in order), with PYTHONUNBUFFERED=1, the run's ROS_DOMAIN_ID, localhost-
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless `network`), ROS_LOG_DIR under the run dir, and
 its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/logs/<node>.log`.
 
-Start-up is ordered by `NodeKind.stage` (scenario.py): each stage's processes start together,
-and the next stage starts when each of them is up: it appears on the graph and subscribes to
-its trigger input (the first of `NodeKind.inputs`). The control stack (compensators, trajectory
-generators, detectors, estimator, controllers, experiment, recorder) is one stage, since nothing
-flows before the bridge publishes; the bridge comes last, so simulated time begins with the
-graph in place (in realtime mode nothing misses the first seconds, in lockstep the first sample
-is answered at once). Then every node's inputs must be matched: each input topic it subscribes,
-whose producer is part of the run, has a publisher. The launcher polls the graph with a small
-rclpy node of its own (`_spas_launch`, hidden; get_node_names_and_namespaces,
+Start-up is ordered in stages (`scenario.start_stages`: in lockstep the bridge and the recorder
+first, then the stack, the controllers last, whose first answer starts the loop; in realtime the
+stack first, the bridge last, whose clock starts simulated time). Each stage's processes start
+together; the next stage starts once each of them is up (it appears on the graph and subscribes
+to its trigger input, the first of `NodeKind.inputs`) and every node started so far has its
+inputs matched (each input topic it subscribes, whose producer has started, has a publisher);
+before the last stage the launcher also waits `SETTLE_S` for DDS endpoint matching (a
+subscriber can see a publisher a second after the graph lists it: seen as a recorder with
+0 messages after 1 s of a realtime run). The launcher polls the graph with a small rclpy node of
+its own (`_spas_launch`, hidden; get_node_names_and_namespaces,
 get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
 
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
@@ -59,6 +60,8 @@ EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
 SIGINT_GRACE_S = 5.0
 SIGTERM_GRACE_S = 5.0
+SETTLE_S = 1.0
+"""Wall time between the graph showing everything matched and the stage that starts the loop."""
 LAUNCHER_NODE = "_spas_launch"
 _COLOURS = ("36", "33", "32", "35", "34", "31", "96", "93", "92", "95", "94", "91")
 
@@ -153,13 +156,6 @@ def prepare_run(scenario: Scenario, *, run_dir: Path | str | None = None,
     (run_dir / "scenario.yaml").write_text(scenario.to_yaml())
     files = write_params_files(instances, run_dir)
     return RunPlan(scenario, instances, run_dir, bag_dir, files, gui)
-
-
-def finish_bag(plan: RunPlan) -> None:
-    """Put the effective scenario beside the bag's metadata (analysis reads it from there)."""
-    if plan.bag_dir is not None and plan.bag_dir.is_dir():
-        with contextlib.suppress(OSError):
-            shutil.copyfile(plan.run_dir / "scenario.yaml", plan.bag_dir / "scenario.yaml")
 
 
 # ============================================================================ environment
@@ -398,7 +394,6 @@ class Supervisor:
                 self.probe.close()
         for c in self.children:
             c.pump.join(timeout=2.0)
-        finish_bag(plan)
         result.exit_codes = {c.node.label: c.poll() for c in self.children}
         if result.sim_time_s is None:
             result.sim_time_s = self.probe.sim_time_s
@@ -417,24 +412,29 @@ class Supervisor:
 
     def _run(self, env: dict, t0: float) -> RunResult:
         plan = self.plan
-        stages = sorted({n.stage for n in plan.nodes})
+        mode = plan.scenario.mode
+        stages = sorted({n.stage(mode) for n in plan.nodes})
+        started: list[NodeInstance] = []
         for stage in stages:
-            batch = [n for n in plan.nodes if n.stage == stage]
+            if stage == stages[-1] and len(stages) > 1:
+                failed = self._settle(SETTLE_S, t0)
+                if failed is not None:
+                    return failed
+            batch = [n for n in plan.nodes if n.stage(mode) == stage]
             for node in batch:
                 cmd = command_for(node, plan.params_files[node.fqn])
                 child = Child(node, cmd, env, plan.run_dir / "logs" / f"{node.label}.log",
                               self.printer)
                 self.children.append(child)
                 self.printer.launch(f"started {node.label} (pid {child.pid})")
-            failed = self._wait(lambda b=batch: all(self._up(n) for n in b),
-                                f"{', '.join(n.label for n in batch)} to come up", t0)
+            started += batch
+            failed = self._wait(lambda b=batch, s=tuple(started): all(self._up(n) for n in b)
+                                and self._matched(s),
+                                f"{', '.join(n.label for n in batch)} to come up and match", t0)
             if failed is not None:
                 return failed
-            self.printer.launch(f"up at {time.monotonic() - t0:.2f} s: "
+            self.printer.launch(f"up and matched at {time.monotonic() - t0:.2f} s: "
                                 f"{', '.join(n.label for n in batch)}")
-        failed = self._wait(self._matched, "every node's inputs to be matched", t0)
-        if failed is not None:
-            return failed
         startup = time.monotonic() - t0
         self.sim_start_s = self.probe.sim_time_s or 0.0
         self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
@@ -501,11 +501,16 @@ class Supervisor:
         inputs = node.inputs(self.plan.scenario.arm_count)
         return not inputs or inputs[0][0] in self.probe.subscriptions(node)
 
-    def _matched(self) -> bool:
-        """Every input a node subscribes, whose producer is part of the run, has a publisher."""
+    def _settle(self, seconds: float, t0: float) -> RunResult | None:
+        """Spin the probe for `seconds`, still watching the children and signals."""
+        end = time.monotonic() + seconds
+        return self._wait(lambda: time.monotonic() >= end, "DDS matching to settle", t0)
+
+    def _matched(self, nodes: Sequence[NodeInstance]) -> bool:
+        """Every input a node subscribes, whose producer has started, has a publisher."""
         n = self.plan.scenario.arm_count
-        running = {node.kind for node in self.plan.nodes}
-        for node in self.plan.nodes:
+        running = {node.kind for node in nodes}
+        for node in nodes:
             subscribed = self.probe.subscriptions(node)
             for topic, producer in node.inputs(n):
                 if (producer in running and topic in subscribed
@@ -543,4 +548,4 @@ def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | No
 
 __all__ = ["RunPlan", "RunResult", "prepare_run", "resolve_bag_dir", "default_run_dir",
            "ros_domain", "ros_environment", "command_for", "Printer", "Supervisor",
-           "run_processes", "finish_bag", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]
+           "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]
