@@ -212,3 +212,20 @@ def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigk
                      "deaf": -signal.SIGKILL}
     assert "[launch] SIGTERM to deaf_to_sigint, deaf" in out.getvalue()
     assert "[launch] SIGKILL to deaf" in out.getvalue()
+
+
+def test_bag_dir_is_the_given_dir_or_a_bag_named_after_the_run_inside_it(tmp_path):
+    from spas_control.launch.scenario import ScenarioError
+    from spas_control.launch.supervisor import resolve_bag_dir
+
+    runs = tmp_path / "runs"
+    run_dir = runs / "exp4-20260101-120000"
+    assert resolve_bag_dir(None, run_dir) is None
+    assert resolve_bag_dir(tmp_path / "new_bag", run_dir) == tmp_path / "new_bag"
+    runs.mkdir()
+    assert resolve_bag_dir(runs, run_dir) == run_dir / "bag"  # --bag runs, default run dir
+    assert resolve_bag_dir(tmp_path, run_dir) == tmp_path / "exp4-20260101-120000"
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    with pytest.raises(ScenarioError, match="is an existing bag"):
+        resolve_bag_dir(tmp_path / "old", run_dir)

@@ -352,34 +352,38 @@ _SPEC_CACHE: dict[str, Any] = {}
 
 
 @contextlib.contextmanager
-def _c_stdout_dropped():
-    """What C code prints to fd 1 during the block is dropped (pybullet's build-time banner;
-    the launcher's stdout carries only its own lines and its children's)."""
+def _c_output_dropped():
+    """What C code writes to fd 1 and fd 2 during the block is dropped: pybullet's build-time
+    banner (stderr) on import. Python errors still propagate as exceptions."""
     try:
         import ctypes
 
         libc = ctypes.CDLL(None)
         sys.stdout.flush()
-        saved = os.dup(1)
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
     except (OSError, ValueError, AttributeError):
         yield
         return
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
         yield
     finally:
         with contextlib.suppress(OSError, ValueError):
             sys.stdout.flush()
-        libc.fflush(None)  # C stdio buffers the banner when fd 1 is not a terminal
-        os.dup2(saved, 1)
-        os.close(saved)
+            sys.stderr.flush()
+        libc.fflush(None)
+        for fd, copy_fd in zip((1, 2), saved):
+            os.dup2(copy_fd, fd)
+            os.close(copy_fd)
         os.close(devnull)
 
 
 def _scene_config_class():
     """spas_sim.scene.SceneConfig (imported quietly: pybullet prints a banner on import)."""
-    with _c_stdout_dropped():
+    with _c_output_dropped():
         from spas_sim.scene import SceneConfig
     return SceneConfig
 
@@ -399,7 +403,7 @@ def node_specs(kind: str) -> dict[str, Any] | None:
     k = KIND[kind]
     specs = None
     if node_available(kind):
-        with _c_stdout_dropped():  # pybullet prints its build time on import
+        with _c_output_dropped():  # pybullet prints its build time on import
             module = importlib.import_module(k.module)
         found = []
         for attr in k.params:

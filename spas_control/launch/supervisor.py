@@ -125,21 +125,25 @@ def default_run_dir(scenario: Scenario, root: Path | str = "runs") -> Path:
 
 def resolve_bag_dir(bag: str | Path | None, run_dir: Path) -> Path | None:
     """`--bag DIR`: DIR itself when it does not exist (as `ros2 bag record -o DIR`); inside an
-    existing directory, a bag named after the run (`DIR/<run dir name>`); an existing bag
-    (metadata.yaml) is refused."""
+    existing directory, a bag named after the run (`DIR/<run dir name>`), or `<run dir>/bag`
+    when that is the run dir itself (`--bag runs` with the default run dir runs/NAME-TIME);
+    an existing bag (metadata.yaml) is refused."""
     if bag is None:
         return None
-    path = Path(bag).expanduser()
+    run_dir = Path(run_dir).expanduser().resolve()
+    path = Path(bag).expanduser().resolve()
     if path.exists():
         if not path.is_dir():
             raise ScenarioError(f"{str(path)!r} exists and is not a directory", source="--bag")
         if (path / "metadata.yaml").exists():
             raise ScenarioError(f"{str(path)!r} is an existing bag: choose a new name or the "
                                 "directory that should hold the bag", source="--bag")
-        path = path / Path(run_dir).name
-        if path.exists():
-            raise ScenarioError(f"{str(path)!r} exists", source="--bag")
-    return path.resolve()
+        path = path / run_dir.name
+    if path == run_dir:
+        path = run_dir / "bag"
+    if path.exists():
+        raise ScenarioError(f"{str(path)!r} exists", source="--bag")
+    return path
 
 
 def prepare_run(scenario: Scenario, *, run_dir: Path | str | None = None,
