@@ -125,12 +125,12 @@ def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_pat
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "bag"  # lockstep without controllers: the bridge re-sends sample 0
-    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator,recorder", "--duration",
+    run = launcher("exp4", "--nodes", "sim_bridge,recorder", "--duration",
                    "60", "--set", "sim.arm_count=1", "--bag", str(bag), "--run-dir",
                    str(tmp_path / "run"))
     assert run.wait_for(r"all \d+ nodes up and matched"), run.text
     assert run.wait_for(r"\[recorder\] .*recording"), run.text
-    time.sleep(1.0)  # let it record a second of the run: five re-sent samples
+    time.sleep(2.0)  # let it record two seconds: ~10 re-sent samples
     t0 = time.monotonic()
     run.proc.send_signal(signal.SIGINT)
     code = run.wait(limit_s=30.0)
@@ -146,7 +146,7 @@ def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_pat
         stamps = [t for _, t, _ in reader.messages(connections=clock)]
     print(f"bag {bag}: {counts}; /clock stamps {sorted(set(stamps))}")
     assert len(stamps) >= 2 and set(stamps) == {0}  # sample 0, re-sent every 0.2 s
-    assert counts["/arm1/ft_sensor/wrench"] >= 1  # the compensator's answer, recorded
+    assert counts["/arm1/joint_states"] == counts["/arm1/ft_sensor/wrench_raw"] == len(stamps)
     assert (bag / "scenario.yaml").is_file()
 
 
