@@ -16,9 +16,15 @@ Who validates what (no range table is repeated here):
   ParamSpec list of the node that receives them (type, range, choices; `_common.ParamSpec`),
   and for the controller also `ControllerParams.from_mapping` (cross-field rules);
 - `actions` and `scenario.motion`: the experiment's plan parser
-  (`spas_control.experiment_plan.plan_from_scenario`), and here that the motion ends in time;
+  (`spas_control.experiment_plan.plan_from_scenario`), and here that the motion ends in time
+  and that every goal point fits the trajectory generator's limits (`trajectory.min_duration`:
+  the generator would refuse it at run time and the arm would only hold);
+- the cycle: `sim.control_period_s` a whole number of `sim.physics_dt_s` (the bridge's rule);
+- the start poses moved with `scenario.fulcrum` reachable (the scene's IK);
 - the launcher's own keys (`scenario.name`, `description`, `mode`, `duration`, `motion`,
   `detector.enabled`): `LAUNCHER_KEYS` below.
+A duration shortened by `--set`/`--duration` cuts the run: actions at or after the new end are
+dropped and a motion still running at the end is kept, each with a warning (`warnings`).
 
 Units: `scenario.duration` s, `scenario.fulcrum` m (world), `scenario.motion` {axis: world
 vector, angle: rad, duration: s, start: s}, `estimator.prior_error` m; the others as their
