@@ -10,6 +10,10 @@
 #   for nothing else.
 # sensor_noise_force_n / sensor_noise_torque_nm: the F/T noise the measurement covariance R is
 #   built from (the simulated sensor's: scenario sensor.noise_force_n / noise_torque_nm).
+# abdomen_stiffness_n_m: the nominal K_a of eq. (2) the fused points are corrected with (the
+#   shaft sits F_lat/K_a off the fulcrum); a fixed nominal value, NOT the scenario's K_a.
+# measurement_min_lateral_force_n: the gate of the published /armN/fulcrum/measurement (and of
+#   the pivots without Kalman); the fusion's own gate is the tuned min_lateral_force_n.
 # Q_m2, R_scale, R_lateral_m2, min_lateral_force_n are NOT set here: their defaults come from
 #   config/kalman_tuning.yaml (spas-tune-kalman). Set them only to override the tuning.
 fulcrum_estimator:
@@ -23,6 +27,8 @@ fulcrum_estimator:
     sensor_noise_force_n: 0.05
     sensor_noise_torque_nm: 0.002
     max_distance_m: 0.3
+    abdomen_stiffness_n_m: 350.0
+    measurement_min_lateral_force_n: 0.5
     R_floor_m2: 1.0e-08
     control_period_s: 0.015
     stale_cycles: 3

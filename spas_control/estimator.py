@@ -6,9 +6,11 @@ One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i:
 
 1. FK of the joint state: T_world_sensor (kinematics.ArmModel.sensor_pose).
 2. Eqs. (3)-(4) on the compensated wrench: the arm's raw measurement p_Fi = T·[0, 0, d, 1]
-   (fulcrum.measure_fulcrum, gated by the lateral force |z × F| >= `min_lateral_force_n` and
-   0 <= d <= `max_distance_m`). It is the arm's published `fulcrum/measurement` unless the
-   arm's tissue state says touching (T_i = 1, Table I), when F_P ≠ 0 makes eq. (3) wrong.
+   (fulcrum.measure_fulcrum, valid for 0 <= d <= `max_distance_m`), not used at all while the
+   arm's tissue state says touching (T_i = 1, Table I: F_P ≠ 0 makes eq. (3) wrong). Two gates
+   on the lateral force |z × F|: from `measurement_min_lateral_force_n` (0.5 N) it is the arm's
+   published `fulcrum/measurement` (and its pivot without Kalman: one sample, used as it is);
+   from `min_lateral_force_n` (tuned, lower) it enters the fusion, weighted by its R_i.
 3. Fig. 3 case from the tissue states (enums.FusionCase.from_touching): (a) no arm touching,
    (b) some touching, (c) all touching.
 4. `kalman: true`: Kalman measurement fusion (fusion.FulcrumFusion, eqs. 6-7) of the usable
@@ -31,13 +33,22 @@ A measurement lies on the arm's shaft line, so its error has two parts:
   (m·L²/12)·α adds σ_F,dyn = m·|a| and σ_M,dyn = m·(c·|a| + (L²/12)·|α|), with a and α the
   COM's linear and angular acceleration from the finite difference of J_com·q̇ over one cycle
   (0 after a gap or at the first sample).
-- across the shaft: the shaft passes the port, which the wall lets deflect by |F|/K_a (eq. 2)
-  plus the channel clearance: a few mm at most, whatever the force. `R_lateral_m2`.
+- across the shaft: the point lies on the shaft, and the shaft is not at the fulcrum: the wall
+  holds it there with F_m = K_a·r_m (eq. 2), so it is r_m = F_lat/K_a away, on the side the
+  force on the instrument points away from. The fusion therefore takes the point moved by
+  F_lat/K_a (F_lat = the compensated force in `world` without its component along z; K_a =
+  `abdomen_stiffness_n_m`, a nominal value, not the scenario's; 0 turns the correction off).
+  A wrong nominal costs little because the loop drives F_lat down: with 350 N/m, held-out exp4
+  runs end 0.67 mm from F at K_a = 350, 0.80 mm at 200 and 0.53 mm at 1000 N/m (means,
+  config/kalman_tuning.yaml). What is left (clearance, a wrong K_a, the port's own motion) is
+  `R_lateral_m2`.
 
     R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)      (m²)
 
 With two non-parallel shafts the fusion is a triangulation: each arm pins the fulcrum close to
-its shaft line and the other arm's line fixes where along it; d matters most in case (b).
+its (corrected) shaft line and the other arm's line fixes where along it; d matters most in
+case (b). The published `fulcrum/measurement` is the raw eq. (3)-(4) point, without the
+correction.
 Q (eq. 6) is `Q_m2`·I per cycle; a gap of n cycles between processed samples (realtime drops)
 adds n·Q before the update, so a stale input inflates the covariance, never the confidence.
 Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning
@@ -92,10 +103,16 @@ class EstimatorParams:
                                      "sample")
     sensor_noise_torque_nm: float = _p(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
                                        "and sample")
-    min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no eq. (3) measurement below this "
-                                    "lateral force |z × F|")
+    min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no eq. (3) measurement enters the "
+                                    "fusion below this lateral force |z × F|")
+    measurement_min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no published eq. (3)-(4) "
+                                                "measurement (nor pivot without Kalman) below "
+                                                "this lateral force")
     max_distance_m: float = _p(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
                                "(sensor to fulcrum along the shaft)")
+    abdomen_stiffness_n_m: float = _p(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
+                                      "fused point is moved by F_lat/K_a towards the fulcrum "
+                                      "(0: no correction)")
     prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "prior error along each arm's start shaft "
                               "axis (+: into the body)")
     control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
@@ -395,11 +412,14 @@ class FulcrumEstimator:
                 R_used.append(None)
                 continue
             T = arm.model.sensor_pose(q)
-            m = measure_fulcrum(w, T, p.min_lateral_force_n, p.max_distance_m)
+            m = measure_fulcrum(w, T, min(p.min_lateral_force_n,
+                                          p.measurement_min_lateral_force_n), p.max_distance_m)
             measurements.append(m)
             ok = m.valid and not t_i
-            published.append(m.point_world_m.copy() if ok else None)
-            point, R = self._for_fusion(m, T, s_dyn_f, s_dyn_m) if ok else (None, None)
+            publish = ok and m.lateral_force_n >= p.measurement_min_lateral_force_n
+            published.append(m.point_world_m.copy() if publish else None)
+            fuse = ok and m.lateral_force_n >= p.min_lateral_force_n
+            point, R = self._for_fusion(m, T, w, s_dyn_f, s_dyn_m) if fuse else (None, None)
             fused.append(point)
             R_used.append(R)
 
@@ -425,17 +445,21 @@ class FulcrumEstimator:
                                case, tuple(used), mean, cov, self.pivots_m.copy(),
                                tuple(R_used), gap)
 
-    def _for_fusion(self, m: FulcrumMeasurement, T, s_dyn_f: float, s_dyn_m: float):
-        """(point, R_i) of a valid measurement for the fusion (d noise-corrected), or
-        (None, None)."""
+    def _for_fusion(self, m: FulcrumMeasurement, T, w, s_dyn_f: float, s_dyn_m: float):
+        """(point, R_i) of a valid measurement for the fusion: d noise-corrected, the point
+        moved by the wall's deflection F_lat/K_a (module docstring); or (None, None)."""
         p = self.params
         corrected = noise_corrected_distance(m.distance_m, m.lateral_force_n,
                                              p.sensor_noise_force_n)
         if corrected is None or not 0.0 <= corrected[0] <= p.max_distance_m:
             return None, None
         d, f_c = corrected
-        return fulcrum_point(T, d), self.measurement_covariance(T[:3, 2], d, f_c, s_dyn_f,
-                                                                 s_dyn_m)
+        z = T[:3, 2]
+        point = fulcrum_point(T, d)
+        if p.abdomen_stiffness_n_m > 0.0:
+            F = T[:3, :3] @ w[:3]
+            point = point + (F - (F @ z) * z) / p.abdomen_stiffness_n_m
+        return point, self.measurement_covariance(z, d, f_c, s_dyn_f, s_dyn_m)
 
 
 def noise_corrected_distance(distance_m: float, lateral_force_n: float,

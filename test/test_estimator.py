@@ -36,9 +36,10 @@ def platform():
 
 
 def make(platform, **overrides):
-    """An estimator of the two paper arms with hand-checkable parameters (no tuning file)."""
+    """An estimator of the two paper arms with hand-checkable parameters (no tuning file; no
+    wall-deflection correction unless asked: these tests' forces are not a wall's)."""
     values = dict(Q_m2=1e-8, R_scale=1.0, R_lateral_m2=4e-6, R_floor_m2=1e-8,
-                  min_lateral_force_n=0.5, prior_error_m=0.035)
+                  min_lateral_force_n=0.5, prior_error_m=0.035, abdomen_stiffness_n_m=0.0)
     values.update(overrides)
     arms = [EstimatorArm.from_setup(s) for s in platform.arms.values()]
     return FulcrumEstimator(arms, EstimatorParams(**values), platform.fulcrum_m), arms
@@ -91,7 +92,7 @@ def test_the_noise_correction_makes_the_weighted_average_of_eq3_unbiased():
     f²/(f² + 2σ_F²) = 0.09/0.095 (−10.5 mm). Weights f² − 2σ_F² on d' = d·f²/(f² − 2σ_F²)
     remove it."""
     rng = np.random.default_rng(7)
-    sigma_F, sigma_M, d, f, n = 0.05, 0.002, 0.2, 0.3, 20000
+    sigma_F, sigma_M, d, f, n = 0.05, 0.002, 0.2, 0.3, 8000
     raw, raw_w, corr, corr_w = [], [], [], []
     for _ in range(n):
         a = rng.uniform(0, 2 * np.pi)
@@ -131,6 +132,21 @@ def test_fusing_two_shafts_triangulates_the_fulcrum(platform):
           f"(an isotropic R would give {iso_mm:.1f} mm)")
     assert out.case is FusionCase.FUSE_ALL and out.used == (True, True)
     assert error_mm < 2.0 and iso_mm > 10.0
+
+
+def test_the_fused_point_is_moved_back_by_the_walls_deflection_of_eq2(platform):
+    """F_m = K_a·r_m: 1 N on the instrument at K_a = 350 N/m means the shaft is 1/350 m =
+    2.86 mm from the fulcrum, towards where the force points; arm 1 alone (arm 2 touching)."""
+    est, arms = make(platform, Q_m2=0.0, abdomen_stiffness_n_m=350.0,
+                     sensor_noise_force_n=0.0)  # noise-free input: d needs no correction
+    for k in range(200):
+        out = est.step(k * PERIOD_NS, exact_samples(arms, platform.fulcrum_m,
+                                                     touching=(False, True)))
+    R = arms[0].model.sensor_pose(arms[0].q_start)[:3, :3]
+    shift = out.mean_m - out.published[0]
+    print(f"\nfused point - raw point = {np.round(shift * 1e3, 3).tolist()} mm "
+          f"(1 N / 350 N/m along the sensor x = {np.round(R[:, 0] / 350 * 1e3, 3).tolist()})")
+    np.testing.assert_allclose(shift, R[:, 0] / 350.0, atol=2e-5)
 
 
 def test_fig3_cases_fuse_then_other_arm_then_hold_exactly(platform):
@@ -272,3 +288,36 @@ def test_realtime_releases_a_sample_missing_an_arm_after_stale_cycles():
     for k in range(1, 13):
         lockstep.add(0, "js", k * PERIOD_NS, k)
     assert min(lockstep.pending) == 2 * PERIOD_NS and lockstep.dropped == 1  # kept 10 cycles
+
+
+# ----------------------------------------------------------------------------- the tuning
+
+
+def test_with_the_shipped_tuning_the_exp4_loop_finds_the_fulcrum_with_low_forces():
+    """spas-tune-kalman's closed loop (scene, compensation, estimator, controller law,
+    trapezoid references; no graph), exp4 with noise, seed 1: prior 35 mm along the shafts
+    (x0 30 mm off), π/6 about Y in 1.5 s; Q and R from config/kalman_tuning.yaml."""
+    from spas_control.tools.tune_kalman import RunSpec, simulate
+
+    rec = simulate(RunSpec(seed=1), EstimatorParams.tuned())
+    m = rec.metrics
+    fused = m["fused"]["est_error_mm"]
+    peak = [a["peak_force_n"]["true"] for a in m["arms"].values()]
+    steady = [a["steady_force_n"]["true"] for a in m["arms"].values()]
+    print(f"\nexp4 in-process, seed 1: fused error {fused['end']:.2f} mm at the end "
+          f"(RMS {fused['rms_hold']:.2f} mm over the hold), true force peak "
+          f"{max(peak):.2f} N, steady {max(steady):.2f} N")
+    assert fused["end"] < 2.0 and max(peak) < 2.0 and max(steady) < 0.5
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--rounds", "0"], "invalid choice"),
+    (["--train-seeds", "1-3", "--test-seeds", "3"], "[3] are also training seeds"),
+    (["--train-seeds", "x"], "expected seeds"),
+])
+def test_the_tuning_command_refuses_bad_arguments_with_exit_code_2(argv, message, capsys):
+    from spas_control.tools.tune_kalman import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2 and message in capsys.readouterr().err

@@ -26,7 +26,10 @@ class Rig:
     """The estimator under test and a peer that feeds it and records what it publishes."""
 
     def __init__(self, context, overrides=()):
-        params = [Parameter("use_tissue_state", value=True), *overrides]
+        # the samples put 1 N on shafts that pass the fulcrum, which no wall does (eq. 2):
+        # no deflection correction, so the exact measurements stay exact
+        params = [Parameter("use_tissue_state", value=True),
+                  Parameter("abdomen_stiffness_n_m", value=0.0), *overrides]
         self.node = FulcrumEstimatorNode(context=context, parameter_overrides=params)
         self.peer = Node("peer", context=context)
         profile = qos.profile_for(topics.ROLE_SENSOR, qos.LOCKSTEP_MODE)
@@ -193,6 +196,23 @@ def test_kalman_disabled_publishes_each_arms_raw_measurement_and_their_mean(ros_
         np.testing.assert_allclose(points, [rig.platform.fulcrum_m] * 2, atol=2e-4)
     finally:
         rig.close()
+
+
+def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning_yaml(
+        ros_context):
+    from spas_control.estimator import EstimatorParams
+    from spas_msgs_py.paths import config_path
+
+    node = FulcrumEstimatorNode(context=ros_context, cli_args=[
+        "--ros-args", "--params-file", str(config_path("fulcrum_estimator.yaml"))])
+    try:
+        tuned = EstimatorParams.tuned()
+        p = node.estimator.params
+        assert (p.Q_m2, p.R_scale, p.R_lateral_m2, p.min_lateral_force_n) == (
+            tuned.Q_m2, tuned.R_scale, tuned.R_lateral_m2, tuned.min_lateral_force_n)
+        assert p.abdomen_stiffness_n_m == 350.0 and node.get_parameter("use_sim_time").value
+    finally:
+        node.destroy_node()
 
 
 @pytest.mark.parametrize("overrides, match", [

@@ -8,8 +8,8 @@ In, per arm N: `/armN/joint_states`, `/armN/ft_sensor/wrench`, and `/armN/tissue
 `use_tissue_state` is true. Out, per sample t_k once EVERY arm's inputs for t_k are in (the cycle
 protocol of docs/CONVENTIONS.md), all stamped t_k, in this order:
 1. `/armN/fulcrum/measurement` (PointStamped, `world`): arm N's raw eq. (3)-(4) point, only when
-   valid (lateral force above `min_lateral_force_n`, 0 <= d <= `max_distance_m`) and the arm is
-   not touching tissue;
+   valid (lateral force above `measurement_min_lateral_force_n`, 0 <= d <= `max_distance_m`)
+   and the arm is not touching tissue;
 2. `/fulcrum/case` (convert.fusion_case_to_msg): the Fig. 3 case from the tissue states, and per
    arm whether its measurement entered the update (kalman) or moved its pivot (no kalman);
 3. `/fulcrum/estimate` (PoseWithCovarianceStamped, `world`, position covariance m²), every cycle.
