@@ -32,7 +32,8 @@ class Rig:
                   Parameter("abdomen_stiffness_n_m", value=0.0), *overrides]
         self.node = FulcrumEstimatorNode(context=context, parameter_overrides=params)
         self.peer = Node("peer", context=context)
-        profile = qos.profile_for(topics.ROLE_SENSOR, qos.LOCKSTEP_MODE)
+        mode = next((o.value for o in overrides if o.name == "mode"), qos.LOCKSTEP_MODE)
+        profile = qos.profile_for(topics.ROLE_SENSOR, mode)
         js_type = message_class(topics.JOINT_STATE_TYPE)
         self.js_pub = {a: self.peer.create_publisher(js_type, topics.joint_states(a), profile)
                        for a in ARMS}
@@ -53,7 +54,7 @@ class Rig:
                     convert.stamp_from_msg(m.header.stamp), m), profile)
         sub(message_class(topics.DIAGNOSTICS_TYPE), topics.DIAGNOSTICS,
             lambda m: self.diagnostics.append(convert.diagnostics_from_msg(m)),
-            qos.profile_for(topics.ROLE_STATUS, qos.LOCKSTEP_MODE))
+            qos.profile_for(topics.ROLE_STATUS, mode))
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.peer)
@@ -72,7 +73,7 @@ class Rig:
             self.executor.spin_once(timeout_sec=0.05)
         return done()
 
-    def sample(self, k, touching=(False, False), wrench=None, q=None):
+    def sample(self, k, touching=(False, False), wrench=None, q=None, silent=(), wait=True):
         """Publish sample k of both arms at their start pose: a 1 N lateral force at the true
         fulcrum (an exact measurement), unless `wrench` / `q` (per arm, may hold NaN) say
         otherwise; then wait for the node's estimate of that stamp."""
@@ -92,10 +93,15 @@ class Rig:
             msg = convert.wrench_to_msg(np.zeros(6), frames.ft_sensor_frame(a), stamp)
             f, m = msg.wrench.force, msg.wrench.torque
             f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in w)
-            self.w_pub[a].publish(msg)
+            if a not in silent:
+                self.w_pub[a].publish(msg)
             state = TissueState.TT if touching[i] else TissueState.NT
             posteriors = np.eye(4)[state]
             self.t_pub[a].publish(convert.tissue_state_to_msg(state, posteriors, stamp))
+        if not wait:
+            for _ in range(5):
+                self.executor.spin_once(timeout_sec=0.01)
+            return stamp
         assert self.spin_until(lambda: stamp in self.estimates and stamp in self.cases), \
             f"no estimate for sample {k}"
         # measurements travel on their own topics: wait for the ones the case says exist
@@ -182,6 +188,29 @@ def test_a_repeated_sample_is_answered_again_with_the_same_estimate(ros_context)
         again = rig.raw_estimates[-1]
         assert (position(again) == position(first)).all()
         assert list(again.pose.covariance) == list(first.pose.covariance)
+    finally:
+        rig.close()
+
+
+def test_realtime_a_silent_arm_does_not_stop_the_estimate_the_other_arm_carries_it(
+        ros_context):
+    rig = Rig(ros_context, [Parameter("mode", value="realtime")])
+    try:
+        rig.sample(1)
+        rig.sample(2)
+        var = rig.estimates[2 * PERIOD_NS].pose.covariance[0]
+        stamps = [rig.sample(k, silent=(2,), wait=False) for k in range(3, 9)]
+        # sample k is processed, without arm 2, once sample k + 3 has arrived (stale_cycles 3)
+        assert rig.spin_until(lambda: rig.node.sync.last_done_ns == stamps[2])
+        assert rig.node.rejected["stale"] == 3
+        rig.spin_until(lambda: stamps[2] in rig.estimates and stamps[2] in rig.cases, 2.0)
+        # best effort, depth 1: a listener may miss some; what arrives says arm 2 is unused
+        late = [s for s in stamps[:3] if s in rig.cases]
+        assert late and all(rig.cases[s].arms_used == (True, False) for s in late)
+        assert not any(s in rig.estimates for s in stamps[3:])
+        last = max(s for s in stamps[:3] if s in rig.estimates)
+        print(f"\narm 2 silent: estimates continue with arm 1 alone, 3 cycles late; x variance "
+              f"{var:.3g} -> {rig.estimates[last].pose.covariance[0]:.3g} m²")
     finally:
         rig.close()
 
