@@ -7,7 +7,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spas-installed
 
-.PHONY: venv test lint unit demo clean-venv bench
+.PHONY: venv test lint unit demo experiments clean-venv bench
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -28,13 +28,26 @@ lint: $(STAMP)
 test: $(STAMP) lint
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-demo:
-	@echo "make demo: not built yet. It will run the paper's control experiment (exp4) once the"
-	@echo "closed loop (issue 4) and the launcher (issue 6) exist. Until then: make test."
-	@exit 2
+# The paper's control experiment (Table III, exp. 4) in lockstep, every node in its own process,
+# recorded under runs/demo; prints our exp4 row beside the paper's.
+DEMO := runs/demo
+demo: $(STAMP)
+	@rm -rf $(DEMO)
+	$(VENV)/bin/spas-launch exp4 --lockstep --run-dir $(DEMO)/run --bag $(DEMO)/exp4
+	@$(VENV)/bin/spas-analyze $(DEMO)/exp4 --plots $(DEMO) --out $(DEMO) --no-progress \
+	  | sed -n '/^| Exp/,/^$$/p'
+	@echo "report: $(DEMO)/report.md   Fig. 10: $(DEMO)/exp4_fig10.png   bag: $(DEMO)/exp4"
 
-bench: $(STAMP)
-	$(PY) -m bench.run $(BENCH_ARGS)
+# All of Table III (exp1-exp4) and the grasp run of Fig. 9, recorded under runs/experiments.
+EXPERIMENTS := runs/experiments
+experiments: $(STAMP)
+	@rm -rf $(EXPERIMENTS)
+	@for e in exp1 exp2 exp3 exp4 grasp; do \
+	  $(VENV)/bin/spas-launch $$e --lockstep --run-dir $(EXPERIMENTS)/runs/$$e \
+	    --bag $(EXPERIMENTS)/$$e || exit 1; done
+	$(VENV)/bin/spas-analyze $(EXPERIMENTS)/exp1 $(EXPERIMENTS)/exp2 $(EXPERIMENTS)/exp3 \
+	  $(EXPERIMENTS)/exp4 $(EXPERIMENTS)/grasp --plots $(EXPERIMENTS) --out $(EXPERIMENTS)
+	@echo "report: $(EXPERIMENTS)/report.md, figures: $(EXPERIMENTS)/*_fig10.png, grasp_fig9.png"
 
 clean-venv:
 	rm -rf $(VENV)
