@@ -241,6 +241,17 @@ def test_recorded_run_metrics_have_the_contract_shape_and_the_known_errors(recor
           f"{m['loop']['cycles']} cycles")
 
 
+def test_realtime_latency_comes_from_the_recorders_channels(recorded_run):
+    bag = read_bag(recorded_run)
+    bag.custom_data["spas.mode"] = "realtime"  # the same bag, read as a realtime run
+    latency = run_metrics(bag).metrics["loop"]["latency_ms"]
+    assert 0 <= latency["p50"] <= latency["p99"]
+    per_arm = [len(bag.topics[f"/recorder/arm{a}/command_latency"]) for a in (1, 2)]
+    assert all(0 < n <= len(bag.topics["/clock"]) for n in per_arm)
+    print(f"\nin-process lockstep run: sample -> command p50 {latency['p50']:.3f} ms, p99 "
+          f"{latency['p99']:.3f} ms over {per_arm} commands")
+
+
 def test_spas_analyze_prints_json_and_markdown_and_writes_the_figures(recorded_run, tmp_path,
                                                                       capsys):
     assert analyze.main([str(recorded_run), "--json", "--plots", str(tmp_path),

@@ -18,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spas_control.analysis.bag import COMMAND_LATENCY_TOPIC, read_bag
+from spas_control.analysis.bag import command_latency_topic, read_bag
 from spas_control.nodes._common import ConfigError
 from spas_control.nodes.recorder import Recorder
 from spas_msgs_py import convert, frames, qos, topics
@@ -111,9 +111,9 @@ def test_bag_reads_the_same_in_rosbags_and_mcap_as_was_published(ros_context, tm
         for _ in range(3):
             executor.spin_once(timeout_sec=0.005)
     expected = sum(len(v) for v in sent.values())
-    latency_id = recorder.latency_conn.id
+    latency_ids = {c.id for c in recorder.latency_conns.values()}
     assert spin_until(executor, lambda: sum(
-        n for i, n in recorder.writer.counts.items() if i != latency_id) >= expected)
+        n for i, n in recorder.writer.counts.items() if i not in latency_ids) >= expected)
     recorder.destroy_node()
     source.destroy_node()
 
@@ -179,10 +179,11 @@ def test_bag_reads_the_same_in_rosbags_and_mcap_as_was_published(ros_context, tm
     assert diag.status[0].values[0].value == "0"
     # The recorder's own latency channel: at most one record per command whose sample's /clock
     # it had already received (here both are sent at once, so not necessarily every one), s.
-    latency = bag.topics[COMMAND_LATENCY_TOPIC]
+    latency = bag.topics[command_latency_topic(1)]
     assert 1 <= len(latency) <= N_SAMPLES
     assert set(latency.stamp_ns.tolist()) <= {k * PERIOD_NS for k in range(N_SAMPLES)}
-    assert latency.names == ("arm1",) and np.all(latency.values["position"] >= 0)
+    assert latency.names == ("latency",) and np.all(latency.values["position"] >= 0)
+    assert len(bag.topics[command_latency_topic(2)]) == 0  # arm 2 sent no command
 
 
 def test_refuses_an_existing_bag_and_unknown_topics(ros_context, tmp_path):

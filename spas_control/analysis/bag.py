@@ -34,9 +34,17 @@ import numpy as np
 
 from spas_msgs_py import topics
 
-#: The recorder's own channel (never on the graph): per command, sample -> command latency, s.
-#: sensor_msgs/JointState stamped t_k, name [armN], position [latency_s] (see the recorder).
-COMMAND_LATENCY_TOPIC = "/recorder/command_latency"
+RECORDER_NAMESPACE = "/recorder"
+LATENCY_NAME = "latency"
+
+
+def command_latency_topic(arm: int | str) -> str:
+    """`/recorder/armN/command_latency`: the recorder's own channel, in the bag only (never on the
+    graph): per first command of each sample, the sample -> command latency (see the recorder).
+    sensor_msgs/JointState stamped t_k, name [latency], position [s], velocity and effort [0]."""
+    return f"{RECORDER_NAMESPACE}/{topics.arm_name(arm)}/command_latency"
+
+
 SCENARIO_FILE_NAME = "scenario.yaml"
 NS_PER_S = 1_000_000_000
 
@@ -77,6 +85,7 @@ class TopicData:
     values: dict[str, np.ndarray] = field(default_factory=dict)
     names: tuple[str, ...] = ()  # JointState: the joint (or label) names of every message
     messages: list | None = None
+    problem: str | None = None  # why `values` is empty (e.g. a JointState whose names vary)
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
@@ -98,9 +107,14 @@ class Bag:
     scenario_source: str | None
 
     def get(self, name: str) -> TopicData | None:
-        """The topic's data, or None if the bag has no message on it."""
+        """The topic's data, or None if the bag has no (decodable) message on it."""
         data = self.topics.get(name)
-        return data if data is not None and len(data) else None
+        return data if data is not None and len(data) and data.problem is None else None
+
+    @property
+    def problems(self) -> list[str]:
+        """"topic: reason" for each topic that could not be read into arrays."""
+        return [f"{d.name}: {d.problem}" for d in self.topics.values() if d.problem]
 
     @property
     def arms(self) -> list[int]:
@@ -206,16 +220,17 @@ def _topic_data(name: str, type_name: str, log_ns: list[int], msgs: list) -> Top
         keep = order[first]
         log = log[keep]
         msgs = [msgs[i] for i in keep]
+    problem = None
     try:
         values, names = _decode_rows(type_name, msgs)
-    except ValueError as exc:
-        raise ValueError(f"topic {name}: {exc}") from None
+    except ValueError as exc:  # not the contract's fixed layout: keep the messages only
+        values, names, problem = {}, (), str(exc)
     if type_name == topics.TRAJECTORY_TYPE:
         ends = [s + (_duration_ns(m.points[-1].time_from_start) if m.points else 0)
                 for s, m in zip(stamps.tolist(), msgs)]
         values = {"start_ns": stamps.copy(), "end_ns": np.array(ends, dtype=np.int64)}
-    return TopicData(name, type_name, stamps, log, values, names,
-                     msgs if event or type_name not in FIELDS else None)
+    keep = event or type_name not in FIELDS or problem is not None
+    return TopicData(name, type_name, stamps, log, values, names, msgs if keep else None, problem)
 
 
 def _duration_ns(d) -> int:
@@ -308,7 +323,12 @@ def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
     bar = _progress(len(paths)) if show else None
     bags = []
     for i, p in enumerate(paths):
-        bags.append(read_bag(p, scenario=scenario))
+        try:
+            bags.append(read_bag(p, scenario=scenario))
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"bag {p}: {exc}") from exc
+        except Exception as exc:  # rosbags' ReaderError and friends
+            raise ValueError(f"bag {p}: cannot read it: {exc}") from exc
         if bar is not None:
             bar(i + 1, p.name)
     if bar is not None:
@@ -347,4 +367,4 @@ def _progress(total: int):
 
 
 __all__ = ["Bag", "TopicData", "read_bag", "read_bags", "load_scenario",
-           "COMMAND_LATENCY_TOPIC", "FIELDS", "EVENT_TYPES"]
+           "command_latency_topic", "FIELDS", "EVENT_TYPES"]

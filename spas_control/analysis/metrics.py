@@ -37,7 +37,7 @@ Fused: `est_error_mm` of `/fulcrum/estimate` (eqs. (6)-(7); its position, held) 
 Loop: `cycles` = number of distinct `/clock` samples; `deadline_misses` = the last count the bridge
 reported on `/diagnostics` ("sim_bridge: loop", value `deadline_misses`; null without one);
 `latency_ms` {p50, p99} of the recorder's sample -> command latencies
-(`bag.COMMAND_LATENCY_TOPIC`, every arm's commands together); null in lockstep, where the bridge
+(`bag.command_latency_topic(N)`, every arm's commands together); null in lockstep, where the bridge
 waits for the commands and sim time says nothing about the loop's speed.
 
 A metric that does not apply is None (JSON null), never left out.
@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spas_control.analysis.bag import COMMAND_LATENCY_TOPIC
+from spas_control.analysis.bag import command_latency_topic
 from spas_msgs_py import topics
 
 NS_PER_S = 1_000_000_000
@@ -311,11 +311,12 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
         }
     clock = bag.get(topics.CLOCK)
     diagnostics = bag.get(topics.DIAGNOSTICS)
-    latency = bag.get(COMMAND_LATENCY_TOPIC)
-    if bag.mode == "lockstep" or latency is None:
+    latencies = [d.values["position"][:, 0] for n in bag.arms
+                 if (d := bag.get(command_latency_topic(n))) is not None]
+    if bag.mode == "lockstep" or not latencies:
         latency_ms = {"p50": None, "p99": None}
     else:
-        latency_ms = latency_percentiles_ms(latency.values["position"][:, 0])
+        latency_ms = latency_percentiles_ms(np.concatenate(latencies))
     metrics = {
         "bag": str(bag.path),
         "scenario": bag.scenario_name,

@@ -4,8 +4,9 @@ inside the functions).
 - `fig10(result, path)`: the control scheme experiment (section V.C, Fig. 10). One row per arm
   with the abdominal force magnitude — the F/T sensor's |F_H| (compensated,
   `/armN/ft_sensor/wrench`) and the true one (`/sim/armN/abdominal_force`) — then one row per arm
-  with the fulcrum estimation error of that arm's measurement-based estimate and of the fused
-  estimate (metrics.py defines both), mm, against simulated time. A dotted line marks the start
+  with the fulcrum estimation error of that arm's measurement-based estimate and of
+  `/fulcrum/estimate` (the fused estimate; with Kalman estimation off, the estimator's mean of the
+  arms' pivots) (metrics.py defines both), mm, against simulated time. A dotted line marks the start
   of the hold (metrics.py).
 - `fig9(result, path)`: the interaction-with-tissue experiment (section V.B, Fig. 9), one column
   per arm with a tissue detector: tip height z in `world` (mm, FK of `/armN/joint_states` with the
@@ -77,14 +78,16 @@ def fig10(result, path) -> Path:
         ax.legend(loc="best", fontsize=7)
         ax.grid(alpha=0.3)
     fused = metrics.estimate_error_series(bag, None)
+    kalman = ((bag.scenario or {}).get("estimator") or {}).get("kalman")
+    fused_label = {True: "fused (Kalman)", False: "/fulcrum/estimate (Kalman off: mean of the "
+                   "arms' pivots)"}.get(kalman, "/fulcrum/estimate")
     for row, n in enumerate(arms):
         ax = axes[len(arms) + row]
         own = metrics.estimate_error_series(bag, n)
         if own is not None:
             ax.plot(_t(result, own[0]), own[1] * 1e3, lw=1, label=f"arm {n} measurement-based")
         if fused is not None:
-            ax.plot(_t(result, fused[0]), fused[1] * 1e3, lw=1, ls="--",
-                    label="fused (Kalman)")
+            ax.plot(_t(result, fused[0]), fused[1] * 1e3, lw=1, ls="--", label=fused_label)
         if own is None and fused is None:
             ax.text(0.5, 0.5, "no fulcrum estimate in the bag", ha="center",
                     transform=ax.transAxes)

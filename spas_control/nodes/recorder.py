@@ -14,11 +14,12 @@ encapsulation header), `/clock` by its own value (its first field is the Time), 
 `/clock` the recorder has received. Re-sent lockstep samples (same stamp) are recorded as
 re-sent; the analysis keeps the first of each stamp.
 
-Besides the graph's topics, the bag holds one channel of the recorder's own (never published on
-the graph): `/recorder/command_latency` (spas_control.analysis.bag.COMMAND_LATENCY_TOPIC),
-sensor_msgs/JointState stamped with sample t_k, name [armN], position [latency s], velocity and
-effort [0]: for the first `/armN/joint_command` stamped t_k, the wall time between the recorder
-receiving `/clock` t_k and receiving that command. Both arrive at this process the same way, so
+Besides the graph's topics, the bag holds a channel of the recorder's own per arm (never
+published on the graph): `/recorder/armN/command_latency`
+(spas_control.analysis.bag.command_latency_topic), sensor_msgs/JointState stamped with sample
+t_k, name [latency], position [s], velocity and effort [0]: for the first `/armN/joint_command`
+stamped t_k, the wall time between the recorder receiving `/clock` t_k and receiving that
+command. Both arrive at this process the same way, so
 it measures the loop "sample published -> command delivered" as any subscriber (the bridge) sees
 it, to within the recorder's callback scheduling. (Message info with source timestamps would be
 finer, but rclpy's EventsExecutor does not deliver it on these wheels.)
@@ -63,7 +64,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
-from spas_control.analysis.bag import COMMAND_LATENCY_TOPIC
+from spas_control.analysis.bag import LATENCY_NAME, command_latency_topic
 from spas_control.nodes._common import EXIT_CONFIG, ConfigError, ParamSpec, declare_all
 from spas_msgs_py import convert, qos, topics
 from spas_msgs_py.msg_types import message_class
@@ -188,7 +189,7 @@ class Recorder(Node):
         self.sim_time_ns = 0  # latest /clock
         self.clock_wall_ns: dict[int, int] = {}  # stamp -> wall ns of its first /clock
         self.answered: set[tuple[int, int]] = set()  # (arm, stamp) with a latency written
-        self.latency_conn = None
+        self.latency_conns: dict[int, object] = {}  # arm -> its latency channel
         try:
             self._subscribe(specs, store, p["queue_depth"])
         except Exception:
@@ -213,9 +214,11 @@ class Recorder(Node):
             self.create_subscription(message_class(spec.type), spec.name, callback,
                                      subscription_qos(spec.role, self.mode, depth), raw=True)
         recorded = {spec.name for spec in specs}
-        if topics.CLOCK in recorded and recorded & set(commands):
-            self.latency_conn = self.writer.add_connection(
-                COMMAND_LATENCY_TOPIC, topics.JOINT_STATE_TYPE, typestore=store)
+        if topics.CLOCK in recorded:
+            for name in sorted(recorded & set(commands), key=commands.get):
+                self.latency_conns[commands[name]] = self.writer.add_connection(
+                    command_latency_topic(commands[name]), topics.JOINT_STATE_TYPE,
+                    typestore=store)
 
     # -- callbacks: one closure per topic, so the hot path looks nothing up ----------------
     def _clock_callback(self, conn):
@@ -255,7 +258,7 @@ class Recorder(Node):
             stamp = stamp_from_cdr(data) or self.sim_time_ns
             write(conn, stamp, data)
             sent = self.clock_wall_ns.get(stamp)
-            if self.latency_conn is not None and sent is not None \
+            if sent is not None and arm in self.latency_conns \
                     and (arm, stamp) not in self.answered:
                 self.answered.add((arm, stamp))
                 if len(self.answered) > 1024:
@@ -265,9 +268,8 @@ class Recorder(Node):
         return on_command
 
     def _write_latency(self, arm: int, stamp: int, latency_s: float) -> None:
-        msg = convert.joint_state_to_msg([topics.arm_name(arm)], [latency_s], [0.0], [0.0],
-                                         stamp)
-        self.writer.write(self.latency_conn, stamp, serialize_message(msg))
+        msg = convert.joint_state_to_msg([LATENCY_NAME], [latency_s], [0.0], [0.0], stamp)
+        self.writer.write(self.latency_conns[arm], stamp, serialize_message(msg))
 
     # -- ending -----------------------------------------------------------------------------
     @staticmethod

@@ -11,6 +11,7 @@ Exit code 0; 2 when a bag cannot be read or a scenario file is unusable (the mes
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -51,9 +52,13 @@ def analyze(paths, scenario=None, hold_start_s=None, progress=None) -> list:
 
 
 def _plot_names(results) -> list[str]:
+    """A file stem per run: the bag directory's name (its parent's when it is just "bag", as in
+    `--bag <run_dir>/bag`), made unique."""
     names, seen = [], {}
     for r in results:
         name = r.bag.path.name
+        if name == "bag" and r.bag.path.parent.name:
+            name = r.bag.path.parent.name
         seen[name] = seen.get(name, 0) + 1
         names.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
     return names
@@ -73,12 +78,16 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as exc:
         print(f"spas-analyze: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except Exception as exc:  # rosbags' reader errors name the file
-        print(f"spas-analyze: cannot read: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    for r in results:
+        for problem in r.bag.problems:
+            print(f"spas-analyze: {r.bag.path}: skipped {problem}", file=sys.stderr)
     text_json = report.to_json(results)
     text_md = report.markdown(results)
-    print(text_json if args.json else text_md, end="\n" if args.json else "", flush=True)
+    try:
+        print(text_json if args.json else text_md, end="\n" if args.json else "", flush=True)
+    except BrokenPipeError:  # `spas-analyze ... | head`
+        sys.stdout = open(os.devnull, "w")  # nothing more is printed; no error at exit
+        return 0
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -14,13 +14,15 @@ same graph.
 
 Like ros2cli's direct node (there is no daemon), the tool's node (hidden: `_spas_topic_<pid>`)
 first spins to discover the graph, at most `--spin-time` s: `list` and `info` until another node
-is known and the topic list has been unchanged for 0.5 s; `echo` and `hz` until the topic has a
-publisher, `pub` until it has a subscription. Types: a spas contract topic's type is known without
-discovery (spas_msgs_py); any other comes from the graph or the TYPE argument ("pkg/msg/Type").
-echo prints each message as YAML followed by `---` (rosidl_runtime_py's message_to_yaml format,
-reimplemented here since rosidl_runtime_py is not installable from PyPI); hz prints, once a
-second, `average rate: R` then `min: Xs max: Ys std dev: Zs window: N` like ros2; pub fills a
-message from a YAML mapping (`header: auto` and `stamp: now` as in ros2) and prints
+is known and the topics and their endpoint counts have been unchanged for 0.5 s; `echo` and `hz`
+until the topic has a publisher, `pub` until it has a subscription. Types: a spas contract
+topic's type is known without discovery (spas_msgs_py); any other comes from the graph or the
+TYPE argument ("pkg/msg/Type").
+
+Output: echo prints each message as YAML followed by `---` (rosidl_runtime_py's
+message_to_yaml, reimplemented here since rosidl_runtime_py is not installable from PyPI); hz
+prints, once a second, `average rate: R` then `min: Xs max: Ys std dev: Zs window: N` like ros2;
+pub fills a message from a YAML mapping (`header: auto` and `stamp: now` as in ros2) and prints
 `publishing #n: <message>`.
 
 spas extensions (not in ros2topic): `pub` takes TYPE optionally for contract topics; `hz
@@ -327,18 +329,21 @@ class ToolNode:
                 self.executor.spin_once(timeout_sec=0.02)
 
     def discover(self, limit_s: float) -> None:
-        """Spin until another node is known and the topic list has not changed for
-        `SETTLE_S`, at most `limit_s` (Fast DDS finds a peer in 0.01 ... ~2.5 s here)."""
+        """Spin until another node is known and the topics with their endpoint counts have not
+        changed for `SETTLE_S`, at most `limit_s` (Fast DDS finds a peer in 0.01 ... ~2.5 s
+        here, and each process is a peer of its own)."""
         start = time.monotonic()
         own = self.node.get_fully_qualified_name()
         last, changed = None, start
+        node = self.node
         while self.ok():
             now = time.monotonic()
             if now - start >= limit_s:
                 return
-            names = sorted(self.node.get_topic_names_and_types())
-            if names != last:
-                last, changed = names, now
+            graph = [(name, types, node.count_publishers(name), node.count_subscribers(name))
+                     for name, types in sorted(node.get_topic_names_and_types())]
+            if graph != last:
+                last, changed = graph, now
             peers = [n for n in self.node.get_node_names_and_namespaces()
                      if f"{n[1].rstrip('/')}/{n[0]}" != own]
             if peers and now - changed >= SETTLE_S:
@@ -462,7 +467,8 @@ def cmd_echo(args) -> int:
         tool.node.create_subscription(cls, args.topic_name, on_message, profile)
         end = None if args.timeout is None else time.monotonic() + args.timeout
         while tool.ok() and not (args.once and done) and (end is None or time.monotonic() < end):
-            tool.executor.spin_once(timeout_sec=0.05)
+            tool.executor.spin_once(timeout_sec=0.2 if end is None else
+                                    min(0.2, max(0.0, end - time.monotonic())))
         return 0
     finally:
         tool.close()
