@@ -34,10 +34,11 @@ A measurement lies on the arm's shaft line, so its error has two parts:
   COM's linear and angular acceleration from the finite difference of J_com·q̇ over one cycle
   (0 after a gap or at the first sample).
 - across the shaft: the point lies on the shaft, and the shaft is not at the fulcrum: the wall
-  holds it there with F_m = K_a·r_m (eq. 2), so it is r_m = F_lat/K_a away, on the side the
-  force on the instrument points away from. The fusion therefore takes the point moved by
-  F_lat/K_a (F_lat = the compensated force in `world` without its component along z; K_a =
-  `abdomen_stiffness_n_m`, a nominal value, not the scenario's; 0 turns the correction off).
+  pulls the instrument back towards the fulcrum with F_m = K_a·r_m (eq. 2), so the fulcrum
+  lies r_m = F_lat/K_a from the shaft, in the direction of the force on the instrument. The
+  fusion therefore takes the point moved by F_lat/K_a (F_lat = the compensated force in
+  `world` without its component along z; K_a = `abdomen_stiffness_n_m`, a nominal value, not
+  the scenario's; 0 turns the correction off).
   A wrong nominal costs little because the loop drives F_lat down: with 350 N/m, held-out exp4
   runs end 0.67 mm from F at K_a = 350, 0.80 mm at 200 and 0.53 mm at 1000 N/m (means,
   config/kalman_tuning.yaml). What is left (clearance, a wrong K_a, the port's own motion) is
@@ -47,8 +48,9 @@ A measurement lies on the arm's shaft line, so its error has two parts:
 
 With two non-parallel shafts the fusion is a triangulation: each arm pins the fulcrum close to
 its (corrected) shaft line and the other arm's line fixes where along it; d matters most in
-case (b). The published `fulcrum/measurement` is the raw eq. (3)-(4) point, without the
+case (b). The published `fulcrum/measurement` is the raw eq. (3)-(4) point, without either
 correction.
+
 Q (eq. 6) is `Q_m2`·I per cycle; a gap of n cycles between processed samples (realtime drops)
 adds n·Q before the update, so a stale input inflates the covariance, never the confidence.
 Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning

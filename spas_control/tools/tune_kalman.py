@@ -130,10 +130,9 @@ def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> 
     from spas_sim.scene import SpasScene
 
     t_wall = time.monotonic()
-    params = EstimatorParams.from_mapping({**_fields(params), "kalman": spec.kalman,
-                                           "prior_error_m": spec.prior_error_m,
-                                           "sensor_noise_force_n": spec.noise_force_n,
-                                           "sensor_noise_torque_nm": spec.noise_torque_nm})
+    params = dataclasses.replace(params, kalman=spec.kalman, prior_error_m=spec.prior_error_m,
+                                 sensor_noise_force_n=spec.noise_force_n,
+                                 sensor_noise_torque_nm=spec.noise_torque_nm)
     scene = SpasScene(spec.scene_config())
     setups, arms = estimator_arms()
     n = len(arms)
@@ -204,10 +203,6 @@ def _finite_difference(previous, ref, dt):
     return omega, depth / dt
 
 
-def _fields(params: EstimatorParams) -> dict:
-    return {name: getattr(params, name) for name in EstimatorParams.__dataclass_fields__}
-
-
 def error_figures(rec: Recording, estimates_m: np.ndarray) -> tuple[float, float]:
     """(error at the end, RMS over the hold), mm, of (K, 3) estimates against the truth."""
     e = np.linalg.norm(estimates_m - rec.true_fulcrum_m, axis=-1) * 1e3
@@ -246,7 +241,7 @@ def coordinate_search(specs, start: EstimatorParams, grid: dict, rounds: int = 2
     def evaluate(values: dict) -> float:
         key = tuple(sorted(values.items()))
         if key not in scored:
-            params = EstimatorParams.from_mapping({**_fields(start), **values})
+            params = dataclasses.replace(start, **values)
             scored[key] = score(specs, params)[0]
             log(f"    {scored[key]:.3f} mm  {_text(values)}")
         return scored[key]
@@ -265,7 +260,7 @@ def coordinate_search(specs, start: EstimatorParams, grid: dict, rounds: int = 2
         if current == before:
             break
     table = sorted(((s, dict(k)) for k, s in scored.items()), key=lambda row: row[0])
-    return EstimatorParams.from_mapping({**_fields(start), **current}), table
+    return dataclasses.replace(start, **current), table
 
 
 def _text(values: dict) -> str:
@@ -351,8 +346,8 @@ DESCRIPTION = __doc__.split("\n\n", 1)[0]
 EPILOG = """\
 Printed: every candidate scored (mean RMS over the hold, mm), the chosen values, then the
 held-out runs' fused error (end of run and RMS over the hold, mean and worst) and true abdominal
-forces, static and breathing. Takes ~5 min with the defaults (one closed-loop run is ~1.6 s of
-wall time per 4 s simulated). Exit code 2 on bad arguments.
+forces, static, breathing and at other wall stiffnesses. Takes ~2 min with the defaults (one
+closed-loop run is ~1 s of wall time per 4 s simulated). Exit code 2 on bad arguments.
 
 Examples:
   spas-tune-kalman                                      # writes config/kalman_tuning.yaml
