@@ -267,6 +267,13 @@ def test_spas_analyze_prints_json_and_markdown_and_writes_the_figures(recorded_r
     assert json.loads((tmp_path / "report" / "metrics.json").read_text()) == printed
 
 
+def test_verify_mcap_finds_both_readers_agree_on_the_recorded_run(recorded_run, capsys):
+    assert analyze.main(["--verify-mcap", str(recorded_run)]) == 0
+    out = capsys.readouterr().out
+    assert "rosbags and mcap_ros2 decode the same timestamps and field values" in out
+    print(out.strip())
+
+
 def test_table_iii_puts_the_paper_beside_ours(recorded_run):
     result = run_metrics(read_bag(recorded_run, scenario={
         "scenario": {"name": "exp4"}, "controller": {"force_feedback": True},

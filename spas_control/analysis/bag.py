@@ -315,6 +315,67 @@ def read_bag(path: str | Path, topic_names=None, scenario=None) -> Bag:
     return Bag(bag_dir, data, custom, found, source)
 
 
+def _plain(value):
+    """A decoded message (rosbags dataclass or mcap_ros2 object) as nested plain values."""
+    import dataclasses
+
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (bytes, bytearray)):
+        return list(value)
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    # fields only: ROS field names are lower case, constants (DiagnosticStatus.OK) upper case
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if not f.name.startswith("_") and not f.name.isupper()}
+    return {name: _plain(getattr(value, name)) for name in type(value).__slots__
+            if not name.startswith("_") and not name.isupper()}
+
+
+def verify_with_mcap(path: str | Path) -> tuple[int, int, list[str]]:
+    """Decode every message of a bag with rosbags and with the MCAP project's own ROS 2 decoder
+    (`mcap_ros2`, which reads the schemas stored in the file) and compare the field values.
+
+    Returns (messages compared, topics, differences as "topic #i: ..."); an empty list means
+    both readers see the same values and timestamps.
+    """
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    files = sorted(path.glob("*.mcap")) if path.is_dir() else [path]
+    if not files:
+        raise ValueError(f"bag {path}: no .mcap file")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    ours: dict[str, list] = {}
+    with Reader(path) as reader:
+        for conn, timestamp, raw in reader.messages():
+            ours.setdefault(conn.topic, []).append(
+                (timestamp, _plain(store.deserialize_cdr(raw, conn.msgtype))))
+    theirs: dict[str, list] = {}
+    for f in files:
+        for m in read_ros2_messages(str(f)):
+            theirs.setdefault(m.channel.topic, []).append((m.log_time_ns, _plain(m.ros_msg)))
+    problems = []
+    for topic in sorted(set(ours) | set(theirs)):
+        a = sorted(ours.get(topic, []), key=lambda x: x[0])
+        b = sorted(theirs.get(topic, []), key=lambda x: x[0])
+        if len(a) != len(b):
+            problems.append(f"{topic}: {len(a)} messages in rosbags, {len(b)} in mcap_ros2")
+            continue
+        # same stamp, same values: compare as multisets per stamp (ties have no order)
+        for i, (x, y) in enumerate(zip(a, b)):
+            if x != y and sorted(map(repr, (v for v in a if v[0] == x[0]))) != sorted(
+                    map(repr, (v for v in b if v[0] == x[0]))):
+                problems.append(f"{topic} #{i}: rosbags {x!r:.200} != mcap_ros2 {y!r:.200}")
+                break
+    return sum(len(v) for v in ours.values()), len(set(ours) | set(theirs)), problems
+
+
 def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
     """Read several bags, with a progress bar on stderr when there is more than one (tqdm if it
     is installed, else a one-line bar); `progress` forces it on or off."""
@@ -366,5 +427,5 @@ def _progress(total: int):
     return update
 
 
-__all__ = ["Bag", "TopicData", "read_bag", "read_bags", "load_scenario",
+__all__ = ["Bag", "TopicData", "read_bag", "read_bags", "load_scenario", "verify_with_mcap",
            "command_latency_topic", "FIELDS", "EVENT_TYPES"]

@@ -38,6 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="scenario YAML of the runs (overrides the one stored with a bag)")
     parser.add_argument("--hold-start", type=float, metavar="S",
                         help="simulated time (s) at which the hold starts (overrides the goals)")
+    parser.add_argument("--verify-mcap", action="store_true",
+                        help="only decode every message with rosbags and with the MCAP "
+                             "project's mcap_ros2, compare the field values and say so "
+                             "(exit 1 on a difference)")
     parser.add_argument("--no-progress", action="store_true",
                         help="no progress bar on stderr while reading several bags")
     return parser
@@ -64,6 +68,27 @@ def _plot_names(results) -> list[str]:
     return names
 
 
+def _verify(paths) -> int:
+    from spas_control.analysis.bag import verify_with_mcap
+
+    status = 0
+    for p in paths:
+        try:
+            count, n_topics, problems = verify_with_mcap(p)
+        except Exception as exc:  # rosbags' and mcap's reader errors
+            print(f"spas-analyze: bag {p}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        if problems:
+            status = 1
+            print(f"{p}: {len(problems)} topic(s) differ between rosbags and mcap_ros2:")
+            for line in problems:
+                print(f"  {line}")
+        else:
+            print(f"{p}: {count} messages on {n_topics} topics: rosbags and mcap_ros2 decode "
+                  "the same timestamps and field values")
+    return status
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from spas_control.analysis import plots, report
@@ -72,6 +97,8 @@ def main(argv=None) -> int:
         if not Path(p).exists():
             print(f"spas-analyze: bag {p}: no such file or directory", file=sys.stderr)
             return EXIT_USAGE
+    if args.verify_mcap:
+        return _verify(args.bags)
     try:
         results = analyze(args.bags, args.scenario, args.hold_start,
                           False if args.no_progress else None)
