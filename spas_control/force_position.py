@@ -256,6 +256,26 @@ def fuzzy_gain(F_lat_n: float, trend_n_per_s: float, params: ControllerParams) -
             + mu_large * (mu_decr * g_m + (mu_steady + mu_incr) * g_h))
 
 
+# --------------------------------------------------------------------------- pivot
+
+
+def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor) -> np.ndarray:
+    """The pivot {F''} the position loop holds the shaft through, moved along the CURRENT shaft
+    axis z to the estimate's depth: anchor + z·(z·(p̂_F − anchor)).
+
+    The paper's controller needs the estimated distance |H'D_F''| (section IV: "the estimated
+    distance between the end effector and fulcrum point is needed"), and eq. (4) puts F'' on the
+    shaft. So only the estimate's component along the shaft moves the pivot; its lateral offset
+    does not drag the shaft sideways (that would push the abdomen with a prior that lies off the
+    shaft, e.g. the mean of two arms' priors). Lateral correction is the force loop's ΔP_F.
+    Start with `anchor_m` = the sensor origin: the first call gives the estimate's projection on
+    the shaft."""
+    A = _as_array(anchor_m, (3,), "anchor_m")
+    p = _as_array(p_F_hat, (3,), "p_F_hat")
+    z = np.asarray(T_world_sensor, dtype=float)[:3, 2]
+    return A + z * float(z @ (p - A))
+
+
 # --------------------------------------------------------------------------- rotation error
 
 

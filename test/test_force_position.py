@@ -501,3 +501,19 @@ def test_step_cost_is_printed():
             ctl.step(**args)
         best = min(best, (time.perf_counter() - t0) / 2000)
     print(f"\n  one step: {best * 1e6:.1f} µs (best of 5 × 2000)")
+
+
+def test_pivot_along_shaft_moves_only_along_the_shaft():
+    """Eq. (4) puts F'' on the shaft: an estimate 10 mm across and 30 mm along the shaft from
+    the anchor moves the pivot 30 mm along the shaft and not at all across it."""
+    from spas_control.force_position import pivot_along_shaft
+
+    T = np.eye(4)
+    T[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # z = world y
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    anchor = np.array([0.1, 0.35, 0.3])  # on the shaft, 150 mm from the sensor
+    estimate = anchor + np.array([0.010, 0.030, 0.0])
+    pivot = pivot_along_shaft(anchor, estimate, T)
+    assert np.allclose(pivot, [0.1, 0.38, 0.3], atol=1e-15)
+    first = pivot_along_shaft(T[:3, 3], estimate, T)  # start: the projection on the shaft
+    assert np.allclose(first, [0.1, 0.38, 0.3], atol=1e-15)

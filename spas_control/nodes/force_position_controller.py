@@ -54,6 +54,7 @@ from spas_control.force_position import (
     PARAMETER_SPEC,
     ControllerParams,
     ForcePositionController,
+    pivot_along_shaft,
     rotation_log,
 )
 from spas_control.geometry import axis_point_distance
@@ -81,6 +82,10 @@ PARAMS = (
               "force loop while it says touching (false: no detector, tip free)"),
     ParamSpec("kalman", True, "pivot about /fulcrum/estimate (Kalman fusion, eqs. 6-7); false: "
               "about this arm's latest fulcrum/measurement (eqs. 3-4), Table III"),
+    ParamSpec("pivot", "point", "how the fulcrum estimate sets the pivot: along_shaft (its "
+              "depth along the shaft moves the pivot, eq. (4); lateral correction by the force "
+              "loop) or point (the shaft is driven through the estimated point itself)",
+              choices=("along_shaft", "point")),
     ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "fulcrum estimate [x, y, z] before any "
               "message, m, world"),
     ParamSpec("stale_cycles", 3, "realtime: sensor input older than this many cycles gives a "
@@ -135,6 +140,8 @@ class ForcePositionControllerNode(Node):
         if p["use_tissue_state"]:
             self.required.append("tissue")
         self.p_F_hat = prior
+        self.pivot_mode = p["pivot"]
+        self.pivot = None  # along_shaft: the point the shaft is held through (m, world)
         self.fulcrum_source = "prior"
         self.samples: OrderedDict[int, dict] = OrderedDict()  # stamp -> {input: value}
         self.answers: OrderedDict[int, object] = OrderedDict()  # stamp -> command sent
@@ -281,10 +288,14 @@ class ForcePositionControllerNode(Node):
         q = slots["joint_states"]
         R_ref, delta_ref = slots["reference"]
         T_sensor = self.model.sensor_pose(q)
-        d_HF = axis_point_distance(T_sensor, self.p_F_hat)[1]
+        pivot = self.p_F_hat
+        if self.pivot_mode == "along_shaft":
+            anchor = T_sensor[:3, 3] if self.pivot is None else self.pivot
+            pivot = self.pivot = pivot_along_shaft(anchor, self.p_F_hat, T_sensor)
+        d_HF = axis_point_distance(T_sensor, pivot)[1]
         omega_ref, delta_dot_ref = self.reference_rates(stamp, R_ref, delta_ref)
         out = self.law.step(T_sensor, self.model.shaft_point_jacobian(q, d_HF), d_HF,
-                            self.p_F_hat, R_ref, delta_ref, self.L_tip_m, slots["wrench"],
+                            pivot, R_ref, delta_ref, self.L_tip_m, slots["wrench"],
                             bool(slots.get("tissue", False)), self.dt_s, omega_ref,
                             delta_dot_ref)
         if not out.valid:
