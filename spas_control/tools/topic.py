@@ -14,7 +14,7 @@ same graph.
 
 Like ros2cli's direct node (there is no daemon), the tool's node (hidden: `_spas_topic_<pid>`)
 first spins to discover the graph, at most `--spin-time` s: `list` and `info` until another node
-is known and the topics and their endpoint counts have been unchanged for 0.5 s; `echo` and `hz`
+is known and the topics and their endpoint counts have been unchanged for 1.5 s; `echo` and `hz`
 until the topic has a publisher, `pub` until it has a subscription. Types: a spas contract
 topic's type is known without discovery (spas_msgs_py); any other comes from the graph or the
 TYPE argument ("pkg/msg/Type").
@@ -42,7 +42,7 @@ import time
 from collections import OrderedDict, deque
 
 DEFAULT_SPIN_TIME_S = 3.0
-SETTLE_S = 0.5  # list/info: the graph is taken as known once unchanged this long
+SETTLE_S = 1.5  # list/info: the graph is taken as known once unchanged this long
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
 
@@ -330,8 +330,9 @@ class ToolNode:
 
     def discover(self, limit_s: float) -> None:
         """Spin until another node is known and the topics with their endpoint counts have not
-        changed for `SETTLE_S`, at most `limit_s` (Fast DDS finds a peer in 0.01 ... ~2.5 s
-        here, and each process is a peer of its own)."""
+        changed for `SETTLE_S`, at most `limit_s`. Each process is a DDS participant found on
+        its own: on this machine a running exp4 graph's topics appeared within 0.01-0.35 s, and
+        now and then one process's only after 1.3-1.8 s (or 2.4 s), hence the long settle."""
         start = time.monotonic()
         own = self.node.get_fully_qualified_name()
         last, changed = None, start
