@@ -223,3 +223,15 @@ def test_the_cli_refuses_a_bad_scenario_with_exit_2_before_starting_anything(tmp
     print(err.strip())
     assert f"{bad}: scenario.abdomen_stiffness: expected a finite number > 0 (N/m)" in err
     assert not run_dir.exists()
+
+
+def test_effective_scenario_yaml_survives_a_long_set_value():
+    """A long --set value stays on its comment line: the written scenario.yaml reloads."""
+    import yaml
+
+    from spas_control.launch.scenario import load_scenario, parse_set
+
+    motion = ("scenario.motion={axis: [0.7071067811865476, -0.7071067811865476, 0.0], "
+              "angle: 0.5235987755982988, duration: 3.0, start: 0.5}")
+    sc = load_scenario("exp4", [parse_set(motion), parse_set("scenario.duration=5.0")])
+    assert yaml.safe_load(sc.to_yaml())["scenario"]["motion"]["duration"] == 3.0

@@ -566,8 +566,9 @@ class Scenario:
 
 
 def _yaml_inline(value: Any) -> str:
-    return yaml.safe_dump(value, default_flow_style=True, sort_keys=False).strip().removesuffix(
-        "\n...")
+    """One line of YAML (it goes into a `#` comment: a wrapped line would not be commented)."""
+    text = yaml.safe_dump(value, default_flow_style=True, sort_keys=False, width=float("inf"))
+    return " ".join(text.strip().removesuffix("\n...").splitlines())
 
 
 def section_target(key: str) -> tuple[str, str] | None:
