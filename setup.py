@@ -25,6 +25,7 @@ TOOLS = {
     "spas-analyze": "spas_control.tools.analyze:main",
     "spas-topic": "spas_control.tools.topic:main",
     "spas-train-hmm": "spas_control.tools.train_hmm:main",
+    "spas-replay": "spas_control.tools.replay:main",
 }
 
 

@@ -1,0 +1,473 @@
+"""spas-replay: re-run the fulcrum estimator on a recorded bag offline, or play a bag back onto
+the graph (issue 6 item 3).
+
+    spas-replay BAG --offline [--set estimator.KEY=VALUE ...] [--json]
+    spas-replay BAG [--rate R] [--topics T ...] [--mode lockstep|realtime] [--delay S]
+
+Offline (`--offline`, no graph, no rclpy executor): the estimator of section IV (eqs. (3)-(4)
+per arm, the Kalman fusion of eqs. (6)-(7), the cases of Fig. 3) is
+`spas_control.estimator.FulcrumEstimator`, fed sample by sample through the same
+`CycleSync` the `fulcrum_estimator` node uses, from the recorded `/armN/joint_states`,
+`/armN/ft_sensor/wrench` (compensated) and, when the run gated by the detector
+(`detector.enabled`), the recorded `/armN/tissue/state`. The parameters are the recorded run's:
+the node's defaults (config/kalman_tuning.yaml for Q, R, the gate) + the scenario stored with
+the bag, routed as the launcher routes them (`spas_control.launch.scenario.node_parameters`),
+then `--set estimator.KEY=VALUE` (a scenario override, parsed as YAML). It prints the max
+|offline − recorded `/fulcrum/estimate`| over the run (m; 0 with the run's parameters) and the
+metrics of DESIGN.md (`est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the
+recorded run beside the offline re-run's (`--json`: the same as JSON).
+
+Not re-run offline: the tissue detector (the recorded tissue states gate the estimator as they
+did in the run); `--set detector.*` is refused naming the key.
+
+Play (no `--offline`): every recorded message (raw CDR, as recorded) is published again on its
+topic, paced by its bag timestamp (simulated time) at `--rate` × real time, with the QoS of its
+contract role in the bag's mode (`spas_msgs_py.qos`; `--mode` overrides), like
+`ros2 bag play --clock`: `/clock` is the recorded one, or, for a bag without it, a Clock is
+published with each new timestamp. Run the nodes under test with `use_sim_time:=true`. The
+recorder's own channels (`/recorder/...`) are never played.
+
+Exit code 0; 2 for a bag or a `--set` that cannot be used (the message names it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+EXIT_USAGE = 2
+OFFLINE_SECTIONS = ("estimator",)
+"""Scenario sections `--set` may change offline (the detector is not re-run)."""
+
+
+# ================================================================================ offline
+
+
+def estimator_node_parameters(scenario: dict, overrides=()) -> dict:
+    """{parameter: value} the fulcrum_estimator node of the run had (or would have with the
+    `overrides`, "section.key=value" strings or (key, value) pairs): its declared defaults,
+    then what the launcher routes to it from the scenario (launch.scenario.node_parameters).
+    ValueError naming the key when the scenario or an override does not validate."""
+    from spas_control.launch.scenario import (
+        ScenarioError,
+        load_scenario,
+        node_parameters,
+        parse_set,
+    )
+    from spas_control.nodes.fulcrum_estimator import _param_specs
+
+    data = copy.deepcopy(dict(scenario))
+    section = dict(data.get("scenario") or {})
+    pairs = []
+    if "duration" in section:
+        # the stored scenario of a run shortened by --duration has a motion running past its
+        # end: re-apply the duration as the override it was (a warning, not an error)
+        pairs.append(("scenario.duration", section.pop("duration")))
+        data["scenario"] = section
+    pairs += [parse_set(o) if isinstance(o, str) else tuple(o) for o in overrides]
+    try:
+        scn = load_scenario(data, pairs)
+        with tempfile.TemporaryDirectory() as run_dir:
+            (node,) = node_parameters(scn, run_dir=Path(run_dir), nodes=["fulcrum_estimator"])
+    except ScenarioError as exc:
+        raise ValueError(f"scenario: {exc}") from None
+    params = {s.name: s.default for s in _param_specs()}
+    params.update({k: v for k, v in node.parameters.items() if k != "use_sim_time"})
+    return params
+
+
+@dataclass
+class OfflineResult:
+    """An offline re-run: stamps (int64 ns, n), the fused means (n, 3) m and covariances
+    (n, 3, 3) m² of `/fulcrum/estimate`, and per arm the published `/armN/fulcrum/measurement`
+    as (stamps, points (k, 3) m); the parameters used."""
+
+    stamp_ns: np.ndarray
+    mean_m: np.ndarray
+    covariance_m2: np.ndarray
+    measurements: list
+    parameters: dict
+
+
+def _joint_values(data, joint_names, k: int):
+    """(q, q̇) of message k in the node's joint order, (None, None) if not finite (as the node
+    rejects it)."""
+    order = [data.names.index(n) for n in joint_names]
+    rows = [data.values[f][k] for f in ("position", "velocity", "effort")]
+    if not all(np.all(np.isfinite(r)) for r in rows):
+        return None, None
+    return rows[0][order].copy(), rows[1][order].copy()
+
+
+def _tissue_value(data, k: int):
+    """T_i of message k (effort[0]); None (unknown, counts as touching) unless 0.0 or 1.0."""
+    v = float(data.values["effort"][k, 0])
+    return None if v not in (0.0, 1.0) else v == 1.0
+
+
+def run_offline(bag, parameters: dict) -> OfflineResult:
+    """Re-run the estimator on a read bag (analysis.bag.Bag) with the node's `parameters`
+    (estimator_node_parameters), sample by sample as fulcrum_estimator does (module docstring)."""
+    from spas_control.estimator import (
+        ArmSample,
+        CycleSync,
+        EstimatorArm,
+        EstimatorParams,
+        FulcrumEstimator,
+        parameter_spec,
+    )
+    from spas_control.nodes.fulcrum_estimator import JOINT_STATE, TISSUE, WRENCH
+    from spas_msgs_py import frames, qos, topics
+    from spas_sim.platform import load_platform
+
+    p = parameters
+    params = EstimatorParams.from_mapping({s.name: p[s.name] for s in parameter_spec()})
+    n = int(p["arm_count"])
+    platform = load_platform()
+    names = [topics.arm_name(i) for i in range(1, n + 1)]
+    missing = [a for a in names if a not in platform.arms]
+    if missing:
+        raise ValueError(f"arm_count = {n}: config/platform.yaml has no {missing}")
+    estimator = FulcrumEstimator([EstimatorArm.from_setup(platform.arms[a]) for a in names],
+                                 params, p["fulcrum_true_m"])
+    use_tissue = bool(p["use_tissue_state"])
+    kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
+    realtime = p["mode"] == qos.REALTIME_MODE
+    sync = CycleSync(n, kinds, params.period_ns, p["buffer_cycles"],
+                     p["stale_cycles"] if realtime else None)
+
+    events = []  # (log ns, stamp ns, arm, kind, value): the order the node received them
+    for i in range(n):
+        sources = [(JOINT_STATE, topics.joint_states(i + 1)), (WRENCH, topics.wrench(i + 1))]
+        if use_tissue:
+            sources.append((TISSUE, topics.tissue_state(i + 1)))
+        for kind, name in sources:
+            data = bag.get(name)
+            if data is None:
+                raise ValueError(f"bag {bag.path}: no readable {name} (needed by the estimator)")
+            joint_names = frames.arm_joint_names(i + 1)
+            if kind == JOINT_STATE and not set(joint_names) <= set(data.names):
+                raise ValueError(f"bag {bag.path}: {name} names {list(data.names)}, expected "
+                                 f"{list(joint_names)}")
+            for k in range(len(data)):
+                if kind == JOINT_STATE:
+                    value = _joint_values(data, joint_names, k)
+                elif kind == WRENCH:
+                    value = data.values["wrench"][k].copy()
+                else:
+                    value = _tissue_value(data, k)
+                events.append((int(data.log_ns[k]), int(data.stamp_ns[k]), i, kind, value))
+    events.sort(key=lambda e: (e[0], e[1]))
+
+    stamps, means, covs = [], [], []
+    meas = [([], []) for _ in range(n)]
+    for _log, stamp, i, kind, value in events:
+        for release in sync.add(i, kind, stamp, value):
+            if release.repeat:
+                continue
+            samples = []
+            for d in release.inputs:
+                q, qdot = d.get(JOINT_STATE) or (None, None)
+                touching = d.get(TISSUE) if use_tissue else False
+                samples.append(ArmSample(q, qdot, d.get(WRENCH), touching))
+            out = estimator.step(release.stamp_ns, samples)
+            stamps.append(release.stamp_ns)
+            means.append(out.mean_m)
+            covs.append(out.covariance_m2)
+            for j, point in enumerate(out.published):
+                if point is not None:
+                    meas[j][0].append(release.stamp_ns)
+                    meas[j][1].append(point)
+    return OfflineResult(np.asarray(stamps, dtype=np.int64), np.asarray(means).reshape(-1, 3),
+                         np.asarray(covs).reshape(-1, 3, 3),
+                         [(np.asarray(t, dtype=np.int64), np.asarray(x).reshape(-1, 3))
+                          for t, x in meas], dict(parameters))
+
+
+def max_estimate_difference_m(bag, result: OfflineResult) -> tuple[float | None, int, int]:
+    """(max over common stamps of |offline − recorded /fulcrum/estimate| (Euclidean, m), stamps
+    compared, stamps of either side without a partner). None if no stamp is common."""
+    from spas_msgs_py import topics
+
+    rec = bag.get(topics.FULCRUM_ESTIMATE)
+    if rec is None:
+        return None, 0, len(result.stamp_ns)
+    common, ia, ib = np.intersect1d(rec.stamp_ns, result.stamp_ns, return_indices=True)
+    unmatched = len(rec.stamp_ns) + len(result.stamp_ns) - 2 * len(common)
+    if not len(common):
+        return None, 0, unmatched
+    diff = np.linalg.norm(rec.values["position"][ia] - result.mean_m[ib], axis=1)
+    return float(diff.max()), int(len(common)), int(unmatched)
+
+
+def offline_bag(bag, result: OfflineResult):
+    """The bag with `/fulcrum/estimate` and `/armN/fulcrum/measurement` replaced by the offline
+    re-run's (for analysis.metrics.run_metrics)."""
+    from spas_control.analysis.bag import TopicData
+    from spas_msgs_py import topics
+
+    data = dict(bag.topics)
+    data[topics.FULCRUM_ESTIMATE] = TopicData(
+        topics.FULCRUM_ESTIMATE, topics.POSE_COVARIANCE_TYPE, result.stamp_ns,
+        result.stamp_ns.copy(), {"position": result.mean_m, "covariance": result.covariance_m2})
+    for j, (t, x) in enumerate(result.measurements):
+        name = topics.fulcrum_measurement(j + 1)
+        data[name] = TopicData(name, topics.POINT_TYPE, t, t.copy(), {"point": x})
+    return replace(bag, topics=data)
+
+
+def _errors(metrics: dict) -> dict:
+    out = {"fused": metrics["fused"]["est_error_mm"]}
+    out.update({arm: m["est_error_mm"] for arm, m in metrics["arms"].items()})
+    return out
+
+
+def _number(value):
+    """A --set value YAML left a string but Python reads as a number (`1e-6`: YAML 1.1 wants
+    `1.0e-6`) as that float; anything else unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def offline(bag_path, overrides=()) -> dict:
+    """The offline comparison of one bag (module docstring) as a JSON-able dict: bag, changed
+    (the overrides), parameters, max_diff_m, stamps_compared, stamps_unmatched, and
+    est_error_mm {"recorded": {fused, armN: {end, rms_hold}}, "offline": ...}."""
+    from spas_control.analysis.bag import read_bag
+    from spas_control.analysis.metrics import run_metrics
+
+    pairs = []
+    for o in overrides:
+        from spas_control.launch.scenario import parse_set
+
+        key, value = parse_set(o) if isinstance(o, str) else tuple(o)
+        value = _number(value)
+        if key.split(".", 1)[0] not in OFFLINE_SECTIONS:
+            raise ValueError(f"--set {key}: offline only the sections {OFFLINE_SECTIONS} can be "
+                             f"changed (the tissue detector is not re-run; its recorded states "
+                             f"are used)")
+        pairs.append((key, value))
+    bag = read_bag(bag_path)
+    if bag.scenario is None:
+        raise ValueError(f"bag {bag.path}: no scenario stored with it (metadata custom_data "
+                         f"spas.scenario or scenario.yaml): the run's parameters are unknown")
+    params = estimator_node_parameters(bag.scenario, pairs)
+    result = run_offline(bag, params)
+    diff, compared, unmatched = max_estimate_difference_m(bag, result)
+    recorded = run_metrics(bag)
+    rerun = run_metrics(offline_bag(bag, result), recorded.hold_start_ns / 1e9)
+    return {
+        "bag": str(bag.path),
+        "changed": {k: v for k, v in pairs},
+        "parameters": {k: (list(v) if isinstance(v, (list, tuple)) else v)
+                       for k, v in params.items()},
+        "max_diff_m": diff,
+        "stamps_compared": compared,
+        "stamps_unmatched": unmatched,
+        "hold_start_s": recorded.hold_start_ns / 1e9,
+        "est_error_mm": {"recorded": _errors(recorded.metrics),
+                         "offline": _errors(rerun.metrics)},
+    }
+
+
+def _mm(v) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def offline_markdown(report: dict) -> str:
+    """The offline comparison as text: the difference line and a Markdown table."""
+    changed = ", ".join(f"{k}={v}" for k, v in report["changed"].items()) or "none (the run's)"
+    diff = report["max_diff_m"]
+    lines = [
+        f"bag: {report['bag']}",
+        f"changed parameters: {changed}",
+        f"max |offline - recorded /fulcrum/estimate|: "
+        f"{'-' if diff is None else f'{diff:.3e}'} m over {report['stamps_compared']} samples"
+        f" ({report['stamps_unmatched']} unmatched)",
+        f"hold from t = {report['hold_start_s']:.3f} s",
+        "",
+        "| est_error_mm | recorded end | recorded rms_hold | offline end | offline rms_hold |",
+        "|---|---|---|---|---|",
+    ]
+    rec, off = report["est_error_mm"]["recorded"], report["est_error_mm"]["offline"]
+    for key in rec:
+        lines.append(f"| {key} | {_mm(rec[key]['end'])} | {_mm(rec[key]['rms_hold'])} | "
+                     f"{_mm(off[key]['end'])} | {_mm(off[key]['rms_hold'])} |")
+    return "\n".join(lines)
+
+
+# =================================================================================== play
+
+
+def read_raw(bag_path, topic_names=None) -> tuple[list, dict[str, str], str | None]:
+    """([(bag timestamp ns, topic, raw CDR bytes)] in timestamp order, {topic: type}, mode of
+    the bag (recorder metadata) or None). The recorder's own channels are left out."""
+    from rosbags.rosbag2 import Reader
+
+    from spas_control.analysis.bag import RECORDER_NAMESPACE, _custom_data
+
+    path = Path(bag_path)
+    if not path.exists():
+        raise ValueError(f"bag: {path} does not exist")
+    wanted = None if not topic_names else set(topic_names)
+    out, types = [], {}
+    with Reader(path) as reader:
+        conns = [c for c in reader.connections
+                 if not c.topic.startswith(RECORDER_NAMESPACE + "/")
+                 and (wanted is None or c.topic in wanted)]
+        for c in conns:
+            types[c.topic] = c.msgtype
+        for conn, timestamp, raw in reader.messages(connections=conns):
+            out.append((int(timestamp), conn.topic, bytes(raw)))
+    if wanted is not None and wanted - set(types):
+        raise ValueError(f"bag {path}: no topic(s) {sorted(wanted - set(types))} (it has "
+                         f"{sorted(types)})")
+    out.sort(key=lambda m: m[0])
+    mode = _custom_data(path if path.is_dir() else path.parent).get("spas.mode")
+    return out, types, mode
+
+
+def play(bag_path, rate: float = 1.0, topic_names=None, mode: str | None = None,
+         delay_s: float = 1.0, context=None, out=None) -> int:
+    """Publish a bag's messages onto the graph (module docstring); returns how many were
+    published. `rate` > 0: × real time. `delay_s`: wall time between creating the publishers
+    and the first message (for discovery, like `ros2 bag play --delay`). `context`: an rclpy
+    Context already initialised (default: the global one, initialised by the caller)."""
+    from rclpy.node import Node
+
+    from spas_msgs_py import qos, topics
+    from spas_msgs_py.msg_types import message_class
+
+    if not (rate > 0 and np.isfinite(rate)):
+        raise ValueError(f"rate: expected a finite number > 0, got {rate}")
+    messages, types, bag_mode = read_raw(bag_path, topic_names)
+    mode = mode or bag_mode or qos.REALTIME_MODE
+    if mode not in qos.MODES:
+        raise ValueError(f"mode: expected one of {qos.MODES}, got {mode!r}")
+    stream = out if out is not None else sys.stdout
+    node = Node("spas_replay", context=context)
+    try:
+        pubs = {}
+        for name, type_name in types.items():
+            try:
+                cls = message_class(type_name)
+            except (KeyError, ValueError):
+                stream.write(f"skipping {name}: type {type_name} is not in the contract\n")
+                continue
+            spec = topics.find_topic(name)
+            role = spec.role if spec is not None else topics.ROLE_STATUS
+            pubs[name] = node.create_publisher(cls, name, qos.profile_for(role, mode))
+        clock_pub = None
+        if topics.CLOCK not in types and (topic_names is None or topics.CLOCK in topic_names):
+            clock_pub = node.create_publisher(message_class(topics.CLOCK_TYPE), topics.CLOCK,
+                                              qos.profile_for(topics.ROLE_SENSOR, mode))
+        stream.write(f"playing {len(messages)} messages on {len(pubs)} topics at {rate:g}x "
+                     f"({mode} QoS)\n")
+        stream.flush()
+        time.sleep(delay_s)
+        if not messages:
+            return 0
+        t0_bag, t0_wall = messages[0][0], time.monotonic()
+        last_clock, sent = None, 0
+        for stamp, name, raw in messages:
+            wait = t0_wall + (stamp - t0_bag) / 1e9 / rate - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            if clock_pub is not None and stamp != last_clock:
+                msg = message_class(topics.CLOCK_TYPE)()
+                msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+                clock_pub.publish(msg)
+                last_clock = stamp
+            pub = pubs.get(name)
+            if pub is not None:
+                pub.publish(raw)  # rclpy: bytes are published as serialized (publish_raw)
+                sent += 1
+        return sent
+    finally:
+        node.destroy_node()
+
+
+# ==================================================================================== CLI
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="spas-replay",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Replay a recorded spas run.\n\n"
+                    "  --offline: re-run the fulcrum estimator (eqs. 3-4, 6-7) in-process on the "
+                    "recorded\n  compensated wrenches and joint states, with the run's parameters "
+                    "unless --set\n  changes them; print max |offline - recorded "
+                    "/fulcrum/estimate| (m) and the\n  est_error_mm metrics of the recorded run "
+                    "beside the offline re-run's.\n"
+                    "  default: play the bag onto the graph like `ros2 bag play --clock`: every "
+                    "topic\n  (raw CDR) paced by its simulated timestamps at --rate x real time, "
+                    "/clock included.",
+        epilog="Examples:\n  spas-replay runs/exp4/bag --offline\n"
+               "  spas-replay runs/exp4/bag --offline --set estimator.Q_m2=1e-6 --json\n"
+               "  spas-replay runs/exp4/bag --rate 0.5 --topics /arm1/ft_sensor/wrench "
+               "/arm1/joint_states")
+    parser.add_argument("bag", metavar="BAG", help="bag directory (or .mcap file)")
+    parser.add_argument("--offline", action="store_true",
+                        help="re-run the estimator in-process instead of playing the bag")
+    parser.add_argument("--set", action="append", default=[], metavar="estimator.KEY=VALUE",
+                        dest="overrides",
+                        help="offline: change a scenario key of the estimator section (value "
+                             "parsed as YAML), e.g. estimator.Q_m2=1e-6; repeatable")
+    parser.add_argument("--json", action="store_true", help="offline: print JSON")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="play: speed, x real (simulated) time (default 1)")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC",
+                        help="play: only these topics (default: all but /recorder/...)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"),
+                        help="play: QoS profiles (default: the bag's mode, else realtime)")
+    parser.add_argument("--delay", type=float, default=1.0, metavar="S",
+                        help="play: wall seconds between creating publishers and the first "
+                             "message, for discovery (default 1)")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.offline:
+        try:
+            report = offline(args.bag, args.overrides)
+        except (ValueError, OSError) as exc:
+            print(f"spas-replay: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        print(json.dumps(report, indent=2) if args.json else offline_markdown(report))
+        return 0
+    if args.overrides or args.json:
+        print("spas-replay: --set and --json are for --offline", file=sys.stderr)
+        return EXIT_USAGE
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init()
+    try:
+        sent = play(args.bag, args.rate, args.topics, args.mode, args.delay)
+        print(f"published {sent} messages")
+    except ValueError as exc:
+        print(f"spas-replay: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

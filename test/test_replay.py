@@ -1,0 +1,116 @@
+"""spas-replay (issue 6 item 3) on a short recorded exp4 run (1 s lockstep, composed, 67 cycles):
+
+- `--offline` with the run's parameters reproduces the recorded /fulcrum/estimate of eqs.
+  (6)-(7) within 1e-9 m (same inputs, same parameters, same code: the difference is 0);
+- with another Q of eq. (6) (1e-6 m² instead of the tuned 3e-8) the offline estimate differs
+  from the recorded one and the metrics table shows it;
+- play mode publishes the recorded messages (raw CDR) onto the graph, /clock included, and a
+  subscriber receives every recorded stamp.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from spas_control.tools import replay
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    from spas_control.launch.compose import run_scenario
+
+    base = tmp_path_factory.mktemp("replay")
+    result = run_scenario("exp4", composed=True, duration=1.0, bag=base / "bag",
+                          run_dir=base / "run", quiet=True)
+    assert result.exit_code == 0, result.reason
+    return base / "bag"
+
+
+def test_offline_same_parameters_reproduces_estimate(bag, capsys):
+    report = replay.offline(bag)
+    print(f"\nsame parameters: max diff {report['max_diff_m']!r} m over "
+          f"{report['stamps_compared']} samples; fused end error recorded "
+          f"{report['est_error_mm']['recorded']['fused']['end']:.3f} mm, offline "
+          f"{report['est_error_mm']['offline']['fused']['end']:.3f} mm")
+    assert report["stamps_compared"] >= 60  # 1 s of 15 ms cycles
+    assert report["stamps_unmatched"] == 0
+    assert report["max_diff_m"] <= 1e-9
+    rec, off = report["est_error_mm"]["recorded"], report["est_error_mm"]["offline"]
+    assert off["fused"]["end"] == pytest.approx(rec["fused"]["end"], abs=1e-6)
+    assert report["parameters"]["Q_m2"] == pytest.approx(3e-8)  # config/kalman_tuning.yaml
+
+
+def test_offline_other_Q_differs(bag):
+    report = replay.offline(bag, ["estimator.Q_m2=1e-6"])
+    rec, off = report["est_error_mm"]["recorded"], report["est_error_mm"]["offline"]
+    print(f"\nQ_m2 = 1e-6: max diff {report['max_diff_m']:.3e} m; fused end error recorded "
+          f"{rec['fused']['end']:.3f} mm, offline {off['fused']['end']:.3f} mm")
+    assert report["parameters"]["Q_m2"] == 1e-6
+    assert report["max_diff_m"] > 1e-6  # a micrometre at least
+    assert off["fused"]["end"] != pytest.approx(rec["fused"]["end"], abs=1e-3)
+    text = replay.offline_markdown(report)
+    assert "estimator.Q_m2=1e-06" in text and "| fused |" in text
+
+
+def test_offline_cli_and_refusals(bag, capsys):
+    assert replay.main([str(bag), "--offline"]) == 0
+    out = capsys.readouterr().out
+    assert "max |offline - recorded /fulcrum/estimate|: 0.000e+00 m" in out
+    assert replay.main([str(bag), "--offline", "--set", "detector.window=5"]) == 2
+    assert "detector.window" in capsys.readouterr().err
+    assert replay.main([str(bag), "--offline", "--set", "estimator.bogus=1"]) == 2
+    assert "estimator.bogus" in capsys.readouterr().err
+
+
+def test_play_publishes_recorded_messages(bag, ros_context):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from spas_control.analysis.bag import read_bag
+    from spas_msgs_py import qos, topics
+    from spas_msgs_py.msg_types import message_class
+
+    recorded = read_bag(bag, [topics.wrench(1), topics.CLOCK])
+    want_wrench = set(recorded.topics[topics.wrench(1)].stamp_ns.tolist())
+    want_clock = set(recorded.topics[topics.CLOCK].stamp_ns.tolist())
+    got_wrench, got_clock = set(), set()
+    node = Node("replay_listener", context=ros_context)
+    profile = qos.profile_for(topics.ROLE_SENSOR, qos.LOCKSTEP_MODE)
+    node.create_subscription(
+        message_class(topics.WRENCH_TYPE), topics.wrench(1),
+        lambda m: got_wrench.add(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), profile)
+    node.create_subscription(
+        message_class(topics.CLOCK_TYPE), topics.CLOCK,
+        lambda m: got_clock.add(m.clock.sec * 10**9 + m.clock.nanosec), profile)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    sent = []
+    player = threading.Thread(target=lambda: sent.append(replay.play(
+        bag, rate=10.0, topic_names=[topics.wrench(1), topics.CLOCK], delay_s=0.5,
+        context=ros_context, out=open("/dev/null", "w"))))  # noqa: SIM115
+    player.start()
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and (player.is_alive() or got_wrench != want_wrench):
+        executor.spin_once(timeout_sec=0.05)
+        if not player.is_alive() and got_wrench == want_wrench and got_clock == want_clock:
+            break
+    player.join(timeout=5.0)
+    executor.shutdown()
+    node.destroy_node()
+    print(f"\nplay: {sent} messages published; received {len(got_wrench)} of "
+          f"{len(want_wrench)} wrench stamps, {len(got_clock)} of {len(want_clock)} clock")
+    assert sent and sent[0] >= len(want_wrench) + len(want_clock)
+    assert got_wrench == want_wrench
+    assert got_clock == want_clock
+
+
+def test_play_refuses_bad_input(bag, tmp_path):
+    with pytest.raises(ValueError, match="rate"):
+        replay.play(bag, rate=0.0)
+    with pytest.raises(ValueError, match="/nope"):
+        replay.read_raw(bag, ["/nope"])
+    with pytest.raises(ValueError, match="does not exist"):
+        replay.read_raw(tmp_path / "missing")
