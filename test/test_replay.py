@@ -4,6 +4,10 @@
   (6)-(7) within 1e-9 m (same inputs, same parameters, same code: the difference is 0);
 - with another Q of eq. (6) (1e-6 m² instead of the tuned 3e-8) the offline estimate differs
   from the recorded one and the metrics table shows it;
+- with the tissue detector in the run (exp4 + `detector.enabled`), the offline detector of
+  eq. (5) decodes the same states as the recorded /armN/tissue/state (0 of 67 differ) and the
+  estimator gated by it again reproduces the estimate; another window n of eq. (5) (1 instead
+  of 10) decodes other states;
 - play mode publishes the recorded messages (raw CDR) onto the graph, /clock included, and a
   subscriber receives every recorded stamp.
 """
@@ -25,6 +29,17 @@ def bag(tmp_path_factory):
     base = tmp_path_factory.mktemp("replay")
     result = run_scenario("exp4", composed=True, duration=1.0, bag=base / "bag",
                           run_dir=base / "run", quiet=True)
+    assert result.exit_code == 0, result.reason
+    return base / "bag"
+
+
+@pytest.fixture(scope="module")
+def detector_bag(tmp_path_factory):
+    from spas_control.launch.compose import run_scenario
+
+    base = tmp_path_factory.mktemp("replay_detector")
+    result = run_scenario("exp4", ["detector.enabled=true"], composed=True, duration=1.0,
+                          bag=base / "bag", run_dir=base / "run", quiet=True)
     assert result.exit_code == 0, result.reason
     return base / "bag"
 
@@ -63,6 +78,28 @@ def test_offline_cli_and_refusals(bag, capsys):
     assert "detector.window" in capsys.readouterr().err
     assert replay.main([str(bag), "--offline", "--set", "estimator.bogus=1"]) == 2
     assert "estimator.bogus" in capsys.readouterr().err
+    assert replay.main([str(bag), "--offline", "--set", "controller.K_J=1"]) == 2
+    assert "controller.K_J" in capsys.readouterr().err
+
+
+def test_offline_detector_reproduces_states_and_estimate(detector_bag):
+    report = replay.offline(detector_bag)
+    print(f"\ndetector run, same parameters: max diff {report['max_diff_m']!r} m; states "
+          f"differing {report['detector']}")
+    assert report["parameters"]["use_tissue_state"] is True
+    assert report["max_diff_m"] <= 1e-9
+    for arm in ("arm1", "arm2"):
+        assert report["detector"][arm]["samples"] >= 60
+        assert report["detector"][arm]["states_differing"] == 0
+    assert report["detector_parameters"]["window"] == 10
+
+
+def test_offline_detector_other_window_differs(detector_bag):
+    report = replay.offline(detector_bag, ["detector.window=1"])
+    print(f"\ndetector.window = 1: states differing {report['detector']}")
+    assert report["detector_parameters"]["window"] == 1
+    assert sum(d["states_differing"] for d in report["detector"].values()) > 0
+    assert "states differ from the recorded" in replay.offline_markdown(report)
 
 
 def test_play_publishes_recorded_messages(bag, ros_context):

@@ -1,24 +1,35 @@
-"""spas-replay: re-run the fulcrum estimator on a recorded bag offline, or play a bag back onto
-the graph (issue 6 item 3).
+"""spas-replay: re-run the fulcrum estimator and the tissue detector on a recorded bag offline,
+or play a bag back onto the graph (issue 6 item 3).
 
-    spas-replay BAG --offline [--set estimator.KEY=VALUE ...] [--json]
+    spas-replay BAG --offline [--set estimator.KEY=VALUE ...] [--set detector.KEY=VALUE ...]
+                [--detector | --no-detector] [--json]
     spas-replay BAG [--rate R] [--topics T ...] [--mode lockstep|realtime] [--delay S]
 
 Offline (`--offline`, no graph, no rclpy executor): the estimator of section IV (eqs. (3)-(4)
 per arm, the Kalman fusion of eqs. (6)-(7), the cases of Fig. 3) is
 `spas_control.estimator.FulcrumEstimator`, fed sample by sample through the same
-`CycleSync` the `fulcrum_estimator` node uses, from the recorded `/armN/joint_states`,
-`/armN/ft_sensor/wrench` (compensated) and, when the run gated by the detector
-(`detector.enabled`), the recorded `/armN/tissue/state`. The parameters are the recorded run's:
-the node's defaults (config/kalman_tuning.yaml for Q, R, the gate) + the scenario stored with
-the bag, routed as the launcher routes them (`spas_control.launch.scenario.node_parameters`),
-then `--set estimator.KEY=VALUE` (a scenario override, parsed as YAML). It prints the max
-|offline − recorded `/fulcrum/estimate`| over the run (m; 0 with the run's parameters) and the
-metrics of DESIGN.md (`est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the
-recorded run beside the offline re-run's (`--json`: the same as JSON).
+`CycleSync` the `fulcrum_estimator` node uses, from the recorded `/armN/joint_states` and
+`/armN/ft_sensor/wrench` (compensated). When the run had a tissue detector (`detector.enabled`),
+or with `--detector`, the detector of section III (Table II observation,
+`tissue_features.OnlineTableIIInputs`; windowed Viterbi of eq. (5), `tissue_hmm.WindowedViterbi`)
+is re-run per arm on the same streams, and its contact flags gate the estimator as
+`/armN/tissue/state` did (`--no-detector`: gate with the recorded states).
 
-Not re-run offline: the tissue detector (the recorded tissue states gate the estimator as they
-did in the run); `--set detector.*` is refused naming the key.
+Parameters are the recorded run's: each node's declared defaults (config/kalman_tuning.yaml for
+Q, R, the gate) + the scenario stored with the bag, routed as the launcher routes them
+(`spas_control.launch.scenario.node_parameters`), then `--set estimator.KEY=VALUE` /
+`--set detector.KEY=VALUE` (scenario overrides, parsed as YAML; `1e-6` is read as a number).
+
+Printed: the max |offline − recorded `/fulcrum/estimate`| over the run (m, Euclidean, on the
+stamps both have; 0 with the run's parameters and code), the metrics of DESIGN.md
+(`est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the recorded run beside
+the offline re-run's, and with the detector how many decoded states differ from the recorded
+ones and the detection accuracy/F1 of both. `--json`: the same as JSON.
+
+Exactness: a lockstep bag is reproduced bit for bit (every sample complete, processed in stamp
+order). A realtime bag is fed in bag-timestamp order, which is only close to the order the
+node received its inputs, so stale-sample releases may differ. A bag recorded with an older
+estimator or tuning file is re-run with today's code and config.
 
 Play (no `--offline`): every recorded message (raw CDR, as recorded) is published again on its
 topic, paced by its bag timestamp (simulated time) at `--rate` × real time, with the QoS of its
@@ -44,25 +55,16 @@ from pathlib import Path
 import numpy as np
 
 EXIT_USAGE = 2
-OFFLINE_SECTIONS = ("estimator",)
-"""Scenario sections `--set` may change offline (the detector is not re-run)."""
+OFFLINE_SECTIONS = ("estimator", "detector")
+"""Scenario sections `--set` may change offline."""
 
 
 # ================================================================================ offline
 
 
-def estimator_node_parameters(scenario: dict, overrides=()) -> dict:
-    """{parameter: value} the fulcrum_estimator node of the run had (or would have with the
-    `overrides`, "section.key=value" strings or (key, value) pairs): its declared defaults,
-    then what the launcher routes to it from the scenario (launch.scenario.node_parameters).
-    ValueError naming the key when the scenario or an override does not validate."""
-    from spas_control.launch.scenario import (
-        ScenarioError,
-        load_scenario,
-        node_parameters,
-        parse_set,
-    )
-    from spas_control.nodes.fulcrum_estimator import _param_specs
+def _load(scenario: dict, overrides):
+    """The run's scenario (launch.scenario.Scenario) with `overrides` applied."""
+    from spas_control.launch.scenario import ScenarioError, load_scenario, parse_set
 
     data = copy.deepcopy(dict(scenario))
     section = dict(data.get("scenario") or {})
@@ -74,14 +76,91 @@ def estimator_node_parameters(scenario: dict, overrides=()) -> dict:
         data["scenario"] = section
     pairs += [parse_set(o) if isinstance(o, str) else tuple(o) for o in overrides]
     try:
-        scn = load_scenario(data, pairs)
-        with tempfile.TemporaryDirectory() as run_dir:
-            (node,) = node_parameters(scn, run_dir=Path(run_dir), nodes=["fulcrum_estimator"])
+        return load_scenario(data, pairs)
     except ScenarioError as exc:
         raise ValueError(f"scenario: {exc}") from None
-    params = {s.name: s.default for s in _param_specs()}
-    params.update({k: v for k, v in node.parameters.items() if k != "use_sim_time"})
+
+
+def node_parameters_of(scenario: dict, kind: str, overrides=()) -> list[dict]:
+    """[{parameter: value}] of every instance (one per arm for per-arm nodes, in arm order) of
+    node `kind` in the run (or with the `overrides`, "section.key=value" strings or (key,
+    value) pairs): its declared defaults, then what the launcher routes to it from the
+    scenario (launch.scenario.node_parameters). ValueError naming the key when the scenario or
+    an override does not validate; [] when the run has no such node."""
+    from spas_control.launch.scenario import ScenarioError, node_parameters, node_specs
+
+    scn = _load(scenario, overrides)
+    try:
+        with tempfile.TemporaryDirectory() as run_dir:
+            nodes = node_parameters(scn, run_dir=Path(run_dir), nodes=[kind])
+    except ScenarioError as exc:
+        raise ValueError(f"scenario: {exc}") from None
+    defaults = {name: spec.default for name, spec in node_specs(kind).items()}
+    return [{**defaults, **{k: v for k, v in n.parameters.items() if k != "use_sim_time"}}
+            for n in nodes]
+
+
+def estimator_node_parameters(scenario: dict, overrides=()) -> dict:
+    """{parameter: value} the fulcrum_estimator node of the run had (node_parameters_of)."""
+    (params,) = node_parameters_of(scenario, "fulcrum_estimator", overrides)
     return params
+
+
+@dataclass
+class DetectorResult:
+    """An offline tissue detector of one arm: stamps (int64 ns, n), decoded states (n,) int,
+    posteriors (n, 4), contact (n,) bool (T_i: touching ⇔ S3), the parameters used."""
+
+    stamp_ns: np.ndarray
+    state: np.ndarray
+    posteriors: np.ndarray
+    contact: np.ndarray
+    parameters: dict
+
+
+def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
+    """Re-run arm `arm`'s tissue detector (Table II observation, windowed Viterbi of eq. (5))
+    on a read bag, in stamp order as the tissue_detector node decodes a lockstep run; the
+    gripper closure of a sample is the latest /armN/gripper/command recorded at or before the
+    sample's wrench. ValueError naming the parameter for a model/threshold mismatch."""
+    from spas_control.nodes.tissue_detector import load_model
+    from spas_control.tissue_features import OnlineTableIIInputs
+    from spas_control.tissue_hmm import WindowedViterbi
+    from spas_msgs_py import frames, topics
+    from spas_msgs_py.enums import TissueState
+    from spas_sim.platform import load_platform
+
+    p = parameters
+    model = load_model(p)  # ConfigError is a ValueError naming the parameter
+    setup = load_platform().arms[topics.arm_name(arm)]
+    features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
+    decoder = WindowedViterbi(model, p["window"], p["prior"])
+    js, wr = bag.get(topics.joint_states(arm)), bag.get(topics.wrench(arm))
+    if js is None or wr is None:
+        raise ValueError(f"bag {bag.path}: arm {arm} needs /armN/joint_states and "
+                         f"/armN/ft_sensor/wrench for the detector")
+    grip = bag.get(topics.gripper_command(arm))
+    common, ij, iw = np.intersect1d(js.stamp_ns, wr.stamp_ns, return_indices=True)
+    names = frames.arm_joint_names(arm)
+    out = ([], [], [], [])
+    for stamp, j, w in zip(common.tolist(), ij.tolist(), iw.tolist()):
+        q, qd = _joint_values(js, names, j)
+        wrench = wr.values["wrench"][w]
+        if q is None or not np.all(np.isfinite(wrench)):
+            continue  # the node rejects the input; the sample is not decoded
+        closure = 0.0
+        if grip is not None:
+            before = np.nonzero(grip.log_ns <= wr.log_ns[w])[0]
+            if len(before):
+                closure = float(grip.values["data"][before[-1]])
+        symbol = features.update(stamp, q, qd, wrench, closure).symbol(model.thresholds)
+        state = decoder.push(symbol)
+        for lst, v in zip(out, (stamp, state, decoder.posteriors.copy(),
+                                TissueState(state).touching)):
+            lst.append(v)
+    return DetectorResult(np.asarray(out[0], dtype=np.int64), np.asarray(out[1], dtype=int),
+                          np.asarray(out[2], dtype=float).reshape(-1, 4),
+                          np.asarray(out[3], dtype=bool), dict(p))
 
 
 @dataclass
@@ -113,9 +192,11 @@ def _tissue_value(data, k: int):
     return None if v not in (0.0, 1.0) else v == 1.0
 
 
-def run_offline(bag, parameters: dict) -> OfflineResult:
+def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineResult:
     """Re-run the estimator on a read bag (analysis.bag.Bag) with the node's `parameters`
-    (estimator_node_parameters), sample by sample as fulcrum_estimator does (module docstring)."""
+    (estimator_node_parameters), sample by sample as fulcrum_estimator does (module docstring).
+    tissue: {arm (1-based): DetectorResult} of an offline detector to gate with instead of the
+    recorded /armN/tissue/state (used only when `use_tissue_state`)."""
     from spas_control.estimator import (
         ArmSample,
         CycleSync,
@@ -150,6 +231,13 @@ def run_offline(bag, parameters: dict) -> OfflineResult:
         if use_tissue:
             sources.append((TISSUE, topics.tissue_state(i + 1)))
         for kind, name in sources:
+            if kind == TISSUE and tissue is not None and (i + 1) in tissue:
+                det, wr = tissue[i + 1], bag.get(topics.wrench(i + 1))
+                at = np.searchsorted(wr.stamp_ns, det.stamp_ns).clip(0, len(wr) - 1)
+                log = np.where(wr.stamp_ns[at] == det.stamp_ns, wr.log_ns[at], det.stamp_ns)
+                events += [(int(t_log), int(t), i, TISSUE, bool(c))
+                           for t_log, t, c in zip(log, det.stamp_ns, det.contact)]
+                continue
             data = bag.get(name)
             if data is None:
                 raise ValueError(f"bag {bag.path}: no readable {name} (needed by the estimator)")
@@ -208,9 +296,10 @@ def max_estimate_difference_m(bag, result: OfflineResult) -> tuple[float | None,
     return float(diff.max()), int(len(common)), int(unmatched)
 
 
-def offline_bag(bag, result: OfflineResult):
+def offline_bag(bag, result: OfflineResult, tissue: dict | None = None):
     """The bag with `/fulcrum/estimate` and `/armN/fulcrum/measurement` replaced by the offline
-    re-run's (for analysis.metrics.run_metrics)."""
+    re-run's, and `/armN/tissue/state` by the offline detector's `tissue` {arm: DetectorResult}
+    (for analysis.metrics.run_metrics)."""
     from spas_control.analysis.bag import TopicData
     from spas_msgs_py import topics
 
@@ -221,12 +310,39 @@ def offline_bag(bag, result: OfflineResult):
     for j, (t, x) in enumerate(result.measurements):
         name = topics.fulcrum_measurement(j + 1)
         data[name] = TopicData(name, topics.POINT_TYPE, t, t.copy(), {"point": x})
+    from spas_msgs_py.enums import STATE_ABBREVS
+
+    for arm, det in (tissue or {}).items():
+        name = topics.tissue_state(arm)
+        effort = np.zeros((len(det.stamp_ns), len(STATE_ABBREVS)))
+        effort[:, 0] = det.contact
+        data[name] = TopicData(name, topics.JOINT_STATE_TYPE, det.stamp_ns, det.stamp_ns.copy(),
+                               {"position": det.posteriors,
+                                "velocity": np.eye(len(STATE_ABBREVS))[det.state],
+                                "effort": effort}, STATE_ABBREVS)
     return replace(bag, topics=data)
 
 
 def _errors(metrics: dict) -> dict:
     out = {"fused": metrics["fused"]["est_error_mm"]}
     out.update({arm: m["est_error_mm"] for arm, m in metrics["arms"].items()})
+    return out
+
+
+def _detector_comparison(bag, tissue: dict) -> dict:
+    """{armN: {"samples": stamps both have, "states_differing": of those}} offline vs recorded
+    decoded tissue state."""
+    from spas_msgs_py import topics
+
+    out = {}
+    for arm, det in tissue.items():
+        rec = bag.get(topics.tissue_state(arm))
+        if rec is None:
+            out[topics.arm_name(arm)] = {"samples": 0, "states_differing": None}
+            continue
+        _, i, j = np.intersect1d(rec.stamp_ns, det.stamp_ns, return_indices=True)
+        differ = int(np.sum(np.argmax(rec.values["velocity"][i], axis=1) != det.state[j]))
+        out[topics.arm_name(arm)] = {"samples": int(len(i)), "states_differing": differ}
     return out
 
 
@@ -241,10 +357,16 @@ def _number(value):
     return value
 
 
-def offline(bag_path, overrides=()) -> dict:
+def offline(bag_path, overrides=(), detector: bool | None = None) -> dict:
     """The offline comparison of one bag (module docstring) as a JSON-able dict: bag, changed
     (the overrides), parameters, max_diff_m, stamps_compared, stamps_unmatched, and
-    est_error_mm {"recorded": {fused, armN: {end, rms_hold}}, "offline": ...}."""
+    est_error_mm {"recorded": {fused, armN: {end, rms_hold}}, "offline": ...}; with the tissue
+    detector re-run also detector_parameters, detector (states differing per arm) and tissue
+    {"recorded"|"offline": {armN: detection metrics}}.
+
+    detector: None = re-run it when the run had one (`detector.enabled`); True = re-run it
+    (adds detector.enabled=true: the estimator then gates on it, as the launcher would wire
+    it); False = never (the recorded tissue states gate the estimator)."""
     from spas_control.analysis.bag import read_bag
     from spas_control.analysis.metrics import run_metrics
 
@@ -256,18 +378,40 @@ def offline(bag_path, overrides=()) -> dict:
         value = _number(value)
         if key.split(".", 1)[0] not in OFFLINE_SECTIONS:
             raise ValueError(f"--set {key}: offline only the sections {OFFLINE_SECTIONS} can be "
-                             f"changed (the tissue detector is not re-run; its recorded states "
-                             f"are used)")
+                             f"changed")
         pairs.append((key, value))
     bag = read_bag(bag_path)
     if bag.scenario is None:
         raise ValueError(f"bag {bag.path}: no scenario stored with it (metadata custom_data "
                          f"spas.scenario or scenario.yaml): the run's parameters are unknown")
+    if detector and not any(k == "detector.enabled" for k, _ in pairs):
+        pairs.append(("detector.enabled", True))
+    detector_keys = [k for k, _ in pairs if k.startswith("detector.") and k != "detector.enabled"]
+    if detector is False and detector_keys:
+        raise ValueError(f"--set {', '.join(detector_keys)}: the detector is not re-run "
+                         f"(--no-detector)")
     params = estimator_node_parameters(bag.scenario, pairs)
-    result = run_offline(bag, params)
+    tissue = None
+    if detector is not False:
+        instances = node_parameters_of(bag.scenario, "tissue_detector", pairs)
+        if instances:
+            tissue = {p["arm"]: run_detector(bag, p["arm"], p) for p in instances}
+        elif detector_keys:
+            raise ValueError(f"--set {', '.join(detector_keys)}: the run had no tissue "
+                             f"detector (give --detector to run one offline)")
+    result = run_offline(bag, params, tissue)
     diff, compared, unmatched = max_estimate_difference_m(bag, result)
     recorded = run_metrics(bag)
-    rerun = run_metrics(offline_bag(bag, result), recorded.hold_start_ns / 1e9)
+    rerun = run_metrics(offline_bag(bag, result, tissue), recorded.hold_start_ns / 1e9)
+    extra = {}
+    if tissue is not None:
+        first = next(iter(tissue.values())).parameters
+        extra = {
+            "detector_parameters": {k: v for k, v in first.items() if k != "arm"},
+            "detector": _detector_comparison(bag, tissue),
+            "tissue": {"recorded": {a: m["tissue"] for a, m in recorded.metrics["arms"].items()},
+                       "offline": {a: m["tissue"] for a, m in rerun.metrics["arms"].items()}},
+        }
     return {
         "bag": str(bag.path),
         "changed": {k: v for k, v in pairs},
@@ -279,6 +423,7 @@ def offline(bag_path, overrides=()) -> dict:
         "hold_start_s": recorded.hold_start_ns / 1e9,
         "est_error_mm": {"recorded": _errors(recorded.metrics),
                          "offline": _errors(rerun.metrics)},
+        **extra,
     }
 
 
@@ -305,6 +450,16 @@ def offline_markdown(report: dict) -> str:
     for key in rec:
         lines.append(f"| {key} | {_mm(rec[key]['end'])} | {_mm(rec[key]['rms_hold'])} | "
                      f"{_mm(off[key]['end'])} | {_mm(off[key]['rms_hold'])} |")
+    if "detector" in report:
+        lines += ["", "tissue detector re-run: " + ", ".join(
+            f"{arm} {d['states_differing']} of {d['samples']} states differ from the recorded"
+            for arm, d in report["detector"].items()), "",
+            "| tissue | recorded accuracy | recorded f1 | offline accuracy | offline f1 |",
+            "|---|---|---|---|---|"]
+        t_rec, t_off = report["tissue"]["recorded"], report["tissue"]["offline"]
+        for arm in t_rec:
+            lines.append(f"| {arm} | {_mm(t_rec[arm]['accuracy'])} | {_mm(t_rec[arm]['f1'])} | "
+                         f"{_mm(t_off[arm]['accuracy'])} | {_mm(t_off[arm]['f1'])} |")
     return "\n".join(lines)
 
 
@@ -422,10 +577,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("bag", metavar="BAG", help="bag directory (or .mcap file)")
     parser.add_argument("--offline", action="store_true",
                         help="re-run the estimator in-process instead of playing the bag")
-    parser.add_argument("--set", action="append", default=[], metavar="estimator.KEY=VALUE",
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         dest="overrides",
-                        help="offline: change a scenario key of the estimator section (value "
-                             "parsed as YAML), e.g. estimator.Q_m2=1e-6; repeatable")
+                        help="offline: change a scenario key of the estimator or detector "
+                             "section (value parsed as YAML), e.g. estimator.Q_m2=1e-6, "
+                             "detector.window=20; repeatable")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--detector", dest="detector", action="store_const", const=True,
+                       help="offline: re-run a tissue detector per arm even if the run had "
+                            "none (the estimator then gates on it)")
+    group.add_argument("--no-detector", dest="detector", action="store_const", const=False,
+                       help="offline: never re-run the detector; gate with the recorded "
+                            "tissue states")
     parser.add_argument("--json", action="store_true", help="offline: print JSON")
     parser.add_argument("--rate", type=float, default=1.0,
                         help="play: speed, x real (simulated) time (default 1)")
@@ -443,14 +606,15 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.offline:
         try:
-            report = offline(args.bag, args.overrides)
+            report = offline(args.bag, args.overrides, args.detector)
         except (ValueError, OSError) as exc:
             print(f"spas-replay: {exc}", file=sys.stderr)
             return EXIT_USAGE
         print(json.dumps(report, indent=2) if args.json else offline_markdown(report))
         return 0
-    if args.overrides or args.json:
-        print("spas-replay: --set and --json are for --offline", file=sys.stderr)
+    if args.overrides or args.json or args.detector is not None:
+        print("spas-replay: --set, --json and --[no-]detector are for --offline",
+              file=sys.stderr)
         return EXIT_USAGE
     import rclpy
     from rclpy.executors import ExternalShutdownException
