@@ -9,7 +9,9 @@
   estimator gated by it again reproduces the estimate; another window n of eq. (5) (1 instead
   of 10) decodes other states;
 - play mode publishes the recorded messages (raw CDR) onto the graph, /clock included, and a
-  subscriber receives every recorded stamp.
+  subscriber receives every recorded stamp; a fulcrum_estimator node (the run's parameters,
+  sim time) fed by the played /clock, joint states and wrenches publishes the recorded
+  estimate again (all 67 stamps, difference 0 m).
 """
 
 from __future__ import annotations
@@ -142,6 +144,56 @@ def test_play_publishes_recorded_messages(bag, ros_context):
     assert sent and sent[0] >= len(want_wrench) + len(want_clock)
     assert got_wrench == want_wrench
     assert got_clock == want_clock
+
+
+def test_play_feeds_the_estimator_node(bag, ros_context):
+    import numpy as np
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from spas_control.analysis.bag import read_bag
+    from spas_control.launch.compose import parameter_overrides
+    from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
+    from spas_msgs_py import qos, topics
+    from spas_msgs_py.msg_types import message_class
+
+    recorded = read_bag(bag)
+    params = dict(replay.estimator_node_parameters(recorded.scenario), use_sim_time=True)
+    estimator = FulcrumEstimatorNode(context=ros_context,
+                                     parameter_overrides=parameter_overrides(params))
+    got = {}
+    listener = Node("replay_estimate_listener", context=ros_context)
+
+    def on_estimate(m):
+        p = m.pose.pose.position
+        got.setdefault(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, (p.x, p.y, p.z))
+
+    listener.create_subscription(message_class(topics.POSE_COVARIANCE_TYPE),
+                                 topics.FULCRUM_ESTIMATE, on_estimate,
+                                 qos.profile_for(topics.ROLE_SENSOR, qos.LOCKSTEP_MODE))
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(estimator)
+    executor.add_node(listener)
+    names = [topics.CLOCK] + [f(i) for i in (1, 2) for f in (topics.joint_states, topics.wrench)]
+    player = threading.Thread(target=lambda: replay.play(
+        bag, rate=5.0, topic_names=names, delay_s=0.5, context=ros_context,
+        out=open("/dev/null", "w")))  # noqa: SIM115
+    rec = recorded.topics[topics.FULCRUM_ESTIMATE]
+    player.start()
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and (player.is_alive() or len(got) < len(rec)):
+        executor.spin_once(timeout_sec=0.05)
+    player.join(timeout=5.0)
+    executor.shutdown()
+    estimator.destroy_node()
+    listener.destroy_node()
+    stamps = rec.stamp_ns.tolist()
+    assert sorted(got) == stamps
+    diff = max(float(np.linalg.norm(np.array(got[s]) - rec.values["position"][k]))
+               for k, s in enumerate(stamps))
+    print(f"\nplayed into fulcrum_estimator: {len(got)} of {len(stamps)} estimates, max diff "
+          f"{diff!r} m")
+    assert diff <= 1e-9
 
 
 def test_play_refuses_bad_input(bag, tmp_path):
