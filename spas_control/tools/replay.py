@@ -46,6 +46,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import sys
 import tempfile
 import time
@@ -610,7 +611,10 @@ def main(argv=None) -> int:
         except (ValueError, OSError) as exc:
             print(f"spas-replay: {exc}", file=sys.stderr)
             return EXIT_USAGE
-        print(json.dumps(report, indent=2) if args.json else offline_markdown(report))
+        try:
+            print(json.dumps(report, indent=2) if args.json else offline_markdown(report))
+        except BrokenPipeError:  # `| head`: the reader has what it wanted (Python docs'
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # SIGPIPE recipe)
         return 0
     if args.overrides or args.json or args.detector is not None:
         print("spas-replay: --set, --json and --[no-]detector are for --offline",
