@@ -390,12 +390,19 @@ class PlanRunner:
 
     tolerance_rad / tolerance_m: how close a reference must be to a goal's final pose to count
     as reached; grace_s: how long after a goal's end to wait before reporting it not reached.
+    lead_s / period_s: send an idle arm's goal up to lead_s before it is due, stamped with the
+    first sample (a multiple of period_s) at or after its time, so the trajectory generator
+    starts it on that sample whatever the message delay: in lockstep nothing waits for the
+    experiment, so a goal sent on its own sample can reach the generator one sample late, and a
+    run would then depend on the machine's load. lead_s = 0: sent on the sample it is due.
     """
 
     plan: Plan
     tolerance_rad: float = 1e-6
     tolerance_m: float = 1e-6
     grace_s: float = 0.5
+    lead_s: float = 0.0
+    period_s: float = 0.0
     _next: dict = field(init=False)
     _tracked: dict = field(init=False)
     reports: list = field(init=False)
@@ -412,6 +419,8 @@ class PlanRunner:
         self.goals_sent = 0
         self.gripper_sent = 0
         self._grace_ns = seconds_to_ns(self.grace_s)
+        self._lead_ns = seconds_to_ns(self.lead_s)
+        self._period_ns = seconds_to_ns(self.period_s)
 
     def on_reference(self, arm: int, stamp_ns: int, T_ref) -> tuple[list[GoalCommand],
                                                                      list[GoalReport]]:
@@ -421,15 +430,22 @@ class PlanRunner:
         goals = []
         if stamp_ns < self._busy_until[arm]:
             return goals, reports
-        for action in self._due(arm, stamp_ns, goal=True):
+        for action in self._due(arm, stamp_ns + self._lead_ns, goal=True):
             points = action.goal_poses(T_ref)
-            end_ns = stamp_ns + action.duration_ns
+            start_ns = max(stamp_ns, self._first_sample_at(action.time_ns))
+            end_ns = start_ns + action.duration_ns
             self._busy_until[arm] = end_ns
             self._tracked[arm] = _Tracked(action, end_ns, points[-1][0])
-            goals.append(GoalCommand(action, arm, points, stamp_ns))
+            goals.append(GoalCommand(action, arm, points, start_ns))
             self.goals_sent += 1
         self.reports += reports
         return goals, reports
+
+    def _first_sample_at(self, t_ns: int) -> int:
+        """The first sample stamp at or after t_ns (t_ns itself without a period)."""
+        if self._period_ns <= 0:
+            return t_ns
+        return -(-t_ns // self._period_ns) * self._period_ns
 
     def on_clock(self, stamp_ns: int) -> list[GripperCommand]:
         """Simulated time `stamp_ns`: the gripper commands due."""

@@ -81,6 +81,15 @@ def test_actions_fire_on_the_first_stamp_at_or_after_their_time():
     assert runner.goals_sent == 1 and runner.gripper_sent == 3
 
 
+def test_with_a_lead_a_goal_is_sent_early_stamped_with_its_start_sample():
+    """lead 0.1 s, 15 ms cycle: the paper's motion due at 0.5 s is sent on sample 27 (0.405 s,
+    the first with 0.405 + 0.1 >= 0.5) and stamped 0.51 s, the first sample at or after 0.5 s,
+    so the generator starts it there however late the message arrives."""
+    runner = PlanRunner(plan_from_scenario(PAPER, arms=(1,)), lead_s=0.1, period_s=0.015)
+    sent = [(k, g.stamp_ns) for k in range(60) for g in runner.on_reference(1, k * K, T0)[0]]
+    assert sent == [(27, 34 * K)]
+
+
 def test_a_goal_waits_for_its_arm_reference_and_is_reported_reached_or_not():
     runner = PlanRunner(plan_from_scenario(PAPER, arms=(1, 2)), grace_s=0.5)
     start = seconds_to_ns(0.5)

@@ -41,6 +41,11 @@ PARAMS = (
               "(best effort)", choices=qos.MODES),
     ParamSpec("duration_s", 0.0, "end the run after this simulated time, s (0: "
               "scenario.duration of the plan file)", min=0.0),
+    ParamSpec("goal_lead_s", 0.1, "send a goal this long before it is due, stamped with its "
+              "start sample, so its start does not depend on message delays, s",
+              min=0.0, max=10.0),
+    ParamSpec("control_period_s", 0.015, "control cycle, s (goal start samples are multiples)",
+              min=0.0005, max=0.1),
     ParamSpec("goal_grace_s", 0.5, "time after a goal's end to wait for its reference before "
               "reporting it not reached, s", min=0.0, max=60.0),
 )
@@ -66,7 +71,8 @@ class Experiment(Node):
                     f"duration_s = {p['duration_s']:g} s: {plan.dropped_by(shorter)} action(s) "
                     f"at or after it are not run")
             plan = shorter
-        self.runner = PlanRunner(plan, grace_s=p["goal_grace_s"])
+        self.runner = PlanRunner(plan, grace_s=p["goal_grace_s"], lead_s=p["goal_lead_s"],
+                                 period_s=p["control_period_s"])
         self.done = False
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
