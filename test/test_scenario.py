@@ -235,3 +235,11 @@ def test_effective_scenario_yaml_survives_a_long_set_value():
               "angle: 0.5235987755982988, duration: 3.0, start: 0.5}")
     sc = load_scenario("exp4", [parse_set(motion), parse_set("scenario.duration=5.0")])
     assert yaml.safe_load(sc.to_yaml())["scenario"]["motion"]["duration"] == 3.0
+
+
+def test_set_reads_an_exponent_without_a_dot_as_a_float():
+    """YAML 1.2 floats: `--set estimator.Q_m2=1e-6` is 1e-06, not the string '1e-6'."""
+    from spas_control.launch.scenario import parse_set
+
+    assert parse_set("estimator.Q_m2=1e-6") == ("estimator.Q_m2", 1e-6)
+    assert parse_set("a=[1e3, 2]") == ("a", [1000.0, 2])

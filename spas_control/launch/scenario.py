@@ -57,6 +57,7 @@ import importlib
 import importlib.util
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -249,6 +250,20 @@ moved with `scenario.fulcrum`)."""
 # ================================================================================== loading
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML with 1.2's floats: PyYAML (YAML 1.1) reads `1e-6` (no dot) as a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def _yaml_load(stream):
+    return yaml.load(stream, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 def parse_set(text: str) -> tuple[str, Any]:
     """`"a.b=VALUE"` → ("a.b", VALUE parsed as YAML: `1` int, `1.0` float, `true`, `[1, 2]`,
     `{axis: [0, 1, 0]}`; an empty VALUE is null)."""
@@ -259,7 +274,7 @@ def parse_set(text: str) -> tuple[str, Any]:
     if not key or any(not part for part in key.split(".")):
         raise ScenarioError(f"expected a dotted key before '=', got {text!r}", source="--set")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = _yaml_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"value {raw!r} is not YAML ({_first_line(exc)})", key,
                             "--set") from None
@@ -292,7 +307,7 @@ def resolve_scenario_path(scenario: str | Path) -> Path:
 def _read_yaml(path: Path) -> dict:
     try:
         with open(path) as f:
-            data = yaml.safe_load(f)
+            data = _yaml_load(f)
     except OSError as exc:
         raise ScenarioError(f"cannot read ({exc.strerror})", source=str(path)) from None
     except yaml.YAMLError as exc:
