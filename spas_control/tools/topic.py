@@ -594,7 +594,13 @@ def cmd_pub(args) -> int:
                 break
             next_at += period
             tool.spin_for(max(0.0, next_at - time.monotonic()))
-        tool.spin_for(args.keep_alive)  # let the message reach the wire before exiting
+        # A reliable message published right after matching is not yet delivered when the
+        # process exits (seen: `pub --once` to the bridge lost with 0.1 s of keep-alive): wait
+        # for the subscribers' acknowledgements, then keep alive as ros2 does.
+        from rclpy.duration import Duration
+
+        pub.wait_for_all_acked(Duration(seconds=2.0))
+        tool.spin_for(args.keep_alive)
         return 0
     finally:
         tool.close()
