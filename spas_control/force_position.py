@@ -117,6 +117,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from spas_control.params import validate_ranged_fields
+
 N_JOINTS = 6
 
 
@@ -169,23 +171,7 @@ class ControllerParams:
                          "throw the pivot")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            if lo is None:
-                if not isinstance(value, (bool, np.bool_)):
-                    raise ValueError(f"{f.name}: expected true or false, got {value!r}")
-                object.__setattr__(self, f.name, bool(value))
-                continue
-            if isinstance(value, (bool, np.bool_)) or not isinstance(
-                    value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{f.name}: expected a number in [{lo}, {hi}] {unit}, "
-                                 f"got {value!r}")
-            value = float(value)
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"{f.name} = {value} is outside the allowed range "
-                                 f"[{lo}, {hi}] {unit}")
-            object.__setattr__(self, f.name, value)
+        validate_ranged_fields(self)
         if not self.F_small_n < self.F_medium_n < self.F_large_n:
             raise ValueError(
                 f"F_small_n < F_medium_n < F_large_n required, got {self.F_small_n}, "
