@@ -73,6 +73,7 @@ import numpy as np
 
 from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulcrum
 from spas_control.fusion import FulcrumFusion
+from spas_control.params import validate_ranged_fields
 from spas_msgs_py.enums import FusionCase
 
 TUNING_FILE = "kalman_tuning.yaml"
@@ -120,23 +121,7 @@ class EstimatorParams:
     control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi, unit = f.metadata["min"], f.metadata["max"], f.metadata["unit"]
-            if lo is None:
-                if not isinstance(value, (bool, np.bool_)):
-                    raise ValueError(f"{f.name}: expected true or false, got {value!r}")
-                object.__setattr__(self, f.name, bool(value))
-                continue
-            if isinstance(value, (bool, np.bool_)) or not isinstance(
-                    value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{f.name}: expected a number in [{lo}, {hi}] {unit}, "
-                                 f"got {value!r}")
-            value = float(value)
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"{f.name} = {value} is outside the allowed range "
-                                 f"[{lo}, {hi}] {unit}")
-            object.__setattr__(self, f.name, value)
+        validate_ranged_fields(self)
 
     @classmethod
     def from_mapping(cls, values) -> EstimatorParams:
@@ -434,8 +419,13 @@ class FulcrumEstimator:
                 if R is not None:
                     self.fusion.R_arms[i] = R
             result = self.fusion.step(fused, touching)
+            # the update's round-off leaves P slightly asymmetric, and it grows over the cycles
+            # with a strongly anisotropic R_i (R_lateral_m2 << the along-shaft variance), until
+            # /fulcrum/estimate is refused as not symmetric and the lockstep graph stalls:
+            # keep P = (P + P^T)/2
+            kf.P = 0.5 * (kf.P + kf.P.T)
             used = result.used
-            mean, cov = result.mean_m, result.covariance
+            mean, cov = result.mean_m, kf.P.copy()
             self.pivots_m = np.tile(mean, (self.n, 1))
         else:
             used = tuple(point is not None for point in published)

@@ -128,7 +128,7 @@ def test_play_publishes_recorded_messages(bag, ros_context):
     executor.add_node(node)
     sent = []
     player = threading.Thread(target=lambda: sent.append(replay.play(
-        bag, rate=10.0, topic_names=[topics.wrench(1), topics.CLOCK], delay_s=0.5,
+        bag, rate=10.0, topic_names=[topics.wrench(1), topics.CLOCK], delay_s=2.0,
         context=ros_context, out=open("/dev/null", "w"))))  # noqa: SIM115
     player.start()
     deadline = time.monotonic() + 10.0
