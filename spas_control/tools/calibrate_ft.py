@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spas_control.tools import number_type
 from spas_control.wrench import CompensationParams, calibrate, compensate
 
 EXIT_BAD_INPUT = 2
@@ -57,18 +58,7 @@ Examples:
 """
 
 
-def _number(lo: float, lo_open: bool = False, kind=float):
-    """argparse type: a finite number >= lo (> lo when lo_open)."""
-    def parse(text: str):
-        try:
-            x = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not np.isfinite(x) or x < lo or (lo_open and x == lo):
-            raise argparse.ArgumentTypeError(f"expected a finite number {'>' if lo_open else '>='}"
-                                             f" {lo:g}, got {text!r}")
-        return x
-    return parse
+_number = number_type
 
 
 def build_parser() -> argparse.ArgumentParser:

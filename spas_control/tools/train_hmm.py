@@ -15,7 +15,6 @@ the supervised estimate (tissue_hmm.train_circular_hmm, hmmlearn), keeping the r
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import shlex
 import sys
@@ -31,6 +30,7 @@ from spas_control.tissue_features import (
     closure_at,
     observation_symbols,
 )
+from spas_control.tools import number_type
 from spas_msgs_py import frames, topics
 
 EXIT_BAD_INPUT = 2
@@ -239,17 +239,7 @@ def _fmt(value, spec=".3f") -> str:
 # ============================================================================================
 
 
-def _number(lo: float, lo_open: bool = False, kind=float):
-    def parse(text: str):
-        try:
-            x = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not math.isfinite(x) or x < lo or (lo_open and x == lo):
-            raise argparse.ArgumentTypeError(f"expected a finite number {'>' if lo_open else '>='}"
-                                             f" {lo:g}, got {text!r}")
-        return x
-    return parse
+_number = number_type
 
 
 def _arms(text: str) -> list:
