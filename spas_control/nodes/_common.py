@@ -24,6 +24,8 @@ from rcl_interfaces.msg import (
 )
 from rclpy.executors import ExternalShutdownException
 
+from spas_msgs_py.enums import DiagnosticLevel
+
 EXIT_CONFIG = 2
 
 
@@ -110,6 +112,34 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
             raise ConfigError(f"parameter '{spec.name}': {exc}") from exc
         values[spec.name] = spec.check(param.value)
     return values
+
+
+class BurstRejects:
+    """Input rejections of a node: counted per cause, logged and reported on /diagnostics once
+    per burst; the burst ends at the next accepted sample (`end_burst`). The node provides
+    `report(level, message, stamp)` and calls `init_rejects()` in its constructor."""
+
+    def init_rejects(self) -> None:
+        self.rejected: dict[str, int] = {}  # cause -> count since start
+        self.burst = 0  # rejects since the last accepted sample
+
+    def reject(self, cause: str, reason) -> None:
+        """Count a rejected input; log and report only the first of a burst."""
+        self.rejected[cause] = self.rejected.get(cause, 0) + 1
+        self.burst += 1
+        if self.burst == 1:
+            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
+                                      f"burst are counted, not logged)")
+            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
+                        self.get_clock().now())
+
+    def end_burst(self, stamp) -> None:
+        """An input was accepted: a burst of rejects, if any, is over (logged and reported)."""
+        if self.burst:
+            self.get_logger().info(f"accepting input again after {self.burst} rejected")
+            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs",
+                        stamp)
+            self.burst = 0
 
 
 def run_node(make_node: Callable[[], Any], args: list[str] | None = None,

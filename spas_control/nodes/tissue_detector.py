@@ -36,11 +36,16 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.nodes._common import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import DEFAULT_THRESHOLDS, CircularHMM, WindowedViterbi
 from spas_msgs_py import convert, frames, qos, topics
-from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
 from spas_sim.platform import load_platform
@@ -105,7 +110,7 @@ def load_model(p: dict) -> CircularHMM:
     return model
 
 
-class TissueDetector(Node):
+class TissueDetector(BurstRejects, Node):
     def __init__(self, **kwargs):
         super().__init__("tissue_detector", **kwargs)
         p = declare_all(self, PARAMS)
@@ -126,8 +131,7 @@ class TissueDetector(Node):
         self.last_stamp_ns = -1
         self.last_out = None  # (observation msg, state msg) of last_stamp_ns
         self.decoded = 0
-        self.rejected: dict[str, int] = {}
-        self.burst = 0
+        self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -198,24 +202,11 @@ class TissueDetector(Node):
         self.last_stamp_ns, self.last_out = stamp_ns, out
         self.decoded += 1
         self.publish(*out)
-        if self.burst:
-            self.get_logger().info(f"accepting input again after {self.burst} rejected")
-            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs", stamp)
-            self.burst = 0
+        self.end_burst(stamp)
 
     def publish(self, observation_msg, state_msg) -> None:
         self.obs_pub.publish(observation_msg)
         self.state_pub.publish(state_msg)
-
-    def reject(self, cause: str, reason) -> None:
-        """Count a rejected input; log and report only the first of a burst."""
-        self.rejected[cause] = self.rejected.get(cause, 0) + 1
-        self.burst += 1
-        if self.burst == 1:
-            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
-                                      f"burst are counted, not logged)")
-            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
-                        self.get_clock().now())
 
     def report(self, level, message: str, stamp) -> None:
         values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}

@@ -29,10 +29,15 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
+from spas_control.nodes._common import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import convert, frames, qos, topics
-from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
 
@@ -76,7 +81,7 @@ def load_arm(arm: int, calibration_file: str):
     return setup.model, params, "nominal (config/platform.yaml)"
 
 
-class WrenchCompensator(Node):
+class WrenchCompensator(BurstRejects, Node):
     def __init__(self, **kwargs):
         super().__init__("wrench_compensator", **kwargs)
         p = declare_all(self, PARAMS)
@@ -88,8 +93,7 @@ class WrenchCompensator(Node):
         self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
         self.waiting: OrderedDict[int, object] = OrderedDict()  # stamp ns -> raw wrench msg
         self.buffer = p["joint_state_buffer"]
-        self.rejected = {}  # cause -> count since start
-        self.burst = 0  # rejects since the last published sample
+        self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
         wrench_type = message_class(topics.WRENCH_TYPE)
@@ -143,21 +147,7 @@ class WrenchCompensator(Node):
         self.pub.publish(out)
         while self.q_by_stamp and next(iter(self.q_by_stamp)) < raw.stamp_ns:
             self.q_by_stamp.popitem(last=False)  # older samples will not be asked for
-        if self.burst:
-            self.get_logger().info(f"accepting input again after {self.burst} rejected")
-            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs",
-                        msg.header.stamp)
-            self.burst = 0
-
-    def reject(self, cause: str, reason) -> None:
-        """Count a rejected input; log and report only the first of a burst."""
-        self.rejected[cause] = self.rejected.get(cause, 0) + 1
-        self.burst += 1
-        if self.burst == 1:
-            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
-                                      f"burst are counted, not logged)")
-            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
-                        self.get_clock().now())
+        self.end_burst(msg.header.stamp)
 
     def report(self, level, message: str, stamp) -> None:
         values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
