@@ -73,7 +73,7 @@ import numpy as np
 
 from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulcrum
 from spas_control.fusion import FulcrumFusion
-from spas_control.params import validate_ranged_fields
+from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
 from spas_msgs_py.enums import FusionCase
 
 TUNING_FILE = "kalman_tuning.yaml"
@@ -143,22 +143,10 @@ class EstimatorParams:
         return int(round(self.control_period_s * 1e9))
 
 
-class ParameterSpec(NamedTuple):
-    name: str
-    default: Any
-    min: float | None
-    max: float | None
-    unit: str
-    description: str
-
-
 def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParameterSpec, ...]:
     """(name, default, min, max, unit, description) of every field, defaults from `params`
     (default: `EstimatorParams.tuned()`)."""
-    params = params if params is not None else EstimatorParams.tuned()
-    return tuple(ParameterSpec(f.name, getattr(params, f.name), f.metadata["min"],
-                               f.metadata["max"], f.metadata["unit"], f.metadata["description"])
-                 for f in fields(EstimatorParams))
+    return parameter_table(params if params is not None else EstimatorParams.tuned())
 
 
 def load_tuning(path=None) -> dict:

@@ -113,11 +113,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from spas_control.params import validate_ranged_fields
+from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
 
 N_JOINTS = 6
 
@@ -193,21 +193,7 @@ class ControllerParams:
         return cls(**dict(values))
 
 
-class ParameterSpec(NamedTuple):
-    """One row of the parameter table: the node declares a ROS parameter from it."""
-
-    name: str
-    default: Any
-    min: float | None
-    max: float | None
-    unit: str
-    description: str
-
-
-PARAMETER_SPEC: tuple[ParameterSpec, ...] = tuple(
-    ParameterSpec(f.name, f.default, f.metadata["min"], f.metadata["max"], f.metadata["unit"],
-                  f.metadata["description"])
-    for f in fields(ControllerParams))
+PARAMETER_SPEC: tuple[ParameterSpec, ...] = parameter_table(ControllerParams())
 """(name, default, min, max, unit, description) of every `ControllerParams` field; min/max are
 None for the booleans."""
 

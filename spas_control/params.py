@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -30,3 +31,21 @@ def validate_ranged_fields(params) -> None:
             raise ValueError(f"{f.name} = {value} is outside the allowed range "
                              f"[{lo}, {hi}] {unit}")
         object.__setattr__(params, f.name, value)
+
+
+class ParameterSpec(NamedTuple):
+    """One row of a parameter table: a node declares a ROS parameter from it."""
+
+    name: str
+    default: Any
+    min: float | None
+    max: float | None
+    unit: str
+    description: str
+
+
+def parameter_table(params) -> tuple[ParameterSpec, ...]:
+    """The ParameterSpec rows of a parameter dataclass instance, its values as defaults."""
+    return tuple(ParameterSpec(f.name, getattr(params, f.name), f.metadata["min"],
+                               f.metadata["max"], f.metadata["unit"], f.metadata["description"])
+                 for f in fields(params))
