@@ -248,6 +248,13 @@ def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor) -> np.ndarray:
     return A + z * float(z @ (p - A))
 
 
+def reference_rates(R_prev, delta_prev_m, R_now, delta_now_m, dt_s):
+    """Feed-forward of the reference by a backward difference: (ω_ref rad/s in world axes,
+    insertion rate m/s) from two consecutive references dt_s apart (the contract carries no
+    reference twist)."""
+    return rotation_log(R_now @ np.asarray(R_prev).T) / dt_s, (delta_now_m - delta_prev_m) / dt_s
+
+
 # --------------------------------------------------------------------------- rotation error
 
 

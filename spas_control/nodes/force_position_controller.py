@@ -55,7 +55,7 @@ from spas_control.force_position import (
     ControllerParams,
     ForcePositionController,
     pivot_along_shaft,
-    rotation_log,
+    reference_rates,
 )
 from spas_control.geometry import axis_point_distance
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
@@ -327,8 +327,7 @@ class ForcePositionControllerNode(Node):
         if not before or not 0 < stamp - max(before) <= 2 * self.period_ns:
             return None, 0.0
         R_prev, delta_prev = self.references[max(before)]
-        dt = (stamp - max(before)) / 1e9
-        return rotation_log(R_ref @ R_prev.T) / dt, (delta_ref - delta_prev) / dt
+        return reference_rates(R_prev, delta_prev, R_ref, delta_ref, (stamp - max(before)) / 1e9)
 
     # -- outputs --------------------------------------------------------------------------
     def send(self, stamp: int, qdot, remember: bool = True) -> None:
