@@ -10,6 +10,7 @@ cycle. A bad value raises `ConfigError` naming the parameter and the allowed ran
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from spas_msgs_py.enums import DiagnosticLevel
 
@@ -144,16 +146,23 @@ class BurstRejects:
 
 def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
              name: str = "spas") -> int:
-    """Jazzy node main: init, spin, shut down cleanly; exit 2 on a configuration error."""
-    rclpy.init(args=args)
+    """Jazzy node main: init, spin, shut down cleanly; exit 2 on a configuration error.
+
+    SIGINT/SIGTERM only set a flag that ends the spin loop between callbacks (rclpy's own
+    handlers would shut the context down in the middle of one: a bridge sample half
+    published, "publisher's context is invalid" tracebacks, a recorder closed mid-write)."""
+    stop: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = make_node()
-        executor = _executor()
+        executor = _executor(node.context)
         executor.add_node(node)
-        spin(executor, node.context)
+        spin(executor, node.context, stop)
     except ConfigError as exc:
-        print(f"[{name}] configuration error: {exc}", file=sys.stderr)
+        print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -161,23 +170,26 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 
-def spin(executor, context=None) -> None:
-    """Spin until shutdown. Not `executor.spin()`: on these Jazzy wheels the EventsExecutor's
-    spin() busy-loops without running timer callbacks (seen: 0 ticks in 5 s at 100 % CPU, and
-    SIGTERM ignored), while spin_once() dispatches timers and messages normally."""
-    while rclpy.ok(context=context):
+def spin(executor, context=None, stop=()) -> None:
+    """Spin until shutdown or until `stop` is non-empty. Not `executor.spin()`: on these Jazzy
+    wheels the EventsExecutor's spin() busy-loops without running timer callbacks (seen: 0
+    ticks in 5 s at 100 % CPU, and SIGTERM ignored), while spin_once() dispatches timers and
+    messages normally."""
+    while not stop and rclpy.ok(context=context):
         executor.spin_once(timeout_sec=0.1)
 
 
-def _executor():
+def _executor(context=None):
     try:
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     except ImportError:  # pragma: no cover - Jazzy has it
         from rclpy.executors import SingleThreadedExecutor
 
-        return SingleThreadedExecutor()
+        return SingleThreadedExecutor(context=context)

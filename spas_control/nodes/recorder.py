@@ -50,22 +50,17 @@ Parameters (validated before the first message; a bad value exits with code 2):
 
 from __future__ import annotations
 
-import signal
 import struct
-import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
-from rclpy.signals import SignalHandlerOptions
 
 from spas_control.analysis.bag import LATENCY_NAME, command_latency_topic
-from spas_control.nodes._common import EXIT_CONFIG, ConfigError, ParamSpec, declare_all
+from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import convert, qos, topics
 from spas_msgs_py.msg_types import message_class
 
@@ -296,33 +291,9 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    """Like `_common.run_node`, with SIGINT/SIGTERM handlers that end the spin loop so the bag is
-    closed outside any callback (module docstring)."""
-    stop = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        node = Recorder()
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor(context=node.context)
-        executor.add_node(node)
-        while not stop and rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=0.1)  # never .spin() (_common.spin)
-    except ConfigError as exc:
-        print(f"[recorder] configuration error: {exc}", file=sys.stderr, flush=True)
-        return EXIT_CONFIG
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return 0
+    """`_common.run_node`: SIGINT/SIGTERM end the spin loop, so the bag is closed outside any
+    callback (module docstring)."""
+    return run_node(Recorder, args, name="recorder")
 
 
 __all__ = ["Recorder", "PARAMS", "main", "resolve_topics", "stamp_from_cdr"]
