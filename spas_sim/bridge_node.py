@@ -170,7 +170,13 @@ class SimBridge(Node):
         self.get_logger().info(
             f"{self.mode} mode, {self.n_arms} arms, cycle {self.period_ns / 1e6:g} ms = "
             f"{self.steps_per_cycle} physics steps")
-        self._publish_sample()
+        if self.mode == "lockstep":
+            # Sample 0 goes out from the republish timer, not from here: published in the
+            # constructor it goes before discovery has matched every subscriber, and a recorder
+            # would get its /clock without its joint states.
+            self._last_publish_wall = 0.0
+        else:
+            self._publish_sample()
 
     # -- configuration --------------------------------------------------------------------
     def _scene_config(self, p: dict) -> SceneConfig:
