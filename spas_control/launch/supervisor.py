@@ -59,6 +59,7 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
 SIGINT_GRACE_S = 5.0
+RECORDER_DRAIN_S = 0.2  # after the graph stopped, before the recorder is told to
 SIGTERM_GRACE_S = 5.0
 SETTLE_S = 1.0
 """Wall time between the graph showing everything matched and the stage that starts the loop."""
@@ -524,11 +525,21 @@ class Supervisor:
 
     # -- shutdown ----------------------------------------------------------------------------
     def _stop_all(self) -> None:
-        """SIGINT to all; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C skips ahead)."""
+        """Stop the graph, then the recorder: so the bag holds everything the graph published
+        (stopped together, the recorder could quit between a sample's /clock and its joint
+        states). Each group: SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C
+        skips ahead)."""
+        recorders = [c for c in self.children if c.node.kind == "recorder"]
+        self._stop([c for c in self.children if c not in recorders])
+        if recorders and any(c.poll() is None for c in recorders):
+            time.sleep(RECORDER_DRAIN_S)  # messages already sent reach the recorder
+        self._stop(recorders)
+
+    def _stop(self, children) -> None:
         steps = ((signal.SIGINT, SIGINT_GRACE_S), (signal.SIGTERM, SIGTERM_GRACE_S),
                  (signal.SIGKILL, 5.0))
         for sig, grace in steps:
-            alive = [c for c in self.children if c.poll() is None]
+            alive = [c for c in children if c.poll() is None]
             if not alive:
                 return
             if sig != signal.SIGINT:
