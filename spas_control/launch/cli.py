@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="override scenario.mode: paced to the wall clock")
     p.add_argument("--composed", action="store_true",
                    help="all nodes in one process on the EventsExecutor (faster start-up)")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="with --composed: rclpy's EventsExecutor (default) or "
+                   "SingleThreadedExecutor")
     p.add_argument("--bag", metavar="DIR",
                    help="record every topic with the recorder node: DIR is the bag if it does "
                    "not exist, else the bag is created inside it, named like the run dir")
@@ -117,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         from spas_control.launch.compose import run_composed
 
         result = run_composed(plan, network=args.network, printer=printer,
-                              timeout_s=args.timeout)
+                              timeout_s=args.timeout, executor=args.executor)
     else:
         result = run_processes(plan, network=args.network, printer=printer,
                                timeout_s=args.timeout)

@@ -4,9 +4,11 @@ The same nodes as the separate-process run, with the same parameters (the dicts 
 `scenario.node_parameters`, given as `parameter_overrides`), names and namespaces
 (`Node(..., namespace="/armN")`), on one `rclpy.experimental.EventsExecutor` driven by a
 `spin_once` loop (never `.spin()`: on these Jazzy wheels it busy-loops without running timers;
-docs/CONVENTIONS.md). Nodes are constructed in start-up order, the bridge last, in a Context of
-the run's own (its ROS_DOMAIN_ID), so the same process can run several scenarios one after the
-other (tests, benchmarks).
+docs/CONVENTIONS.md); `executor="single"` puts them on rclpy's SingleThreadedExecutor instead
+(`spas-launch --composed --executor single`; the benchmarks compare the two). Nodes are
+constructed in start-up order, the bridge last, in a Context of the run's own (its
+ROS_DOMAIN_ID), so the same process can run several scenarios one after the other (tests,
+benchmarks).
 
 End of the run: the experiment node shuts the context down when the scenario is complete
 (without an experiment node: the bridge at its `stop_after_s`). Completed = the experiment says
@@ -41,6 +43,9 @@ from spas_control.launch.supervisor import (
     run_processes,
 )
 
+EXECUTORS = {"events": "EventsExecutor", "single": "SingleThreadedExecutor"}
+"""`run_composed`'s executor choices: name -> the rclpy executor class."""
+
 
 def node_class(module_name: str):
     """The rclpy Node subclass defined in a node module (one per module)."""
@@ -64,19 +69,25 @@ def parameter_overrides(parameters: Mapping[str, Any]) -> list:
 
 def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
                  timeout_s: float | None = None,
-                 on_start: Callable[[dict, Any], None] | None = None) -> RunResult:
+                 on_start: Callable[[dict, Any], None] | None = None,
+                 executor: str = "events") -> RunResult:
     """Run a plan with every node in this process (module docstring).
+
+    executor: "events" (rclpy.experimental.EventsExecutor, the default) or "single"
+    (rclpy.executors.SingleThreadedExecutor), both driven by the same spin_once loop.
 
     on_start(nodes, executor): called once every node exists, before the first spin (tests
     and benchmarks add their own nodes to the executor there; `nodes` maps labels to nodes).
     timeout_s: wall-clock limit of the run (None: 60 s + 30 × scenario.duration).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
     from spas_control.nodes._common import ConfigError
 
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor: one of {', '.join(EXECUTORS)}, got {executor!r}")
     printer = printer or Printer()
     say = printer.launch
     scn = plan.scenario
@@ -87,12 +98,13 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
         if not network:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         say(f"scenario {scn.name!r} ({scn.source}), {scn.mode}, {scn.duration_s:g} s simulated, "
-            f"composed: {len(plan.nodes)} nodes in one process")
+            f"composed: {len(plan.nodes)} nodes in one process on the {EXECUTORS[executor]}")
         say(f"run dir {plan.run_dir}")
         say(f"ROS_DOMAIN_ID={domain}" + (" (picked free)" if chosen else " (from the environment)"))
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=domain)
-        executor = EventsExecutor(context=context)
+        executor_cls = EventsExecutor if executor == "events" else SingleThreadedExecutor
+        executor = executor_cls(context=context)
         code, completed, reason = EXIT_FAILED, False, ""
         startup = run_s = 0.0
         sim_time = None
@@ -183,14 +195,16 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
                  run_dir: str | Path | None = None, gui: bool = False,
                  nodes: Iterable[str] | None = None, network: bool = False,
                  timeout_s: float | None = None, quiet: bool = False, out=None,
-                 on_start: Callable[[dict, Any], None] | None = None) -> RunResult:
+                 on_start: Callable[[dict, Any], None] | None = None,
+                 executor: str = "events") -> RunResult:
     """Validate and run a scenario; returns when it completes (or fails) with a RunResult.
 
     scenario: a name (config/experiments/NAME.yaml), a path, a dict or a loaded Scenario;
     overrides: "key=value" strings or (key, value) pairs (`--set`); composed: every node in
     this process (True) or each in its own process (False); mode/duration: as --lockstep /
     --realtime / --duration; bag: record to this bag directory (`--bag`); run_dir: default
-    runs/<name>-<time>; nodes: a subset of the node kinds; quiet: no output (out: a stream).
+    runs/<name>-<time>; nodes: a subset of the node kinds; quiet: no output (out: a stream);
+    executor: the composed run's executor, "events" or "single" (`run_composed`).
     Raises ScenarioError (nothing started) when the scenario does not validate.
     """
     extra = list(overrides)
@@ -211,11 +225,11 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
         printer = Printer(stream)
         if composed:
             return run_composed(plan, network=network, printer=printer, timeout_s=timeout_s,
-                                on_start=on_start)
+                                on_start=on_start, executor=executor)
         return run_processes(plan, network=network, printer=printer, timeout_s=timeout_s)
     finally:
         if quiet:
             stream.close()
 
 
-__all__ = ["run_scenario", "run_composed", "node_class", "parameter_overrides"]
+__all__ = ["run_scenario", "run_composed", "node_class", "parameter_overrides", "EXECUTORS"]
