@@ -17,6 +17,8 @@ NODES = {
     "experiment": "spas_control.nodes.experiment:main",
     "recorder": "spas_control.nodes.recorder:main",
     "tissue_detector": "spas_control.nodes.tissue_detector:main",
+    "safety_monitor": "spas_control.nodes.safety_monitor:main",
+    "fault_injector": "spas_control.nodes.fault_injector:main",
 }
 TOOLS = {
     "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",
