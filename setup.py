@@ -28,6 +28,8 @@ TOOLS = {
     "spas-topic": "spas_control.tools.topic:main",
     "spas-train-hmm": "spas_control.tools.train_hmm:main",
     "spas-replay": "spas_control.tools.replay:main",
+    "spas-fault-matrix": "spas_control.tools.fault_matrix:main",
+    "spas-tissue-dataset": "spas_control.tools.tissue_dataset:main",
 }
 
 
