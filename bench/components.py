@@ -7,7 +7,10 @@ set-up (arm 1 at its start configuration, fulcrum F, a lateral abdominal force o
 - tissue observation: Table II quantizer `tissue_hmm.quantize`, alone and with the Table II
   force/velocity components it needs (`force_components`, `shaft_components`);
 - windowed Viterbi of eq. (5), `WindowedViterbi.push` on a full window, n = 10, 20, 50, 100,
-  200 previous observations, both window priors ("pi" = eq. (5) literally, "filtered");
+  200 previous observations, both window priors ("pi" = eq. (5) literally, "filtered"), beside
+  `IncrementalWindowedViterbi.push` (the same decoder without the re-decode; its batches
+  average over the pushes that rebuild its front stack, so the figure is the amortised cost;
+  the single push that rebuilds, O(n), is timed apart: its CPU µs, the largest of 3 rebuilds);
 - Kalman fusion of eqs. (6)–(7), `FulcrumFusion.step`: both arms free (6-row update), one
   arm touching (3-row update), both touching (hold: predict only);
 - eqs. (3)–(4), `fulcrum.measure_fulcrum`;
@@ -198,21 +201,42 @@ def _component_rows(su: _Setup, closing: list) -> list:
 
 
 def _viterbi_rows() -> list:
-    """(key, label, fn) of `WindowedViterbi.push` on a full window, every n and prior."""
-    from spas_control.tissue_hmm import CircularHMM, WindowedViterbi
+    """(key, label, fn) of `WindowedViterbi.push` and `IncrementalWindowedViterbi.push` on a
+    full window, every n and prior."""
+    from spas_control.tissue_hmm import CircularHMM, IncrementalWindowedViterbi, WindowedViterbi
 
     model = CircularHMM(np.array(A_RING), np.array(B_RING))
     symbols = np.random.default_rng(7).integers(0, 11, 4096).tolist()
     rows = []
-    for n in WINDOWS:
-        for prior in PRIORS:
-            vit = WindowedViterbi(model, n, prior)
-            for o in symbols[: n + 1]:  # fill the window: steady-state cost from here on
-                vit.push(o)
-            it = itertools.cycle(symbols)
-            rows.append((f"viterbi_push_{prior}_n{n}", f"n = {n}, prior {prior}",
-                         lambda v=vit, i=it: v.push(next(i))))
+    for kind, cls in (("push", WindowedViterbi), ("incr", IncrementalWindowedViterbi)):
+        for n in WINDOWS:
+            for prior in PRIORS:
+                vit = cls(model, n, prior)
+                for o in symbols[: n + 1]:  # fill the window: steady-state cost from here on
+                    vit.push(o)
+                it = itertools.cycle(symbols)
+                rows.append((f"viterbi_{kind}_{prior}_n{n}", f"n = {n}, prior {prior}",
+                             lambda v=vit, i=it: v.push(next(i))))
     return rows
+
+
+def _rebuild_push_us(n: int, prior: str = "pi") -> float:
+    """CPU µs of the largest single `IncrementalWindowedViterbi.push` over 3 front-stack
+    rebuilds (the O(n) push)."""
+    import time
+
+    from spas_control.tissue_hmm import CircularHMM, IncrementalWindowedViterbi
+
+    model = CircularHMM(np.array(A_RING), np.array(B_RING))
+    symbols = np.random.default_rng(8).integers(0, 11, 4 * (n + 1)).tolist()
+    vit = IncrementalWindowedViterbi(model, n, prior)
+    worst = 0
+    for k, o in enumerate(symbols):
+        c0 = time.process_time_ns()
+        vit.push(o)
+        if k > n:
+            worst = max(worst, time.process_time_ns() - c0)
+    return worst / 1e3
 
 
 def _conversion_rows() -> list:
@@ -300,6 +324,7 @@ def _component_table(grp: GroupRun, rows: list, st: dict, s: dict, np_us: float)
 
 
 def _viterbi_table(grp: GroupRun, st: dict, np_us: float) -> None:
+    _incremental_table(grp, st)
     rows, fits = [], {}
     for n in WINDOWS:
         row = [str(n)]
@@ -329,6 +354,31 @@ def _viterbi_table(grp: GroupRun, st: dict, np_us: float) -> None:
               f"{fmt(f['numpy_calls_per_symbol'])} numpy calls' worth in this run (one numpy "
               f"call = {fmt(np_us)} µs). Issue 7 item 6's incremental Viterbi removes the O(n) "
               "re-decode.")
+
+
+def _incremental_table(grp: GroupRun, st: dict) -> None:
+    rows = []
+    rebuild = {n: _rebuild_push_us(n) for n in WINDOWS}
+    grp.data["viterbi_incremental_rebuild_push_us"] = rebuild
+    for n in WINDOWS:
+        row = [str(n)]
+        for prior in PRIORS:
+            full = st[f"viterbi_push_{prior}_n{n}"]["cpu"]["median"]
+            x = st[f"viterbi_incr_{prior}_n{n}"]["cpu"]
+            med, iqr, _ = fmt_spread(x)
+            row += [fmt(full), med, iqr, fmt(full / x["median"]), target_text(x["median"])]
+        row.append(fmt(rebuild[n]))
+        rows.append(row)
+    grp.table("Incremental windowed Viterbi (item 6): `IncrementalWindowedViterbi.push` beside "
+              "the re-decoding `WindowedViterbi.push`, CPU µs per push",
+              ["n", "prior pi: re-decode µs", "incremental µs", "IQR µs", "speed-up",
+               "≤ 100 µs", "prior filtered: re-decode µs", "incremental µs", "IQR µs",
+               "speed-up", "≤ 100 µs", "rebuild push µs (largest of 3, prior pi)"], rows,
+              "Both decoders on the same symbols, interleaved with every other row. The "
+              "incremental decoder's batch medians are its amortised cost (each batch spans many "
+              "front-stack rebuilds); a rebuild push costs O(n) matrix products and happens "
+              "once every n pushes (last column). Same states as the re-decode, log δ and "
+              "posteriors equal up to rounding (test/test_tissue_hmm_incremental.py).")
 
 
 def _conversion_table(grp: GroupRun, st: dict, np_us: float, rows: list) -> None:
@@ -393,6 +443,14 @@ def _headlines(grp: GroupRun, comp: list, conv: list, st: dict) -> None:
         f"windowed Viterbi push grows linearly with the window: {fmt(f['us_per_symbol'])} µs "
         f"per window symbol; n = {', '.join(map(str, WINDOWS))}: {pushes} µs (prior pi); "
         f"within 100 µs up to n ≈ {f['n_at_target']:.0f}.")
+    incr = ", ".join(f"{fmt(cpu(f'viterbi_incr_pi_n{n}'))}" for n in WINDOWS)
+    rb = grp.data["viterbi_incremental_rebuild_push_us"]
+    grp.headlines.append(
+        f"incremental windowed Viterbi (IncrementalWindowedViterbi): n = "
+        f"{', '.join(map(str, WINDOWS))}: {incr} µs per push amortised (prior pi), "
+        f"{fmt(cpu('viterbi_push_pi_n200') / cpu('viterbi_incr_pi_n200'))}× faster than the "
+        f"re-decode at n = 200; the push that rebuilds its front stack (once per n pushes) "
+        f"costs {fmt(rb[200])} µs at n = 200.")
     pairs = [(k[: -len("_to_msg")], label) for k, label, _ in conv if k.endswith("_to_msg")]
     both = {base: cpu(f"{base}_to_msg") + cpu(f"{base}_from_msg") for base, _ in pairs}
     big = max(both, key=both.get)

@@ -896,11 +896,150 @@ class WindowedViterbi:
             np.log(p, out=self._log_window_prior)
 
 
-def decode_windowed(model: DiscreteHMM, symbols, n: int, prior: str = "pi"):
+class IncrementalWindowedViterbi(WindowedViterbi):
+    """The windowed Viterbi of eq. (5) without re-decoding the window at every push: the same
+    decoder as `WindowedViterbi` (same arguments, `push`, `state`, `posteriors`, `log_delta`,
+    `window_prior`), amortised O(S³) per push instead of O(n·S²).
+
+    The window's recursion is a product of per-symbol matrices: with the window o_{k-n} … o_k,
+    δ_k = v ⊗ M(o_{k-n+1}) ⊗ … ⊗ M(o_k) in the (max, +) algebra, v(i) = log prior(i) +
+    log b_i(o_{k-n}), M(o)[i, j] = log a_ij + log b_j(o); and the forward filter α_k ∝
+    w · N(o_{k-n+1}) ⋯ N(o_k), w(i) = prior(i) b_i(o_{k-n}), N(o)[i, j] = a_ij b_j(o) — the same
+    recursions as `WindowedViterbi.push`, grouped differently (both products are associative).
+    The n matrices of the window are a sliding queue kept as two stacks: new symbols go on the
+    back stack, whose product is updated with one matrix product per push; the front stack
+    holds the suffix products of the older symbols, so dropping the oldest symbol is a pointer
+    step. When the front runs empty, the back stack's n symbols become the front and their
+    suffix products are computed once (n matrix products): amortised one product of each kind
+    per push, but that push costs O(n). Each push then multiplies v by (at most) two matrices.
+    The N-products are rescaled by their largest entry (α is normalised; the scale cancels).
+
+    Equal to `WindowedViterbi` up to floating-point rounding (the products are associated
+    differently): the same states wherever the best final scores are not tied within rounding,
+    log_delta and posteriors to ~1e-12 relative (test_tissue_hmm: random models and inputs).
+    """
+
+    def __init__(self, model: DiscreteHMM, n: int, prior: str = "pi"):
+        super().__init__(model, n, prior)
+        S, m = model.n_states, self.n
+        # per symbol: M(o) = log A + log B[:, o] (columns), N(o) = A · diag(B[:, o])
+        self._M = np.stack([self._log_A + model.log_B_T[o][None, :] for o in range(N_SYMBOLS)])
+        self._N = np.stack([self._A * model.B_T[o][None, :] for o in range(N_SYMBOLS)])
+        self._front_log = np.empty((m, S, S))
+        self._front_lin = np.empty((m, S, S))
+        self._front_syms = [0] * m
+        self._back_syms = [0] * m
+        self._back_log = np.empty((S, S))
+        self._back_lin = np.empty((S, S))
+        self._cube = np.empty((S, S, S))
+        self._mat = np.empty((S, S))
+        self._vec = np.empty(S)
+
+    def reset(self) -> None:
+        super().reset()
+        self._head_sym = -1  # o_{k-n}: the window's first symbol (the vector v)
+        self._front_lo = self._front_hi = 0  # front stack: suffix products [lo, hi)
+        self._back_len = 0
+
+    # -- (max, +) and (+, ×) products into preallocated buffers ---------------------------
+    def _maxplus(self, X: np.ndarray, Y: np.ndarray, out: np.ndarray) -> None:
+        """out = X ⊗ Y: out[i, j] = max_k X[i, k] + Y[k, j] (out may be X or Y)."""
+        np.add(X[:, :, None], Y[None, :, :], out=self._cube)
+        self._cube.max(axis=1, out=out)
+
+    def _lin(self, X: np.ndarray, Y: np.ndarray, out: np.ndarray) -> None:
+        """out = X · Y rescaled by its largest entry (out may not be X or Y)."""
+        np.dot(X, Y, out=out)
+        top = out.max()
+        if top > 0.0:
+            np.divide(out, top, out=out)
+
+    def _push_back(self, o: int) -> None:
+        if self._back_len == 0:
+            self._back_log[:] = self._M[o]
+            self._back_lin[:] = self._N[o]
+        else:
+            self._maxplus(self._back_log, self._M[o], self._back_log)
+            self._lin(self._back_lin, self._N[o], self._mat)
+            self._back_lin[:] = self._mat
+        self._back_syms[self._back_len] = o
+        self._back_len += 1
+
+    def _pop_front(self) -> int:
+        """Drop the oldest matrix of the window; its symbol."""
+        if self._front_lo == self._front_hi:  # front empty: the back stack becomes the front
+            k = self._back_len
+            syms, F_log, F_lin = self._back_syms, self._front_log, self._front_lin
+            F_log[k - 1] = self._M[syms[k - 1]]
+            F_lin[k - 1] = self._N[syms[k - 1]]
+            for i in range(k - 2, -1, -1):
+                self._maxplus(self._M[syms[i]], F_log[i + 1], F_log[i])
+                self._lin(self._N[syms[i]], F_lin[i + 1], F_lin[i])
+            self._front_syms[:k] = syms[:k]
+            self._front_lo, self._front_hi, self._back_len = 0, k, 0
+        o = self._front_syms[self._front_lo]
+        self._front_lo += 1
+        return o
+
+    def push(self, symbol: int) -> int:
+        """Append this cycle's symbol (0..10) and return q_k (0..S-1) of eq. (5)."""
+        try:
+            value = operator.index(symbol)
+        except TypeError:
+            value = -1
+        if not 0 <= value < N_SYMBOLS:
+            raise ValueError(f"IncrementalWindowedViterbi.push: symbol must be an int in 0..10, "
+                             f"got {symbol!r}")
+        if self._count == 0:
+            self._head_sym = value
+        elif self._count < self._L:
+            self._push_back(value)
+        else:  # full: o_{k-n-1} leaves, o_{k-n} becomes the first symbol, o_k joins
+            if self.prior == "filtered":
+                self._absorb(self._head_sym)
+            self._head_sym = self._pop_front()
+            self._push_back(value)
+        if self._count < self._L:
+            self._count += 1
+        log_delta, alpha, vec = self.log_delta, self.posteriors, self._vec
+        h = self._head_sym
+        np.add(self._log_window_prior, self._log_B_rows[h], out=log_delta)
+        np.multiply(self.window_prior, self._B_rows[h], out=alpha)
+        if self._front_lo < self._front_hi:
+            F = self._front_lo
+            self._vecmaxplus(log_delta, self._front_log[F])
+            np.dot(alpha, self._front_lin[F], out=vec)
+            self._normalise(vec)
+            alpha[:] = vec
+        if self._back_len:
+            self._vecmaxplus(log_delta, self._back_log)
+            np.dot(alpha, self._back_lin, out=vec)
+            alpha[:] = vec
+        self._normalise(alpha)
+        self.state = int(log_delta.argmax())
+        return self.state
+
+    def _vecmaxplus(self, v: np.ndarray, X: np.ndarray) -> None:
+        """v = v ⊗ X in place: v[j] = max_i v[i] + X[i, j]."""
+        np.add(self._log_delta_column, X, out=self._scores)
+        self._scores.max(axis=0, out=v)
+
+    def window(self) -> np.ndarray:
+        """The symbols of the current window, oldest first (allocates; for tests/inspection)."""
+        if self._count == 0:
+            return np.zeros(0, dtype=np.int64)
+        front = self._front_syms[self._front_lo:self._front_hi]
+        return np.array([self._head_sym] + front + self._back_syms[:self._back_len],
+                        dtype=np.int64)
+
+
+def decode_windowed(model: DiscreteHMM, symbols, n: int, prior: str = "pi", *,
+                    incremental: bool = False):
     """Offline replay of `WindowedViterbi` over a symbol array → (states (T,), posteriors (T, S)),
-    identical to pushing the symbols one by one online."""
+    identical to pushing the symbols one by one online. incremental: replay
+    `IncrementalWindowedViterbi` instead (equal up to rounding; faster for a large n)."""
     o = _check_sequences([symbols], "symbols", N_SYMBOLS)[0]
-    decoder = WindowedViterbi(model, n, prior)
+    decoder = (IncrementalWindowedViterbi if incremental else WindowedViterbi)(model, n, prior)
     states = np.empty(o.size, dtype=np.int64)
     posteriors = np.empty((o.size, model.n_states))
     for k, symbol in enumerate(o.tolist()):
