@@ -30,14 +30,13 @@ GROUPS = (
           "1 kHz, port and tissue, 15 steps per cycle, no ROS), with a profile", "2 (ceiling)"),
     Group("growth", "bench.growth",
           "scene step cost with 1, 2 and 4 arms (one process per arm count)", "5 (arms)"),
-    Group("lockstep", None,
+    Group("lockstep", "bench.lockstep",
           "real-time factor of exp4 in lockstep: composed on EventsExecutor, composed on "
-          "SingleThreadedExecutor, one process per node", "2",
-          "the launcher (spas-launch) and the closed loop (exp4)"),
-    Group("realtime", None,
+          "SingleThreadedExecutor, one process per node; the graph's peak RSS; 1 and 2 arms; "
+          "a cProfile of the composed run", "2, 5 (arms), RSS"),
+    Group("realtime", "bench.realtime",
           "realtime mode at 15 ms and 2 ms cycles: deadline misses, jitter, sensor-to-command "
-          "latency p50/p99/max from stamps, separate processes and composed", "3",
-          "the launcher and the closed loop in realtime mode"),
+          "latency p50/p99/max from stamps, separate processes and composed", "3"),
     Group("recording", None,
           "per-cycle cost against the number of recorded topics", "5 (topics)",
           "the recorder node"),
