@@ -42,6 +42,17 @@ velocity ω_ref in world, insertion rate δ̇_ref); with it a constant-rate refe
 without the lag ω_ref/K_J. The twist is carried from {F''} to J's point (d_HF along z):
 Ṗ_J = Ṗ + ω × ((d_HF − s)·z); zero when the caller evaluates J at d_HF = s, as it should.
 
+Which point the caller passes as p̂_F (the controller node's `pivot` parameter): by default
+(`along_shaft`) the pivot of `pivot_along_shaft`, which takes only the estimate's depth along
+the shaft (eq. (4)'s |H'D_F''|, what section IV says the controller needs) and follows it at
+most at `pivot_rate_max_m_s`; its position across the shaft stays where the shaft started, so
+the only lateral correction is the force loop's ΔP_F, and the force it measures is the one it
+acts on. With `point` the shaft is driven through the estimated point itself: the fused
+estimate is corrected by F_lat/K_a (estimator.py), so the Kalman estimate then also moves the
+shaft towards the fulcrum sideways, a second lateral force loop beside ΔP_F (Table III's
+"force feedback disabled" then still had one), and at the start the mean of the two arms'
+priors (30 mm from F, 15 mm off each shaft) drags both shafts sideways before the motion.
+
 Inverse Jacobian with damped least squares (singularity robust; the common σ_min-based
 schedule, e.g. Chiaverini 1997): with the SVD J = U·diag(σ)·Vᵀ and σ_min its smallest
 singular value,
@@ -88,15 +99,19 @@ g = Σ μ_F·μ_D·g_rule):
     Large           g_moderate    g_high        g_high        growing error: act hard;
                                                               shrinking: do not overshoot
 
-Defaults (`ControllerParams`): F_small = 0.2 N, F_medium = 1 N, F_large = 3 N, D_0 = 2 N/s,
+Defaults (`ControllerParams`): F_small = 0.1 N, F_medium = 0.5 N, F_large = 3 N, D_0 = 2 N/s,
 g_small, g_moderate, g_high = 0, 4, 10 mm/(N·s). The force loop's rate K_a·g is at most
 3.5 1/s at K_a = 350 N/m (10 1/s at 1000 N/m), not faster than the position loop's K_J = 10 1/s,
 so the two do not fight; a pivot error growing at v (m/s) during a motion is followed with a
 lateral force ≈ v/g_high. The price of the dead band: the steady lateral force ends near
-F_small (about 0.2-0.3 N), not at 0. The defaults were chosen on the floating-instrument model
-of test/test_force_position.py (35 mm error, π/6 in 1.5 s, K_a = 200-1000 N/m; also with one
-extra cycle of delay, a 30 ms actuator lag and a 10 ms sensor low-pass), not on the PyBullet
-scene: retune there if its lags are larger.
+F_small, not at 0. The dead band only has to hold the sensor noise: with σ_F = 0.05 N per axis
+|F_lat| of noise alone has mean σ_F·√(π/2) = 0.06 N, and what noise above F_small integrates
+(g ≤ 4 mm/(N·s) below F_medium) is a random walk of ~0.1 mm over a run, inside the 0.5 mm
+channel clearance. With F_small = 0.2 N, F_medium = 1 N (the first defaults) the loop barely
+acted below 0.5 N: the PyBullet exp4 run ended at 0.31 N steady, against 0.15 N now. The gains
+were chosen on the floating-instrument model of test/test_force_position.py (35 mm error, π/6
+in 1.5 s, K_a = 200-1000 N/m; also with one extra cycle of delay, a 30 ms actuator lag and a
+10 ms sensor low-pass); the dead band on the PyBullet exp1-exp4 runs (README, Table III).
 
 Switches: `force_feedback=False` (Table III's "force feedback disabled") keeps ΔP_F = 0. While
 `touching` (the tissue detector's state TT) the lateral force is not the abdomen's, so ΔP_F is
@@ -149,9 +164,9 @@ class ControllerParams:
                                "damped least squares: damping λ at a singularity (σ_min = 0)")
     delta_P_max_m: float = _p(0.04, 0.0, 0.2, "m",
                               "bound on |ΔP_F|, the force loop's pivot correction")
-    F_small_n: float = _p(0.2, 0.0, 20.0, "N",
+    F_small_n: float = _p(0.1, 0.0, 20.0, "N",
                           "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
-    F_medium_n: float = _p(1.0, 0.0, 20.0, "N",
+    F_medium_n: float = _p(0.5, 0.0, 20.0, "N",
                            "fuzzy tuner: |F_lat| where the force is fully Medium")
     F_large_n: float = _p(3.0, 0.0, 50.0, "N",
                           "fuzzy tuner: |F_lat| from which the force is fully Large")
@@ -166,6 +181,9 @@ class ControllerParams:
                                      "fuzzy tuner output for decreasing or medium forces")
     g_high_m_per_n_s: float = _p(0.01, 0.0, 0.1, "m/(N·s)",
                                  "fuzzy tuner output for large or increasing forces")
+    pivot_rate_max_m_s: float = _p(0.03, 1e-4, 10.0, "m/s",
+                                   "along_shaft pivot: the fastest the pivot follows a new "
+                                   "fulcrum estimate along the shaft (pivot_along_shaft)")
     dt_max_s: float = _p(0.1, 1e-3, 1.0, "s",
                          "a longer cycle is integrated as this long, so a stall does not "
                          "throw the pivot")
@@ -231,7 +249,7 @@ def fuzzy_gain(F_lat_n: float, trend_n_per_s: float, params: ControllerParams) -
 # --------------------------------------------------------------------------- pivot
 
 
-def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor) -> np.ndarray:
+def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor, max_step_m=None) -> np.ndarray:
     """The pivot {F''} the position loop holds the shaft through, moved along the CURRENT shaft
     axis z to the estimate's depth: anchor + z·(z·(p̂_F − anchor)).
 
@@ -241,11 +259,25 @@ def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor) -> np.ndarray:
     does not drag the shaft sideways (that would push the abdomen with a prior that lies off the
     shaft, e.g. the mean of two arms' priors). Lateral correction is the force loop's ΔP_F.
     Start with `anchor_m` = the sensor origin: the first call gives the estimate's projection on
-    the shaft."""
+    the shaft.
+
+    `max_step_m` (m per call, None: no limit) bounds how far the pivot moves along the shaft in
+    one cycle: `pivot_rate_max_m_s`·dt in the controller node. Without it a new estimate (a raw
+    eq. (3)-(4) measurement without Kalman, the first fused measurements with it) moves the
+    pivot by tens of mm in one cycle; the insertion loop then follows with δ̇ = K_J·(step) and the
+    instrument's axial inertia alone reads 3-6 N on the F/T sensor (m = 0.29 kg at 10-20 m/s²)
+    while the abdomen feels < 1 N. The fulcrum itself moves slowly (5 mm, 0.25 Hz breathing:
+    ≤ 8 mm/s), so a rate limit well above that costs no tracking."""
     A = _as_array(anchor_m, (3,), "anchor_m")
     p = _as_array(p_F_hat, (3,), "p_F_hat")
     z = np.asarray(T_world_sensor, dtype=float)[:3, 2]
-    return A + z * float(z @ (p - A))
+    step = float(z @ (p - A))
+    if max_step_m is not None:
+        limit = _as_scalar(max_step_m, "max_step_m")
+        if not limit >= 0.0:
+            raise ValueError(f"max_step_m: expected a number >= 0 m, got {max_step_m!r}")
+        step = max(-limit, min(limit, step))
+    return A + z * step
 
 
 def reference_rates(R_prev, delta_prev_m, R_now, delta_now_m, dt_s):

@@ -218,9 +218,10 @@ def test_a_re_sent_sample_is_answered_again_without_integrating_twice(ros_contex
         assert rig.spin_until(lambda: len(rig.commands) == 2)
         rig.spin_until(lambda: False, limit_s=0.2)
         print(f"\nre-sent sample: {len(rig.commands)} identical answers; |ΔP_F| "
-              f"{1e3 * np.linalg.norm(dP):.4f} mm after one 15 ms cycle at 2 N (fuzzy gain "
-              f"0.5·4 + 0.5·10 = 7 mm/(N·s): 7·2·0.015 = 0.21 mm), not integrated again")
-        assert np.linalg.norm(dP) == pytest.approx(0.007 * 2.0 * 0.015, rel=1e-9)
+              f"{1e3 * np.linalg.norm(dP):.4f} mm after one 15 ms cycle at 2 N (fuzzy gain, "
+              f"steady, 0.4 Medium + 0.6 Large: 0.4·4 + 0.6·10 = 7.6 mm/(N·s): 7.6·2·0.015 = "
+              f"0.228 mm), not integrated again")
+        assert np.linalg.norm(dP) == pytest.approx(0.0076 * 2.0 * 0.015, rel=1e-9)
         assert len(rig.commands) == 2 and rig.commands[0].stamp_ns == rig.commands[1].stamp_ns
         np.testing.assert_array_equal(rig.commands[0].velocity, rig.commands[1].velocity)
         assert np.linalg.norm(dP) > 0 and np.array_equal(node.law.delta_P_F_m, dP)

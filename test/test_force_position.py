@@ -323,7 +323,8 @@ def test_delta_P_F_is_bounded_and_reset():
 
 
 def test_fuzzy_rule_base_at_hand_checkable_points():
-    p = ControllerParams()       # 0.2 / 1 / 3 N, 2 N/s, g = 0 / 4 / 10 mm/(N·s)
+    # the rule base at round breakpoints (the defaults' F_small, F_medium are 0.1, 0.5 N)
+    p = ControllerParams(F_small_n=0.2, F_medium_n=1.0)  # 0.2 / 1 / 3 N, 2 N/s, g = 0 / 4 / 10
     mm = 1000.0
     cases = [  # (|F_lat| N, trend N/s, expected g mm/(N·s), why)
         (0.1, 5.0, 0.0, "Small, any trend"),
@@ -517,3 +518,30 @@ def test_pivot_along_shaft_moves_only_along_the_shaft():
     assert np.allclose(pivot, [0.1, 0.38, 0.3], atol=1e-15)
     first = pivot_along_shaft(T[:3, 3], estimate, T)  # start: the projection on the shaft
     assert np.allclose(first, [0.1, 0.38, 0.3], atol=1e-15)
+
+
+def test_pivot_follows_a_new_estimate_at_most_at_the_rate_limit():
+    """An estimate 30 mm deeper along the shaft, followed at 0.03 m/s with dt = 15 ms: the pivot
+    moves 0.45 mm per cycle, 29.7 mm after 66 cycles, and lands on the estimate at the 67th
+    (1.0 s), never beyond it;
+    an estimate 0.2 mm away (within one step) is reached in one cycle; a negative limit is
+    refused."""
+    from spas_control.force_position import pivot_along_shaft
+
+    T = np.eye(4)
+    T[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # z = world y
+    anchor = np.array([0.0, 0.15, 0.0])
+    estimate = anchor + [0.0, 0.030, 0.0]
+    step = ControllerParams().pivot_rate_max_m_s * DT
+    assert step == pytest.approx(0.00045, abs=1e-15)
+    pivot = pivot_along_shaft(anchor, estimate, T, step)
+    np.testing.assert_allclose(pivot, [0.0, 0.15045, 0.0], atol=1e-15)
+    for _ in range(65):
+        pivot = pivot_along_shaft(pivot, estimate, T, step)
+    assert pivot[1] == pytest.approx(0.15 + 66 * 0.00045, abs=1e-12)  # 29.7 mm: 0.3 mm to go
+    pivot = pivot_along_shaft(pivot, estimate, T, step)  # the 67th cycle: on the estimate
+    np.testing.assert_allclose(pivot, estimate, atol=1e-12)
+    near = pivot_along_shaft(anchor, anchor + [0.0, -0.0002, 0.0], T, step)
+    np.testing.assert_allclose(near, [0.0, 0.1498, 0.0], atol=1e-15)
+    with pytest.raises(ValueError, match="max_step_m"):
+        pivot_along_shaft(anchor, estimate, T, -0.001)

@@ -82,7 +82,7 @@ PARAMS = (
               "force loop while it says touching (false: no detector, tip free)"),
     ParamSpec("kalman", True, "pivot about /fulcrum/estimate (Kalman fusion, eqs. 6-7); false: "
               "about this arm's latest fulcrum/measurement (eqs. 3-4), Table III"),
-    ParamSpec("pivot", "point", "how the fulcrum estimate sets the pivot: along_shaft (its "
+    ParamSpec("pivot", "along_shaft", "how the fulcrum estimate sets the pivot: along_shaft (its "
               "depth along the shaft moves the pivot, eq. (4); lateral correction by the force "
               "loop) or point (the shaft is driven through the estimated point itself)",
               choices=("along_shaft", "point")),
@@ -290,8 +290,10 @@ class ForcePositionControllerNode(Node):
         T_sensor = self.model.sensor_pose(q)
         pivot = self.p_F_hat
         if self.pivot_mode == "along_shaft":
-            anchor = T_sensor[:3, 3] if self.pivot is None else self.pivot
-            pivot = self.pivot = pivot_along_shaft(anchor, self.p_F_hat, T_sensor)
+            anchor, step = T_sensor[:3, 3], None  # the first pivot: the estimate's depth
+            if self.pivot is not None:
+                anchor, step = self.pivot, self.law.params.pivot_rate_max_m_s * self.dt_s
+            pivot = self.pivot = pivot_along_shaft(anchor, self.p_F_hat, T_sensor, step)
         d_HF = axis_point_distance(T_sensor, pivot)[1]
         omega_ref, delta_dot_ref = self.reference_rates(stamp, R_ref, delta_ref)
         out = self.law.step(T_sensor, self.model.shaft_point_jacobian(q, d_HF), d_HF,

@@ -8,9 +8,11 @@ Runs: the paper's control experiment (exp4: force feedback and Kalman fusion on,
 6 s) so that Q is not tuned to a fulcrum that never moves. Each run is a closed loop in-process,
 with no ROS graph: the PyBullet scene (spas_sim.scene), the gravity compensation
 (wrench.compensate), the estimator (estimator.FulcrumEstimator), the force-position law
-(force_position) and the trajectory generator's references (trajectory.FulcrumMove;
-feed-forward by finite differences of the references, as the controller node does), one cycle
-per 15 ms sample in the cycle protocol's order. It follows the graph's data flow, not its
+(force_position, with the controller node's default pivot: the estimate's depth along the
+shaft, followed at most at `pivot_rate_max_m_s`, force_position.pivot_along_shaft) and the
+trajectory generator's references (trajectory.FulcrumMove; feed-forward by finite differences
+of the references, as the controller node does), one cycle per 15 ms sample in the cycle
+protocol's order. It follows the graph's data flow, not its
 transport; the launcher's runs are the acceptance runs.
 
 Search: coordinate descent over a grid of (Q_m2, R_scale, R_lateral_m2, min_lateral_force_n):
@@ -51,11 +53,16 @@ DEFAULT_GRID = {
     "Q_m2": (1e-9, 1e-8, 3e-8, 1e-7, 3e-7, 1e-6),
     "R_scale": (0.5, 1.0, 2.0, 4.0),
     "R_lateral_m2": (6.25e-8, 2.5e-7, 1e-6, 4e-6),
-    "min_lateral_force_n": (0.1, 0.15, 0.25, 0.5),
+    "min_lateral_force_n": (0.25, 0.35, 0.5),
 }
 """The search grid: Q from a random walk of 0.03 mm to 1 mm per cycle, R around the eq. (3)
-noise model, the lateral standard deviation 0.25-2 mm, the gate 0.1-0.5 N."""
-START = {"Q_m2": 1e-7, "R_scale": 1.0, "R_lateral_m2": 2.5e-7, "min_lateral_force_n": 0.15}
+noise model, the lateral standard deviation 0.25-2 mm, the gate 0.25-0.5 N. The gate starts at
+5 σ_F (σ_F = 0.05 N): below it noise alone passes (|F_lat| of pure noise exceeds g with
+probability exp(−g²/2σ_F²) per sample: 1.1 % at 0.15 N, i.e. about one false eq. (3) point per
+arm before the motion starts, seen moving the estimate by 0.1 m), eq. (3)'s first-order noise
+model no longer holds, and gating on the noisy |F_lat| itself biases the kept f² upwards. The
+first tuning searched 0.1-0.5 N and chose 0.15 N."""
+START = {"Q_m2": 1e-7, "R_scale": 1.0, "R_lateral_m2": 2.5e-7, "min_lateral_force_n": 0.25}
 """Where the search starts: the noise model taken at its word, 0.5 mm across the shaft (the
 channel clearance), Q for a fulcrum moving a few mm/s (breathing)."""
 BREATHING = {"breathing_amplitude_m": 0.005, "breathing_frequency_hz": 0.25, "duration_s": 6.0}
@@ -123,7 +130,11 @@ def estimator_arms():
 
 def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> Recording:
     """One closed-loop run in-process (module docstring, step 1)."""
-    from spas_control.force_position import ControllerParams, ForcePositionController
+    from spas_control.force_position import (
+        ControllerParams,
+        ForcePositionController,
+        pivot_along_shaft,
+    )
     from spas_control.geometry import rotation_about_axis
     from spas_control.trajectory import FulcrumMove, MotionLimits, fulcrum_tip_pose
     from spas_control.wrench import CompensationParams, compensate
@@ -146,7 +157,7 @@ def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> 
     K = int(round(spec.duration_s / dt)) + 1
     rec = Recording(spec, F0, np.arange(K) * dt, [], [], np.zeros((K, 3)), np.zeros((K, 3)),
                     np.zeros((K, n, 3)), np.zeros((K, n)), np.zeros((K, n)))
-    moves, previous_ref = None, [None] * n
+    moves, previous_ref, pivots = None, [None] * n, [None] * n
     try:
         for k in range(K):
             samples, poses = [], []
@@ -173,7 +184,11 @@ def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> 
                 ref = moves[i].sample(k * dt - spec.motion_start_s)
                 omega, rate = _finite_difference(previous_ref[i], ref, dt)
                 previous_ref[i] = ref
-                T, p_F = poses[i], out.pivots_m[i]
+                T = poses[i]
+                anchor, step = T[:3, 3], None  # as the controller node's default pivot
+                if pivots[i] is not None:
+                    anchor, step = pivots[i], cp.pivot_rate_max_m_s * dt
+                p_F = pivots[i] = pivot_along_shaft(anchor, out.pivots_m[i], T, step)
                 d = float(T[:3, 2] @ (p_F - T[:3, 3]))
                 J = arms[i].model.shaft_point_jacobian(samples[i].q_rad, d)
                 u = ctrls[i].step(T, J, d, p_F, ref[:3, :3], float(ref[:3, 3] @ ref[:3, 2]),
