@@ -209,7 +209,7 @@ def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
                               duration=case.get("duration"), run_dir=Path(tmp) / "run",
                               out=watch, on_start=on_start if composed else None,
                               executor=case.get("executor", "events"),
-                              timeout_s=case.get("timeout_s"))
+                              timeout_s=case.get("timeout_s"), bag=case.get("bag"))
     cpu_self = time.process_time() - mark.get("cpu_self", 0.0)
     rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out = {
@@ -238,6 +238,43 @@ def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
         out["rss"] = rss
         out["rss_launcher_mib"] = round(rss_self, 1)
     out["cpu_per_sim_s"] = (out["cpu_s"] / out["sim_s"]) if out["sim_s"] else None
+    return out
+
+
+WALL_CLOCK_TOPICS = ("/diagnostics",)
+"""Topics whose content depends on wall time even in lockstep (the bridge's diagnostics are
+published on a steady-clock timer); the recorder's own latency channels (/recorder/...) too."""
+
+
+def bag_differences(path_a, path_b, until_ns: int) -> dict:
+    """Decoded fields of two bags compared exactly (spas_control.analysis.bag.read_bag), the
+    messages stamped up to `until_ns` (the scenario's end: the separate processes keep
+    publishing until the launcher has stopped them, the composed graph stops at once): per
+    topic, "identical" or what differs; `WALL_CLOCK_TOPICS` and /recorder/ are skipped."""
+    import numpy as np
+
+    from spas_control.analysis.bag import read_bag
+
+    a, b = read_bag(path_a), read_bag(path_b)
+    out: dict = {}
+    for name in sorted(set(a.topics) | set(b.topics)):
+        if name in WALL_CLOCK_TOPICS or name.startswith("/recorder/"):
+            continue
+        ta, tb = a.topics.get(name), b.topics.get(name)
+        if ta is None or tb is None:
+            out[name] = "only in one bag"
+            continue
+        ka, kb = ta.stamp_ns <= until_ns, tb.stamp_ns <= until_ns
+        if not np.array_equal(ta.stamp_ns[ka], tb.stamp_ns[kb]):
+            out[name] = f"stamps differ ({int(ka.sum())} vs {int(kb.sum())} messages)"
+            continue
+        diff = []
+        for k in sorted(set(ta.values) | set(tb.values)):
+            va, vb = ta.values.get(k), tb.values.get(k)
+            if va is None or vb is None or len(va) != len(ta) or len(vb) != len(tb) \
+                    or not np.array_equal(va[ka], vb[kb], equal_nan=va.dtype.kind == "f"):
+                diff.append(k)
+        out[name] = "identical" if not diff else "differs: " + ", ".join(diff)
     return out
 
 

@@ -187,6 +187,28 @@ def versions() -> dict:
     }
 
 
+def source_info() -> str:
+    """What code was measured: $SPAS_BENCH_SOURCE (e.g. a `git archive` snapshot's commit),
+    else the repository's HEAD and whether its tree had uncommitted changes."""
+    import subprocess
+
+    given = os.environ.get("SPAS_BENCH_SOURCE", "").strip()
+    if given:
+        return given
+    repo = BENCH_DIR.parent
+    try:
+        head = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    if not head:
+        return "unknown (not a git checkout)"
+    return f"commit {head}" + (" with uncommitted changes in the tree" if dirty else "")
+
+
 def load_average() -> list[float]:
     try:
         return [round(x, 2) for x in os.getloadavg()]
@@ -233,6 +255,7 @@ class GroupRun:
             "load_average_after": load_average(),
             "machine": machine_info(),
             "versions": versions(),
+            "source": source_info(),
             "tables": self.tables,
             "notes": self.notes,
             "headlines": self.headlines,
@@ -283,6 +306,7 @@ def render_group(result: dict, headlines: bool = False) -> str:
     if headlines and r.get("headlines"):
         lines += [f"- **{h}**" for h in r["headlines"]] + [""]
     lines += [f"{r['date']}; {'quick (smoke) run' if r['quick'] else 'full run'}; "
+              f"{r['source'] + '; ' if r.get('source') else ''}"
               f"wall {r['wall_s']} s; peak RSS {r['peak_rss_mib']} MiB (this group's process); "
               f"load average (1, 5, 15 min) {r['load_average_before']} before, "
               f"{r['load_average_after']} after; parameters "
@@ -314,6 +338,11 @@ def render_markdown(doc: dict) -> str:
         f"hmmlearn {v.get('hmmlearn')}, ROS 2 {v.get('ros_distribution')} from PyPI wheels "
         f"(ros-jazzy-rclpy {v.get('ros-jazzy-rclpy')}, rclpy {v.get('rclpy')}, "
         f"rmw_fastrtps_cpp {v.get('rmw_fastrtps_cpp')})",
+        "- **taken under load**: other developers were running simulations and tests on the "
+        "same 2 cores while these figures were taken (each group records the load average "
+        "before and after, the graph groups each run's); the wall-clock figures of the graph "
+        "(lockstep, realtime) move most with that load, so they are repeated and given as "
+        "median and spread, with CPU time beside them",
         "- figures: the process's CPU time per call or step (wall time beside it), median over "
         "repeated, interleaved batches, spread as the interquartile range q1–q3 and min–max; "
         "ratios against baselines measured in the same run (bench/harness.py)",

@@ -42,6 +42,7 @@ from bench.physics import TARGET_RTF_COMPOSED, TARGET_RTF_PROCESSES
 
 RSS_BUDGET_PROCESSES_MIB = 1.5 * 1000**3 / 2**20  # 1.5 GB
 RSS_BUDGET_COMPOSED_MIB = 400 * 1000**2 / 2**20  # 400 MB
+PERIOD_S = 0.015  # exp4's control cycle
 CASES = (
     ("events", "composed, EventsExecutor", {"composed": True, "executor": "events"}),
     ("single", "composed, SingleThreadedExecutor", {"composed": True, "executor": "single"}),
@@ -52,7 +53,7 @@ CASES = (
 def _settings(quick: bool) -> dict:
     if quick:
         return {"rounds": 1, "duration_s": 0.6, "growth_rounds": 1, "profile": True}
-    return {"rounds": 5, "duration_s": 3.5, "growth_rounds": 2, "profile": True}
+    return {"rounds": 4, "duration_s": 3.5, "growth_rounds": 2, "profile": True}
 
 
 def _case(kind: dict, duration: float, arms: int = 2) -> dict:
@@ -169,19 +170,22 @@ def run(quick: bool = False) -> dict:
         done = [x for x in recs if x["completed"] and x["rtf"]]
         target = TARGET_RTF_COMPOSED if kind["composed"] else TARGET_RTF_PROCESSES
         if not done:
-            rows.append([label, "failed: " + recs[0]["reason"]] + [""] * 9)
+            rows.append([label, "failed: " + recs[0]["reason"]] + [""] * 10)
             continue
         rtf = summary([x["rtf"] for x in done])
         cpu = summary([x["cpu_per_sim_s"] for x in done])
         start = summary([x["startup_s"] for x in done])
         rss = summary([x["rss"]["sum_mib"] for x in done])
+        load = summary([x["load_before"][0] for x in done if x["load_before"]])
         grp.data[key] = {"rtf": rtf, "cpu_s_per_sim_s": cpu, "startup_s": start,
-                         "peak_rss_mib": rss, "completed": f"{len(done)}/{len(recs)}"}
+                         "peak_rss_mib": rss, "completed": f"{len(done)}/{len(recs)}",
+                         "load_1min": load}
         rows.append([label, fmt(rtf["median"]), f"{fmt(rtf['q1'])}–{fmt(rtf['q3'])}",
                      f"{fmt(rtf['min'])}–{fmt(rtf['max'])}", f"{len(done)}/{len(recs)}",
                      f"{fmt(target, 2)}×", "met" if rtf["median"] >= target else "missed",
                      fmt(rtf["median"] / ceil["median"]), fmt(cpu["median"]),
-                     fmt(start["median"]), fmt(rss["median"])])
+                     fmt(start["median"]), fmt(rss["median"]),
+                     f"{fmt(load['median'])} ({fmt(load['min'])}–{fmt(load['max'])})"])
         budget = RSS_BUDGET_COMPOSED_MIB if kind["composed"] else RSS_BUDGET_PROCESSES_MIB
         last = done[-1]["rss"]
         detail = ", ".join(f"{n} {fmt(m)}" for n, m in last["per_process_mib"]) \
@@ -193,7 +197,8 @@ def run(quick: bool = False) -> dict:
               "factor on the wall clock (item 2)",
               ["case", "real-time factor median", "IQR", "min–max", "runs completed",
                "target", "verdict", "÷ physics ceiling (wall)", "CPU s per simulated s",
-               "start-up s", "peak RSS MiB"], rows,
+               "start-up s", "peak RSS MiB", "load average (1 min) before the run, median "
+               "(min–max)"], rows,
               f"{s['rounds']} rounds, the cases interleaved, each run in a fresh worker process. "
               f"Real-time factor = simulated s / wall s of the run phase (after start-up). "
               f"Physics ceiling measured in the same run between the rounds (bench.physics, "
@@ -222,6 +227,7 @@ def run(quick: bool = False) -> dict:
                 f"{fmt(grp.data[key]['cpu_s_per_sim_s']['median'])} CPU s per simulated s; "
                 f"peak RSS {fmt(grp.data[key]['peak_rss_mib']['median'])} MiB.")
     _growth(grp, s)
+    _identical(grp, s)
     if s["profile"]:
         _profile(grp, s)
     return grp.result()
@@ -273,6 +279,50 @@ def _growth(grp: GroupRun, s: dict) -> None:
             f"{fmt(g['2_events']['rtf']['median'])}× real time; CPU per simulated s "
             f"{fmt(c1)} → {fmt(c2)} s ({fmt(c2 / c1)}× for 2 arms); 4 arms refused by the "
             "platform config (arm1, arm2 only).")
+
+
+def _identical(grp: GroupRun, s: dict) -> None:
+    """The three cases record the same exp4 (same seed): their bags' decoded fields compared."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="spas-bench-bags-") as tmp:
+        bags = {}
+        for key, _, kind in CASES:
+            bags[key] = Path(tmp) / key
+            rec = graph.spawn("bench.lockstep", {**_case(kind, s["duration_s"]),
+                                                 "bag": str(bags[key])})
+            if not rec["completed"]:
+                grp.notes.append(f"determinism check: the {key} run with a bag did not "
+                                 f"complete: {rec['reason']}")
+                return
+        rows, summary_ = [], {}
+        for key in ("single", "processes"):
+            diff = graph.bag_differences(bags["events"], bags[key],
+                                         int(round((s["duration_s"] - PERIOD_S) * 1e9)))
+            same = [t for t, v in diff.items() if v == "identical"]
+            other = {t: v for t, v in diff.items() if v != "identical"}
+            summary_[key] = {"topics": len(diff), "identical": len(same), "differ": other}
+            rows.append([f"composed Events vs {dict((c[0], c[1]) for c in CASES)[key]}",
+                         str(len(diff)), str(len(same)),
+                         "; ".join(f"{t}: {v}" for t, v in other.items()) or "none"])
+    grp.data["bit_identical"] = summary_
+    grp.table("Same seed, same results? exp4 lockstep bags of the three cases, every decoded "
+              "field compared exactly (item 6: the lockstep results stay bit-identical)",
+              ["comparison", "topics compared", "identical", "differing topics"], rows,
+              "spas_control.analysis.bag.read_bag of each bag (recorder on, "
+              f"{s['duration_s']:g} s simulated); the messages stamped up to one cycle before "
+              "the scenario's end (whether the final sample, published as the graph stops, "
+              "reaches the recorder depends on the shutdown); stamps and every "
+              "decoded array compared with np.array_equal; /diagnostics (published on a "
+              "wall-clock timer) and the recorder's own latency channels are not compared.")
+    ok = all(not v["differ"] for v in summary_.values())
+    grp.headlines.append(
+        "lockstep determinism: the exp4 bags of the composed Events, composed SingleThreaded "
+        "and separate-process runs are "
+        + ("bit-identical in every decoded field of every compared topic"
+           if ok else "NOT identical (see the table)")
+        + f" ({summary_['single']['topics']} topics).")
 
 
 def _four_arm_refusal(s: dict) -> str:
