@@ -49,5 +49,9 @@ experiments: $(STAMP)
 	  $(EXPERIMENTS)/exp4 $(EXPERIMENTS)/grasp --plots $(EXPERIMENTS) --out $(EXPERIMENTS)
 	@echo "report: $(EXPERIMENTS)/report.md, figures: $(EXPERIMENTS)/*_fig10.png, grasp_fig9.png"
 
+# Benchmarks (issue 7; not part of make test): bench/README.md. BENCH_ARGS=--quick: smoke run.
+bench: $(STAMP)
+	$(PY) -m bench.run $(BENCH_ARGS)
+
 clean-venv:
 	rm -rf $(VENV)
