@@ -11,6 +11,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 
+class ConfigurationError(ValueError):
+    """A configuration file (parameters, platform, model) that must not be run: its message names
+    the file and the key. Node mains turn it into one line and exit code 2 (nodes/_common)."""
+
+
 def validate_ranged_fields(params) -> None:
     """Check and normalise every field of a frozen dataclass instance in place: booleans stay
     booleans, numbers become finite floats within [min, max]. ValueError names the field."""

@@ -88,6 +88,9 @@ SIM_FULCRUM = "/sim/fulcrum"
 SIM_ABDOMINAL_FORCE = "abdominal_force"  # relative to /sim/armN
 SIM_TIP_CONTACT = "tip_contact"
 SIM_TIP_FORCE = "tip_force"
+SIM_APPLIED_COMMAND = "applied_command"  # relative to /sim/armN
+SIM_FAULT_FULCRUM_OFFSET = "/sim/fault/fulcrum_offset"  # fault injection: the patient moves
+SIM_START = "/sim/start"  # realtime: the launcher says the graph has matched; the clock may run
 
 
 def joint_states(arm: "int | str") -> str:
@@ -160,6 +163,12 @@ def sim_tip_force(arm: "int | str") -> str:
     return f"{sim_arm_namespace(arm)}/{SIM_TIP_FORCE}"
 
 
+def sim_applied_command(arm: "int | str") -> str:
+    """`/sim/armN/applied_command`: the joint velocities the physics applies in the cycle that
+    starts at the stamp (after the bridge's watchdog and protective stop), rad/s."""
+    return f"{sim_arm_namespace(arm)}/{SIM_APPLIED_COMMAND}"
+
+
 class TopicSpec(NamedTuple):
     """One row of the topic table."""
 
@@ -206,6 +215,8 @@ _PER_ARM = (
     (sim_tip_contact, JOINT_STATE_TYPE, ROLE_SENSOR, "ground truth: tip-tissue contact flag"),
     (sim_tip_force, VECTOR_TYPE, ROLE_SENSOR, "ground truth: force of the tissue on the tip, "
      "N, world"),
+    (sim_applied_command, JOINT_STATE_TYPE, ROLE_SENSOR, "ground truth: joint velocities the "
+     "physics applies from this sample on (after watchdog and protective stop), rad/s"),
 )
 
 _GLOBAL = (
@@ -217,6 +228,10 @@ _GLOBAL = (
     TopicSpec(FULCRUM_CASE, JOINT_STATE_TYPE, ROLE_SENSOR, "Fig. 3 case of the update, "
               "one-hot, and the arms used"),
     TopicSpec(SIM_FULCRUM, POINT_TYPE, ROLE_SENSOR, "ground truth: fulcrum point, m, world"),
+    TopicSpec(SIM_FAULT_FULCRUM_OFFSET, POINT_TYPE, ROLE_COMMAND, "fault injection only: move "
+              "the true fulcrum by this offset, m, world (the patient moves; fault_injector)"),
+    TopicSpec(SIM_START, BOOL_TYPE, ROLE_LATCHED, "realtime start: the launcher tells the bridge "
+              "that the graph has matched, so simulated time may start"),
 )
 
 #: Services of the graph: (name, ROS type name, meaning).

@@ -12,9 +12,21 @@ Modes (DESIGN.md "Time"):
   controller that joins late catches up. Deterministic for a given seed.
 - realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
   a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
+  With `wait_for_start` (the launcher sets it for separate processes) sample 0 is re-sent every
+  `republish_period_s` and time starts only when `/sim/start` (latched Bool) says true — the
+  launcher publishes it once every endpoint has matched, so no subscriber misses the start of
+  the run (without it the recorder's first ~1-2 s of a realtime bag were lost) — or after
+  `start_timeout_s` of wall time, with a warning.
 
 Commands that are non-finite, name other joints or have the wrong length are rejected (logged
 once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).
+
+Protective stop: while `/estop` is true the physics applies zero joint velocity to every arm
+whatever the commands say (a driver's brake, behind the controllers' own zero). What the physics
+applies each cycle is published as ground truth, `/sim/armN/applied_command` (JointState,
+velocity, stamped with the sample the cycle starts at), so a test can see an arm stop.
+Fault injection (ground truth side, never used by the stack): `/sim/fault/fulcrum_offset`
+(PointStamped, m, world) moves the true fulcrum by that offset, the patient moving on the table.
 The scene's parameters are the scenario keys of `spas_sim.scene.SceneConfig`, declared here as
 ROS parameters with the same dotted names (`scenario.fulcrum`, `tissue.stiffness`, …).
 """
@@ -31,7 +43,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Bool, Float64
 
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import convert, frames, topics
@@ -99,7 +111,11 @@ BRIDGE_PARAMETERS = [
     ParamSpec("watchdog_period_s", 0.045, "realtime: a command older than this (by its sample "
               "stamp) means zero joint velocity, s", min=0.001, max=1.0),
     ParamSpec("republish_period_s", 0.2, "lockstep: re-send an unanswered sample after this "
-              "wall time, s", min=0.01, max=10.0),
+              "wall time, s (realtime with wait_for_start: re-send sample 0 until the start)",
+              min=0.01, max=10.0),
+    ParamSpec("wait_for_start", False, "realtime: hold time at 0 until /sim/start is true"),
+    ParamSpec("start_timeout_s", 60.0, "realtime with wait_for_start: start anyway after this "
+              "wall time, s", min=0.1, max=3600.0),
     ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics, wall s", min=0.05, max=60.0),
     ParamSpec("stop_after_s", 0.0, "end the node after this simulated time, s (0: never)",
               min=0.0),
@@ -130,6 +146,8 @@ class SimBridge(Node):
         self.cycles = 0
         self.deadline_misses = 0
         self.finished = False
+        self.estop = False
+        self.estop_cycles = 0
 
         qos = lambda name: profile_for(topics.find_topic(name).role, self.mode)  # noqa: E731
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos(topics.CLOCK))
@@ -153,7 +171,12 @@ class SimBridge(Node):
                     self.create_publisher(JointState, topics.sim_tip_contact(a),
                                           qos(topics.sim_tip_contact(a))),
                     self.create_publisher(Vector3Stamped, topics.sim_tip_force(a),
-                                          qos(topics.sim_tip_force(a)))))
+                                          qos(topics.sim_tip_force(a))),
+                    self.create_publisher(JointState, topics.sim_applied_command(a),
+                                          qos(topics.sim_applied_command(a)))))
+        self.create_subscription(Bool, topics.ESTOP, self._on_estop, qos(topics.ESTOP))
+        self.create_subscription(PointStamped, topics.SIM_FAULT_FULCRUM_OFFSET,
+                                 self._on_fulcrum_offset, qos(topics.SIM_FAULT_FULCRUM_OFFSET))
         if self.ground_truth:
             self.pub_fulcrum = self.create_publisher(PointStamped, topics.SIM_FULCRUM,
                                                      qos(topics.SIM_FULCRUM))
@@ -164,9 +187,14 @@ class SimBridge(Node):
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
             self.create_timer(p["republish_period_s"], self._republish, clock=steady)
+        elif p["wait_for_start"]:
+            self._waiting_since = time.monotonic()
+            self._hold_timer = self.create_timer(p["republish_period_s"], self._hold_zero,
+                                                 clock=steady)
+            self.create_subscription(Bool, topics.SIM_START, self._on_start,
+                                     qos(topics.SIM_START))
         else:
-            self._next_tick = time.monotonic() + p["control_period_s"]
-            self.create_timer(p["control_period_s"], self._realtime_tick, clock=steady)
+            self._start_realtime()
         self.get_logger().info(
             f"{self.mode} mode, {self.n_arms} arms, cycle {self.period_ns / 1e6:g} ms = "
             f"{self.steps_per_cycle} physics steps")
@@ -175,8 +203,34 @@ class SimBridge(Node):
             # constructor it goes before discovery has matched every subscriber, and a recorder
             # would get its /clock without its joint states.
             self._last_publish_wall = 0.0
-        else:
+        elif not p["wait_for_start"]:
             self._publish_sample()
+
+    def _start_realtime(self) -> None:
+        period_s = self.period_ns / 1e9
+        self._next_tick = time.monotonic() + period_s
+        self.create_timer(period_s, self._realtime_tick,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _hold_zero(self) -> None:
+        """Realtime, waiting for /sim/start: re-send sample 0; start anyway after the timeout."""
+        if self._hold_timer is None:
+            return
+        if time.monotonic() - self._waiting_since > self.get_parameter("start_timeout_s").value:
+            self.get_logger().warning("no /sim/start within start_timeout_s: starting anyway")
+            return self._on_start(Bool(data=True))
+        self._publish_sample()
+
+    def _on_start(self, msg: Bool) -> None:
+        if not msg.data or self._hold_timer is None:
+            return
+        self._hold_timer.cancel()
+        self.destroy_timer(self._hold_timer)
+        self._hold_timer = None
+        self.get_logger().info(f"start: simulated time runs (waited "
+                               f"{time.monotonic() - self._waiting_since:.2f} s)")
+        self._publish_sample()
+        self._start_realtime()
 
     # -- configuration --------------------------------------------------------------------
     def _scene_config(self, p: dict) -> SceneConfig:
@@ -221,6 +275,34 @@ class SimBridge(Node):
         if self.mode == "lockstep" and self.gate.answered(self.scene.sim_time_ns):
             self._lockstep_cycle()
 
+    def _on_estop(self, msg: Bool) -> None:
+        active = convert.estop_from_msg(msg)
+        if active != self.estop:
+            self.estop = active
+            self.get_logger().warning("protective stop: zero velocity applied to every arm"
+                                      if active else "protective stop cleared")
+
+    def _on_fulcrum_offset(self, msg: PointStamped) -> None:
+        try:
+            offset = convert.point_from_msg(msg).vector
+            self.scene.shift_fulcrum(offset)
+        except ValueError as exc:
+            self.get_logger().warning(f"fault fulcrum_offset rejected: {exc}")
+            return
+        self.get_logger().warning(f"fault injected: true fulcrum moved by "
+                                  f"{np.round(1e3 * offset, 1).tolist()} mm at "
+                                  f"{self.scene.sim_time_s:.3f} s")
+
+    def _apply(self, i: int, qdot) -> None:
+        """Set arm i's joint velocities for the next cycle (zero under a protective stop) and
+        publish what is applied (`/sim/armN/applied_command`)."""
+        if self.estop:
+            qdot = np.zeros(len(qdot))
+        self.scene.set_joint_velocity_command(i + 1, qdot)
+        if self.ground_truth:
+            self.pub_truth[i][3].publish(convert.joint_state_to_msg(
+                self.joint_names[i][:6], velocity=qdot, stamp=self.scene.sim_time_ns))
+
     def _on_gripper(self, i: int, msg: Float64) -> None:
         try:
             self.scene.set_gripper_command(i + 1, convert.gripper_command_from_msg(msg))
@@ -234,7 +316,8 @@ class SimBridge(Node):
             return
         now = self.scene.sim_time_ns
         for i in range(self.n_arms):
-            self.scene.set_joint_velocity_command(i + 1, self.gate.lockstep_command(i, now))
+            self._apply(i, self.gate.lockstep_command(i, now))
+        self.estop_cycles += self.estop
         self._advance()
 
     def _realtime_tick(self) -> None:
@@ -250,7 +333,8 @@ class SimBridge(Node):
         self._next_tick += period_s
         now = self.scene.sim_time_ns
         for i in range(self.n_arms):
-            self.scene.set_joint_velocity_command(i + 1, self.gate.realtime_command(i, now))
+            self._apply(i, self.gate.realtime_command(i, now))
+        self.estop_cycles += self.estop
         self._advance()
 
     def _advance(self) -> None:
@@ -280,7 +364,7 @@ class SimBridge(Node):
             self.pub_wrench[i].publish(convert.wrench_to_msg(s.wrench_raw(arm),
                                                              frames.ft_sensor_frame(arm), t))
             if self.ground_truth:
-                force, contact, tip = self.pub_truth[i]
+                force, contact, tip, _applied = self.pub_truth[i]
                 force.publish(convert.vector_to_msg(s.abdominal_force(arm), frames.WORLD, t))
                 contact.publish(convert.contact_to_msg(s.tip_contact(arm), t))
                 tip.publish(convert.vector_to_msg(s.tip_force(arm), frames.WORLD, t))
@@ -302,7 +386,8 @@ class SimBridge(Node):
         entries.append(convert.DiagnosticEntry(
             "sim_bridge: loop", DiagnosticLevel.OK, self.mode,
             {"cycles": str(self.cycles), "sim_time_s": f"{self.scene.sim_time_s:.3f}",
-             "deadline_misses": str(self.deadline_misses)}))
+             "deadline_misses": str(self.deadline_misses), "estop": str(self.estop),
+             "estop_cycles": str(self.estop_cycles)}))
         self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
 
     def destroy_node(self):

@@ -34,6 +34,7 @@ from spas_control.geometry import (
     transform,
 )
 from spas_control.kinematics import ArmModel, manipulability
+from spas_control.params import ConfigurationError
 from spas_msgs_py.paths import config_path, urdf_path
 
 CONFIG_NAME = "platform.yaml"
@@ -138,6 +139,9 @@ def load_platform(path=None) -> Platform:
             gripper_closed_rad=float(inst["gripper_closed_rad"]),
         )
         path_urdf = urdf_path(a["urdf"])
+        if not path_urdf.is_file():
+            raise ConfigurationError(f"{path or config_path(CONFIG_NAME)}: arms.{name}.urdf: "
+                                     f"{a['urdf']!r} not found ({path_urdf})")
         start = a["start"]
         arms[name] = ArmSetup(
             name=name,

@@ -671,6 +671,14 @@ class SpasScene:
         self._read_arm(a)
 
     # -- stepping ------------------------------------------------------------------------
+    def shift_fulcrum(self, offset_m) -> None:
+        """Move the true fulcrum by `offset_m` (3, m, world) from now on: the patient moves on
+        the table (fault injection, issue 8). The port spring then pulls the instruments."""
+        d = np.asarray(offset_m, dtype=float)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"offset_m: expected 3 finite numbers (m), got {offset_m!r}")
+        self._fulcrum0 = self._fulcrum0 + d
+
     def fulcrum_at(self, t_s: float) -> np.ndarray:
         """True fulcrum (m, world) at time t: scenario.fulcrum plus breathing along world z."""
         F = self._fulcrum0.copy()

@@ -99,7 +99,10 @@ def test_design_md_names():
     assert topics.ESTOP == "/estop"
     assert topics.SIM_FULCRUM == "/sim/fulcrum"
     assert topics.sim_abdominal_force(1) == "/sim/arm1/abdominal_force"
-    assert len(topics.TOPICS) == 6 + 2 * 13
+    assert topics.sim_applied_command(2) == "/sim/arm2/applied_command"
+    assert topics.SIM_FAULT_FULCRUM_OFFSET == "/sim/fault/fulcrum_offset"
+    assert topics.SIM_START == "/sim/start"
+    assert len(topics.TOPICS) == 8 + 2 * 14
 
 
 def test_arm_is_named_by_index_name_or_namespace():

@@ -101,6 +101,14 @@ CASES = {
     topics.sim_tip_force(ARM): (
         convert.vector_to_msg(-WRENCH[:3], WORLD, STAMP_NS), convert.vector_from_msg,
         (-WRENCH[:3], WORLD, STAMP_NS)),
+    topics.sim_applied_command(ARM): (
+        convert.joint_state_to_msg(frames.arm_joint_names(ARM), velocity=-Q[:6], stamp=STAMP_NS),
+        convert.joint_state_from_msg,
+        (frames.arm_joint_names(ARM), np.zeros(6), -Q[:6], np.zeros(6), STAMP_NS)),
+    topics.SIM_FAULT_FULCRUM_OFFSET: (
+        convert.point_to_msg([0.04, 0.0, -0.01], WORLD, STAMP_NS), convert.point_from_msg,
+        ([0.04, 0.0, -0.01], WORLD, STAMP_NS)),
+    topics.SIM_START: (convert.estop_to_msg(True), convert.estop_from_msg, True),
 }
 
 

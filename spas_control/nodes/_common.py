@@ -26,12 +26,13 @@ from rcl_interfaces.msg import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from spas_control.params import ConfigurationError
 from spas_msgs_py.enums import DiagnosticLevel
 
 EXIT_CONFIG = 2
 
 
-class ConfigError(ValueError):
+class ConfigError(ConfigurationError):
     """A parameter, config file or model file is unusable; the node must not start."""
 
 
@@ -161,7 +162,7 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
         executor = _executor(node.context)
         executor.add_node(node)
         spin(executor, node.context, stop)
-    except ConfigError as exc:
+    except ConfigurationError as exc:  # ConfigError, or a platform/model file's own error
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -32,6 +32,16 @@ Per sample t_k (docs/CONVENTIONS.md "The cycle protocol"):
 - any non-finite or malformed input of the sample (it cannot be converted), or an invalid
   law output (`valid` False), gives a zero command with the sample's stamp and a WARN on
   /diagnostics naming the input; joint velocity limits θ̇max are the URDF's (ArmModel.qdot_max).
+- protective stop: while `/estop` (latched, spas_control/nodes/safety_monitor.py) is true,
+  every sample is answered with an explicit zero command (kind `estop`) and the law is not
+  stepped (ΔP_F neither integrates nor is applied); the moment it latches, a zero command
+  stamped with the newest sample goes out at once (the arm stops within the cycle). It clears
+  when the monitor publishes false after a granted `/estop/reset`.
+- realtime, wall-clock watchdog: a steady-time timer every cycle sends an explicit zero when no
+  wrench has arrived for `stale_cycles` cycles of WALL time (a dead bridge or compensator, a
+  frozen /clock: simulated time and the /clock watchdog stop with them).
+- shutdown (SIGINT/SIGTERM, destroy): one last explicit zero command, stamped with the newest
+  sample, before the node goes (zero velocity is a command, never silence).
 - /diagnostics: one entry per arm, `armN/force_position_controller`, every
   `diagnostics_period_s` of simulated time and at the start and end of each burst of zero
   commands: e_p, e_ω, insertion error, ΔP_F, |F_lat|, fuzzy gain, velocity scale, counts.
@@ -45,9 +55,11 @@ under its own name (PARAMETER_SPEC: `K_J`, `force_feedback` = Table III's switch
 from __future__ import annotations
 
 import math
+import time
 from collections import OrderedDict
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from spas_control.force_position import (
@@ -149,7 +161,10 @@ class ForcePositionControllerNode(Node):
         self.estimates: OrderedDict[int, np.ndarray] = OrderedDict()  # stamp -> p̂_F (m)
         self.measurements: OrderedDict[int, np.ndarray] = OrderedDict()  # kalman off
         self.latest: dict = {}  # realtime: input -> (stamp, value)
-        self.counts = dict(cycles=0, zero=0, invalid=0, stale=0, limited=0)
+        self.counts = dict(cycles=0, zero=0, invalid=0, stale=0, limited=0, estop=0)
+        self.estop = False
+        self.newest_ns = 0  # newest sample stamp seen on any input
+        self.wrench_wall_s: float | None = None  # realtime: wall time of the newest wrench
         self.last_out = None
         self.burst_reason = ""
         self.next_diag_ns = 0
@@ -176,9 +191,13 @@ class ForcePositionControllerNode(Node):
             sub(topics.JOINT_STATE_TYPE, topics.FULCRUM_CASE, "case")
         if p["use_tissue_state"]:
             sub(topics.JOINT_STATE_TYPE, topics.TISSUE_STATE, "tissue")
+        self.create_subscription(message_class(topics.BOOL_TYPE), topics.ESTOP, self.on_estop,
+                                 qos.profile_for(topics.ROLE_LATCHED, self.mode))
         if self.mode == qos.REALTIME_MODE:
             self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK,
                                      self.on_clock, sensor)
+            self.create_timer(self.dt_s, self.wall_watchdog,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"arm {self.arm}, {self.mode}: fulcrum from "
             f"{'/fulcrum/estimate' if self.kalman else topics.fulcrum_measurement(self.arm)} "
@@ -217,6 +236,9 @@ class ForcePositionControllerNode(Node):
         stamp, value = self._read(name, msg)
         if stamp is None:
             return self.note_bad(name, "unreadable header stamp")
+        self.newest_ns = max(self.newest_ns, stamp)
+        if name == "wrench":
+            self.wrench_wall_s = time.monotonic()
         if not isinstance(value, _Invalid):
             if name == "reference":
                 _put(self.references, stamp, value, self.period_ns)
@@ -253,6 +275,26 @@ class ForcePositionControllerNode(Node):
         del self.samples[stamp]
         self.answer(stamp, slots)
 
+    def on_estop(self, msg) -> None:
+        active = convert.estop_from_msg(msg)
+        if active == self.estop:
+            return
+        self.estop = active
+        if active:
+            self.get_logger().error("protective stop: commanding zero until it is reset")
+            self.zero(self.newest_ns, "estop", "protective stop (/estop)", remember=False)
+        else:
+            self.get_logger().info("protective stop cleared: commanding again")
+
+    def wall_watchdog(self) -> None:
+        """Realtime: no wrench for `stale_cycles` cycles of wall time → explicit zero."""
+        if self.wrench_wall_s is None:
+            return
+        age_s = time.monotonic() - self.wrench_wall_s
+        if age_s > self.stale_ns / 1e9:
+            self.zero(self.newest_ns, "stale", f"no wrench for {1e3 * age_s:.0f} ms wall",
+                      remember=False)
+
     def on_clock(self, msg) -> None:
         """Realtime watchdog: no wrench for more than `stale_cycles` cycles → zero command,
         stamped with the clock (a later wrench of that stamp may still be answered)."""
@@ -281,6 +323,8 @@ class ForcePositionControllerNode(Node):
         self.answer(stamp, slots)
 
     def answer(self, stamp: int, slots: dict) -> None:
+        if self.estop:
+            return self.zero(stamp, "estop", "protective stop (/estop)")
         bad = next((v for v in slots.values() if isinstance(v, _Invalid)), None)
         if bad is not None:
             return self.zero(stamp, "invalid", f"{bad.name}: {bad.reason}")
@@ -349,6 +393,16 @@ class ForcePositionControllerNode(Node):
             self.get_logger().warning(f"zero command ({kind}): {reason} (the rest of this "
                                       "burst is counted, not logged)")
             self.report(stamp, DiagnosticLevel.WARN, f"zero command ({kind}): {reason}")
+
+    def destroy_node(self):
+        """One last explicit zero before the node goes (module docstring)."""
+        try:
+            self.send(self.newest_ns, np.zeros(len(self.joint_names)), remember=False)
+            self.report(self.newest_ns, DiagnosticLevel.WARN,
+                        "zero command (shutdown): the controller is stopping")
+        except Exception:  # noqa: BLE001 - the context may already be shut down
+            pass
+        return super().destroy_node()
 
     def note_bad(self, name: str, reason: str) -> None:
         self.counts["invalid"] += 1

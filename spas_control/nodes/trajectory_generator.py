@@ -36,7 +36,10 @@ Goals:
   point's z axis, a shaft direction more than `max_cone_angle_rad` from the port axis (world −z)
   at any point or anywhere along the path, an insertion outside [insertion_min_m,
   insertion_max_m], and a point that cannot be reached in its time within the limits
-  (trajectory.py raises), a goal before any joint state.
+  (trajectory.py raises), a goal before any joint state, a goal while `/estop` is true.
+- Protective stop (`/estop` true, spas_control/nodes/safety_monitor.py): the goal in progress is
+  aborted and the reference held where it was at that sample; after the stop clears, the arm
+  holds there until a new goal comes.
 
 Velocity feed-forward: the contract has no standard stamped type for the reference twist beside
 `trajectory/reference`, so none is published; the controller differentiates consecutive
@@ -160,6 +163,11 @@ class ReferenceSchedule:
                                  f"{t:.3f} s, beyond max_cone_angle_rad = {self.max_cone_rad:g}")
         return traj
 
+    def abort(self, t_ns: int) -> None:
+        """Drop every goal and hold the reference of stamp t_ns (protective stop)."""
+        self.hold = self.sample(t_ns)
+        self.segments = []
+
     def accept(self, traj: FulcrumTrajectory, start_ns: int) -> None:
         self.segments.append((int(start_ns), traj))
 
@@ -201,6 +209,7 @@ class TrajectoryGenerator(Node):
         self.now_ns = -1  # latest joint_states stamp
         self.accepted = 0
         self.refused = 0
+        self.estop = False
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -212,6 +221,21 @@ class TrajectoryGenerator(Node):
                                  self.on_joint_state, sensor)
         self.create_subscription(message_class(topics.TRAJECTORY_TYPE), topics.TRAJECTORY_GOAL,
                                  self.on_goal, command)
+        self.create_subscription(message_class(topics.BOOL_TYPE), topics.ESTOP, self.on_estop,
+                                 qos.profile_for(topics.ROLE_LATCHED, p["mode"]))
+
+    def on_estop(self, msg) -> None:
+        """Protective stop: abort the goal, hold the reference where it is; goals are refused
+        until it clears (after a reset the arm resumes from the held reference, not from where
+        the aborted motion would be by then)."""
+        active = convert.estop_from_msg(msg)
+        if active == self.estop:
+            return
+        self.estop = active
+        if active and self.schedule is not None:
+            self.schedule.abort(max(self.now_ns, 0))
+            self.report(DiagnosticLevel.WARN, "protective stop: goal aborted, holding at "
+                                              f"{max(self.now_ns, 0) / 1e9:.3f} s")
 
     def on_joint_state(self, msg) -> None:
         try:
@@ -243,6 +267,8 @@ class TrajectoryGenerator(Node):
     def on_goal(self, msg) -> None:
         if self.schedule is None:
             return self.refuse("no joint state received yet (no start pose)")
+        if self.estop:
+            return self.refuse("protective stop active (/estop); call /estop/reset first")
         try:
             goal = convert.trajectory_from_msg(msg)
         except ValueError as exc:

@@ -7,7 +7,9 @@ sample's stamp and frame. The sensor orientation comes from FK of the joint stat
 stamp (the bridge publishes joint_states before wrench_raw for each sample; the last
 `joint_state_buffer` joint states are kept by stamp, and a wrench that overtakes its joint state
 waits for it in a buffer of the same size). A wrench whose joint state is missing,
-non-finite input, a wrong frame and a non-finite result are rejected and counted, never
+non-finite input, a reading beyond the sensor's rated range (`rated_force_n`, `rated_torque_nm`:
+a saturated or broken sensor, spas_control.safety.wrench_fault), a wrong frame and a non-finite
+result are rejected and counted, never
 published; each burst of rejects is logged once and reported on `/diagnostics` when it starts
 and when it ends.
 
@@ -18,6 +20,8 @@ Parameters (validated before the first sample; a bad value exits with code 2):
   Empty: zero bias and the nominal instrument mass/COM of config/platform.yaml.
 - `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
 - `joint_state_buffer` (int): joint states kept for stamp matching.
+- `rated_force_n`, `rated_torque_nm` (float): the sensor's rated range per axis (ATI Gamma
+  SI-65-5: 65 N, 5 N*m).
 - `use_sim_time` (bool): declared by rclpy itself; outputs carry the input stamp either way.
 """
 
@@ -36,6 +40,7 @@ from spas_control.nodes._common import (
     declare_all,
     run_node,
 )
+from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
@@ -51,6 +56,10 @@ PARAMS = (
               "(best effort)", choices=qos.MODES),
     ParamSpec("joint_state_buffer", 32, "joint states kept to match a wrench's stamp",
               min=1, max=10000),
+    ParamSpec("rated_force_n", RATED_FORCE_N, "sensor rated force per axis; a raw reading "
+              "beyond it is rejected, N", min=1.0, max=10000.0),
+    ParamSpec("rated_torque_nm", RATED_TORQUE_NM, "sensor rated torque per axis; a raw reading "
+              "beyond it is rejected, N*m", min=0.1, max=1000.0),
 )
 
 
@@ -93,6 +102,7 @@ class WrenchCompensator(BurstRejects, Node):
         self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
         self.waiting: OrderedDict[int, object] = OrderedDict()  # stamp ns -> raw wrench msg
         self.buffer = p["joint_state_buffer"]
+        self.rated = (p["rated_force_n"], p["rated_torque_nm"])
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -126,6 +136,9 @@ class WrenchCompensator(BurstRejects, Node):
             raw = convert.wrench_from_msg(msg)
         except ValueError as exc:
             return self.reject("wrench_raw", exc)
+        out_of_range = wrench_fault(raw.wrench, *self.rated)
+        if out_of_range is not None:
+            return self.reject("out_of_range", out_of_range)
         if raw.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {raw.frame_id!r}, expected {self.frame_id!r}")
         q = self.q_by_stamp.get(raw.stamp_ns)
