@@ -29,6 +29,7 @@ TOOLS = {
     "spas-train-hmm": "spas_control.tools.train_hmm:main",
     "spas-replay": "spas_control.tools.replay:main",
     "spas-fault-matrix": "spas_control.tools.fault_matrix:main",
+    "spas-estop": "spas_control.tools.estop:main",
     "spas-tissue-dataset": "spas_control.tools.tissue_dataset:main",
 }
 

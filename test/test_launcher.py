@@ -108,7 +108,7 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
     print(f"exit {code} after {wall:.1f} s wall")
     assert code == 0, run.text
     labels = set(run.pids())
-    assert labels == {"sim_bridge", "fulcrum_estimator", "experiment"} | {
+    assert labels == {"sim_bridge", "fulcrum_estimator", "experiment", "safety_monitor"} | {
         f"arm{a}/{k}" for a in (1, 2) for k in ("wrench_compensator", "trajectory_generator",
                                                 "force_position_controller")}
     assert "[launch] scenario complete: experiment exited 0 at the end of the scenario" in run.text

@@ -43,7 +43,8 @@ def test_every_shipped_scenario_validates_and_gives_each_node_its_parameters(nam
     print(f"{name}: {len(nodes)} nodes, {scenario.duration_s} s, {scenario.mode}, "
           f"installed kinds {INSTALLED}")
     assert scenario.name == name and scenario.warnings == []
-    expected = {"/sim_bridge", "/fulcrum_estimator", "/experiment", "/recorder"} | {
+    expected = {"/sim_bridge", "/fulcrum_estimator", "/experiment", "/recorder",
+                "/safety_monitor"} | {
         f"/arm{a}/{k}" for a in (1, 2) for k in ("wrench_compensator", "trajectory_generator",
                                                  "force_position_controller")}
     if scenario.detector_enabled:

@@ -84,13 +84,19 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
-    from spas_control.nodes._common import ConfigError
+    from spas_control.params import ConfigurationError as ConfigError
 
     if executor not in EXECUTORS:
         raise ValueError(f"executor: one of {', '.join(EXECUTORS)}, got {executor!r}")
     printer = printer or Printer()
     say = printer.launch
     scn = plan.scenario
+    from spas_control.faults import PROCESS_KINDS
+
+    needs_processes = [f.describe() for f in scn.faults if f.kind in PROCESS_KINDS]
+    if needs_processes:
+        raise ScenarioError(f"{'; '.join(needs_processes)}: kill and signal faults need separate "
+                            "processes (run without --composed)", "faults", scn.source)
     timeout_s = timeout_s if timeout_s is not None else 60.0 + 30.0 * scn.duration_s
     t0 = time.monotonic()
     nodes: dict[str, Any] = {}
@@ -112,8 +118,10 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             try:
                 for inst in plan.nodes:
                     cls = node_class(inst.module)
+                    remaps = [a for src, dst in inst.remaps for a in ("-r", f"{src}:={dst}")]
                     node = cls(context=context, namespace=inst.namespace or None,
-                               parameter_overrides=parameter_overrides(inst.parameters))
+                               parameter_overrides=parameter_overrides(inst.parameters),
+                               cli_args=["--ros-args", *remaps] if remaps else None)
                     nodes[inst.label] = node
                     executor.add_node(node)
             except ConfigError as exc:
@@ -219,7 +227,8 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
         scn = scenario
     else:
         scn = load_scenario(scenario, extra, nodes=node_list)
-    plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list)
+    plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list,
+                       composed=composed)
     stream = open(os.devnull, "w") if quiet else (out or sys.stdout)  # noqa: SIM115
     try:
         printer = Printer(stream)

@@ -70,7 +70,7 @@ EXIT_CONFIG = 2
 """Exit code of `spas-launch` for a scenario that does not validate (as `_common.EXIT_CONFIG`)."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
-            "trajectory", "actions")
+            "trajectory", "safety", "actions", "faults")
 MODES = ("lockstep", "realtime")
 
 
@@ -98,7 +98,7 @@ class NodeKind:
     inputs(arm, arm_count): (topic,
     producer kind) of what it may subscribe (readiness: each one it does subscribe is matched
     to a publisher when the producer is part of the run); when: "always", "detector"
-    (detector.enabled), "bag" (--bag).
+    (detector.enabled), "bag" (--bag), "faults" (the scenario has a `faults:` list).
     """
 
     name: str
@@ -148,6 +148,16 @@ NODE_KINDS: tuple[NodeKind, ...] = (
                            (_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),
                            (_t().fulcrum_measurement(a), "fulcrum_estimator"),
                            (_t().tissue_state(a), "tissue_detector"))),
+    NodeKind("safety_monitor", "spas_control.nodes.safety_monitor", ("PARAMS",), False,
+             "safety", (1, 0),
+             lambda a, n: ((_t().CLOCK, "sim_bridge"),)
+             + _per_arm(n, (_t().wrench_raw, "sim_bridge"), (_t().joint_states, "sim_bridge"),
+                        (_t().wrench, "wrench_compensator"),
+                        (_t().joint_command, "force_position_controller"),
+                        (_t().tissue_state, "tissue_detector"))
+             + ((_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),)),
+    NodeKind("fault_injector", "spas_control.nodes.fault_injector", ("PARAMS",), False, None,
+             (0, 0), lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="faults"),
     NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, (1, 0),
              lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"))),
     NodeKind("sim_bridge", "spas_sim.bridge_node", ("BRIDGE_PARAMETERS", "_scene_specs"), False,
@@ -212,10 +222,13 @@ ROUTES: tuple[Route, ...] = (
     # tissue detector in the graph or not
     Route("detector.enabled", "fulcrum_estimator", "use_tissue_state"),
     Route("detector.enabled", "force_position_controller", "use_tissue_state"),
+    Route("detector.enabled", "safety_monitor", "watch_tissue_state"),
+    Route("@plan_file", "fault_injector", "plan_file"),
     # the run
     Route("@plan_file", "experiment", "plan_file"),
     Route("@stop_after_s", "sim_bridge", "stop_after_s"),
     Route("@gui", "sim_bridge", "gui"),
+    Route("@wait_for_start", "sim_bridge", "wait_for_start"),
     Route("@bag_dir", "recorder", "output_dir"),
     Route("@plan_file", "recorder", "scenario_file"),
 )
@@ -354,8 +367,8 @@ def _flatten(data: dict, source_of: Callable[[str], str]) -> dict[str, Any]:
             flat[prefix] = value
 
     for section, body in data.items():
-        if section == "actions":
-            flat["actions"] = body
+        if section in ("actions", "faults"):
+            flat[section] = body
         elif isinstance(body, dict):
             walk(section, body)
         elif body is None:
@@ -558,6 +571,13 @@ class Scenario:
     def control_period_s(self) -> float:
         return float(self.owner_value("sim.control_period_s"))
 
+    @property
+    def faults(self) -> list:
+        """The validated fault plan (spas_control.faults.Fault), [] when none."""
+        from spas_control.faults import parse_faults
+
+        return parse_faults(self.data.get("faults"), arm_count=self.arm_count)
+
     def source_of(self, key: str) -> str:
         """Where a key's value came from: "--set" or the file."""
         return "--set" if any(k == key or key.startswith(k + ".")
@@ -679,7 +699,7 @@ def _validate(data: dict, flat: dict, source: str, source_of, stem: str,
     for key, value in flat.items():
         where = source_of(key)
         section = key.split(".", 1)[0]
-        if key == "actions" or key == "scenario.motion":
+        if key in ("actions", "faults") or key == "scenario.motion":
             continue
         if key in LAUNCHER_KEYS:
             _check_launcher_key(key, value, where)
@@ -742,10 +762,55 @@ def _validate(data: dict, flat: dict, source: str, source_of, stem: str,
     _check_motion_end(sc.get("motion"), duration, source_of("scenario.motion"),
                       source_of("scenario.duration").startswith("--set"), warnings)
     _check_cycle(node_values["sim_bridge"], scene, source_of)
+    _check_faults(data.get("faults"), scene.arm_count, duration, running, source_of)
     result = Scenario(data=data, values=flat, source=source, overrides=pairs, scene=scene,
                       node_values=node_values, warnings=warnings)
     start_configuration(result)  # the start poses, moved with scenario.fulcrum, reachable
     return result
+
+
+def _check_faults(items, arm_count: int, duration: float, running, source_of) -> None:
+    """The `faults:` list (spas_control.faults): kinds, fields, times before the end, topics of
+    the contract, nodes of the run."""
+    if items is None:
+        return
+    from spas_control.faults import parse_faults
+    from spas_msgs_py import topics
+
+    names = {t.name for t in topics.topic_table(arm_count)}
+    nodes = {k.name if not k.per_arm else f"arm{a}/{k.name}" for k in NODE_KINDS
+             if k.name in running and k.name not in ("recorder", "fault_injector")
+             for a in (range(1, arm_count + 1) if k.per_arm else [0])}
+    try:
+        parse_faults(items, arm_count=arm_count, duration_s=duration, topics=names, nodes=nodes)
+    except ValueError as exc:
+        key, _, text = str(exc).partition(": ")
+        raise ScenarioError(text, key, source_of("faults")) from None
+
+
+def relay_remaps(scenario: Scenario, node: NodeInstance) -> list[tuple[str, str]]:
+    """Remap rules (from, to) for a node whose output the fault_injector relays: the producer
+    of each relayed topic publishes it under spas_control.faults.relay_input(topic)."""
+    from spas_control.faults import relay_input, relayed_topics
+
+    out = []
+    for topic in relayed_topics(scenario.faults):
+        if _producer(topic, scenario.arm_count) == (node.kind, node.arm):
+            out.append((topic, relay_input(topic)))
+    return out
+
+
+def _producer(topic: str, arm_count: int) -> tuple[str, int | None] | None:
+    """(node kind, arm) that publishes a topic, from the node table's inputs."""
+    for k in NODE_KINDS:
+        for a in (range(1, arm_count + 1) if k.per_arm else [None]):
+            for t, producer in k.inputs(a, arm_count):
+                if t == topic:
+                    arm = None
+                    if KIND[producer].per_arm:
+                        arm = int(topic.split("/")[1][3:])
+                    return producer, arm
+    return None
 
 
 def _routed(kind: str, parameter: str) -> bool:
@@ -899,6 +964,7 @@ class NodeInstance:
     namespace: str
     arm: int | None
     parameters: dict[str, Any]
+    remaps: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def fqn(self) -> str:
@@ -932,6 +998,8 @@ def selected_kinds(scenario: Scenario, *, bag: bool, nodes: Sequence[str] | None
             continue
         if k.when == "bag" and not bag:
             continue
+        if k.when == "faults" and not scenario.data.get("faults"):
+            continue
         kinds.append(k.name)
     return kinds
 
@@ -964,9 +1032,11 @@ def start_pivots(scenario: Scenario):
 
 
 def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None = None,
-                    gui: bool = False, nodes: Sequence[str] | None = None
-                    ) -> list[NodeInstance]:
-    """Every node of the run with its typed parameters (module docstring), in start-up order."""
+                    gui: bool = False, nodes: Sequence[str] | None = None,
+                    composed: bool = False) -> list[NodeInstance]:
+    """Every node of the run with its typed parameters (module docstring), in start-up order.
+    composed: all nodes in one process (the realtime bridge then starts its clock at once;
+    as separate processes it waits for the launcher's /sim/start)."""
     kinds = selected_kinds(scenario, bag=bag_dir is not None, nodes=nodes)
     unavailable = [k for k in kinds if node_specs(k) is None]
     if unavailable:
@@ -987,6 +1057,8 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
             return 0.0 if "experiment" in kinds else scenario.duration_s
         if name == "@gui":
             return bool(gui)
+        if name == "@wait_for_start":
+            return scenario.mode == "realtime" and not composed
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
         if name == "@fulcrum_prior_m":
@@ -1023,7 +1095,9 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
             params.update(scenario.node_values.get(kind, {}))
             if kind != "sim_bridge":
                 params["use_sim_time"] = True
-            out.append(NodeInstance(kind, f"/arm{arm}" if arm else "", arm, params))
+            inst = NodeInstance(kind, f"/arm{arm}" if arm else "", arm, params)
+            inst.remaps = relay_remaps(scenario, inst)
+            out.append(inst)
     return out
 
 

@@ -22,9 +22,12 @@ get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
 of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
 its `stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive
-after 5 s, SIGKILL after 5 more. The same happens on Ctrl-C / SIGTERM of the launcher (a second
+after 5 s, SIGKILL after 5 more: first the stack (controllers send a last zero command), then
+the bridge, then the recorder. The same happens on Ctrl-C / SIGTERM of the launcher (a second
 Ctrl-C skips to the next step), when a required node dies (every node of the run is required;
-the launcher names it and its exit code) and on the wall-clock timeout.
+the launcher names it and its exit code; it first gives the stack `DEATH_GRACE_S` to react —
+the safety monitor's protective stop, the bridge's watchdog — so the bag records the reaction)
+and on the wall-clock timeout.
 
 Exit codes: 0 the scenario completed; 1 a node died or the run timed out; 2 a node refused its
 configuration during start-up (its exit code 2); 130 interrupted.
@@ -62,6 +65,8 @@ SIGINT_GRACE_S = 5.0
 RECORDER_DRAIN_S = 0.2  # after the graph stopped, before the recorder is told to
 SIGTERM_GRACE_S = 5.0
 SETTLE_S = 1.0
+START_SETTLE_S = 0.5  # realtime: after the bridge matched, before /sim/start
+DEATH_GRACE_S = 1.0  # a node died mid-run: wall time the stack gets to react before the stop
 """Wall time between the graph showing everything matched and the stage that starts the loop."""
 LAUNCHER_NODE = "_spas_launch"
 _COLOURS = ("36", "33", "32", "35", "34", "31", "96", "93", "92", "95", "94", "91")
@@ -149,14 +154,15 @@ def resolve_bag_dir(bag: str | Path | None, run_dir: Path) -> Path | None:
 
 def prepare_run(scenario: Scenario, *, run_dir: Path | str | None = None,
                 bag: str | Path | None = None, gui: bool = False,
-                nodes: Sequence[str] | None = None) -> RunPlan:
+                nodes: Sequence[str] | None = None, composed: bool = False) -> RunPlan:
     """Per-node parameters and the run directory: `scenario.yaml` (the effective scenario, the
     experiment node's plan file) and `params/<fqn>.yaml`. Raises ScenarioError before anything
     is started."""
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(scenario)
     run_dir = run_dir.expanduser().resolve()
     bag_dir = resolve_bag_dir(bag, run_dir)
-    instances = node_parameters(scenario, run_dir=run_dir, bag_dir=bag_dir, gui=gui, nodes=nodes)
+    instances = node_parameters(scenario, run_dir=run_dir, bag_dir=bag_dir, gui=gui, nodes=nodes,
+                                composed=composed)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "scenario.yaml").write_text(scenario.to_yaml())
     files = write_params_files(instances, run_dir)
@@ -201,8 +207,9 @@ def command_for(node: NodeInstance, params_file: Path) -> list[str]:
     bindir = str(Path(sys.executable).parent)
     exe = shutil.which(node.kind, path=os.pathsep.join([bindir, os.environ.get("PATH", "")]))
     head = [exe] if exe else [sys.executable, "-m", node.module]
+    remaps = [arg for src, dst in node.remaps for arg in ("-r", f"{src}:={dst}")]
     return head + ["--ros-args", "-r", f"__node:={node.kind}", "-r",
-                   f"__ns:={node.namespace or '/'}", "--params-file", str(params_file)]
+                   f"__ns:={node.namespace or '/'}", *remaps, "--params-file", str(params_file)]
 
 
 def _signal_name(code: int) -> str:
@@ -299,6 +306,7 @@ class GraphProbe:
                                       start_parameter_services=False)
         self.sim_time_s: float | None = None
         self.node.create_subscription(Clock, "/clock", self._on_clock, qos_profile_sensor_data)
+        self._start_pub = None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -307,6 +315,17 @@ class GraphProbe:
 
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
+
+    def start(self) -> None:
+        """Publish /sim/start = true (latched): a realtime bridge waiting for it starts time."""
+        from std_msgs.msg import Bool
+
+        from spas_msgs_py import qos, topics
+
+        if self._start_pub is None:
+            self._start_pub = self.node.create_publisher(
+                Bool, topics.SIM_START, qos.profile_for(topics.ROLE_LATCHED, "realtime"))
+        self._start_pub.publish(Bool(data=True))
 
     def names(self) -> set[str]:
         return {(ns.rstrip("/") + "/" + name) for name, ns in
@@ -440,6 +459,11 @@ class Supervisor:
                 return failed
             self.printer.launch(f"up and matched at {time.monotonic() - t0:.2f} s: "
                                 f"{', '.join(n.label for n in batch)}")
+        if mode == "realtime" and any(n.kind == "sim_bridge" for n in plan.nodes):
+            failed = self._settle(START_SETTLE_S, t0)
+            if failed is not None:
+                return failed
+            self.probe.start()  # /sim/start: the bridge's clock runs from here
         startup = time.monotonic() - t0
         self.sim_start_s = self.probe.sim_time_s or 0.0
         self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
@@ -452,6 +476,8 @@ class Supervisor:
                                     run_s=time.monotonic() - t_run)
             ended = self._ended(startup, time.monotonic() - t_run)
             if ended is not None:
+                if not ended.completed:
+                    self._grace(DEATH_GRACE_S)
                 return ended
             if time.monotonic() > deadline:
                 return self._result(EXIT_FAILED, False, f"timeout: not complete after "
@@ -500,6 +526,13 @@ class Supervisor:
                                 f"code {_signal_name(code)}{during}", **times)
         return None
 
+    def _grace(self, seconds: float) -> None:
+        """A node died mid-run: let the rest react for `seconds` (a signal cuts it short)."""
+        end = time.monotonic() + seconds
+        seen = self.interrupts
+        while time.monotonic() < end and self.interrupts == seen:
+            self.probe.spin(0.05)
+
     def _up(self, node: NodeInstance) -> bool:
         if node.fqn not in self.probe.names():
             return False
@@ -525,12 +558,15 @@ class Supervisor:
 
     # -- shutdown ----------------------------------------------------------------------------
     def _stop_all(self) -> None:
-        """Stop the graph, then the recorder: so the bag holds everything the graph published
+        """Stop the stack, then the bridge (which applies the controllers' last zero commands),
+        then the recorder: so the bag holds everything the graph published
         (stopped together, the recorder could quit between a sample's /clock and its joint
         states). Each group: SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C
         skips ahead)."""
         recorders = [c for c in self.children if c.node.kind == "recorder"]
-        self._stop([c for c in self.children if c not in recorders])
+        bridges = [c for c in self.children if c.node.kind == "sim_bridge"]
+        self._stop([c for c in self.children if c not in recorders and c not in bridges])
+        self._stop(bridges)
         if recorders and any(c.poll() is None for c in recorders):
             time.sleep(RECORDER_DRAIN_S)  # messages already sent reach the recorder
         self._stop(recorders)

@@ -29,6 +29,10 @@ down, `destroy_node()` (the composed launcher), and SIGINT / SIGTERM, whose hand
 installs: they only set a flag, the spin loop sees it within 0.1 s and the writer is closed
 outside any callback, so a signal can never cut a record in half. SIGKILL loses the bag.
 
+At close the bag metadata's custom_data gets `spas.received`: a JSON object {topic: messages this
+recorder received}, so a reader can check that every message that reached the recorder is in the
+bag (the fault matrix does, after SIGINT, SIGTERM and killed nodes).
+
 Cost: the callback is one dict lookup, one `struct.unpack_from` and rosbags' `Writer.write`
 (records go to an in-memory chunk, flushed to disk every 1 MiB), with no deserialization.
 
@@ -50,6 +54,7 @@ Parameters (validated before the first message; a bad value exits with code 2):
 
 from __future__ import annotations
 
+import json
 import struct
 import time
 from datetime import datetime
@@ -185,6 +190,7 @@ class Recorder(Node):
         self.clock_wall_ns: dict[int, int] = {}  # stamp -> wall ns of its first /clock
         self.answered: set[tuple[int, int]] = set()  # (arm, stamp) with a latency written
         self.latency_conns: dict[int, object] = {}  # arm -> its latency channel
+        self.received: dict[str, int] = {}  # topic -> messages received (custom_data)
         try:
             self._subscribe(specs, store, p["queue_depth"])
         except Exception:
@@ -206,7 +212,9 @@ class Recorder(Node):
                 callback = self._stamped_callback(conn)
             else:
                 callback = self._unstamped_callback(conn)
-            self.create_subscription(message_class(spec.type), spec.name, callback,
+            self.received[spec.name] = 0
+            self.create_subscription(message_class(spec.type), spec.name,
+                                     self._counted(spec.name, callback),
                                      subscription_qos(spec.role, self.mode, depth), raw=True)
         recorded = {spec.name for spec in specs}
         if topics.CLOCK in recorded:
@@ -216,6 +224,15 @@ class Recorder(Node):
                     typestore=store)
 
     # -- callbacks: one closure per topic, so the hot path looks nothing up ----------------
+    def _counted(self, topic: str, callback):
+        received = self.received
+
+        def on_message(data: bytes) -> None:
+            received[topic] += 1
+            callback(data)
+
+        return on_message
+
     def _clock_callback(self, conn):
         write = self.writer.write
 
@@ -281,6 +298,7 @@ class Recorder(Node):
         if self.closed:
             return
         self.closed = True
+        self.writer.set_custom_data("spas.received", json.dumps(self.received, sort_keys=True))
         self.writer.close()
         total = sum(self.writer.counts.values())
         self.get_logger().info(f"bag closed: {total} messages in {self.path}")

@@ -1,0 +1,193 @@
+"""One row of the fault matrix (issue 8) from the bag of a run with an injected fault.
+
+Everything is measured from what the graph published, as recorded:
+- the fault: the fault_injector's `/diagnostics` entry "injected ..." (its `start_ns` is the first
+  sample the fault touched; for kill/signal/fulcrum_shift the simulated time it acted);
+- the reaction: the safety_monitor's "protective stop: ..." entry (cause kind and where, the
+  stamp of the sample that tripped it, `since_ns`), and the controllers' "zero command (...)"
+  entries after the fault;
+- per arm, safe: the first sample from which `/sim/armN/applied_command` (what the physics
+  applies) is exactly zero to the end of the bag (a bag whose bridge was killed: its last
+  sample, no physics runs any more); detection: the earliest of the stop's stamp, that arm's
+  controller's "zero command" entries after the fault, the latest at or before safe (else safe
+  itself: the bridge's watchdog decides and acts in the same cycle); the row's safe state is the
+  latest arm's; "stopped before the fault" compares the entries' wall times (`wall_time`);
+- non-finite commands: every `/armN/joint_command` message in the bag with a NaN/Inf velocity;
+- bag readable and complete: `read_bag` reads it, and for every topic the bag holds as many
+  messages as the recorder says it received (`spas.received` in the metadata), i.e. no message
+  that reached the recorder was lost, whatever stopped the run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from spas_msgs_py import topics
+
+
+@dataclass
+class FaultRow:
+    fault: str = ""
+    kind: str = ""
+    fault_ns: int | None = None
+    reaction: str = ""
+    cause_kind: str = ""
+    cause_where: str = ""
+    stop_ns: int | None = None  # the protective stop's tripping sample
+    detect_ns: int | None = None
+    safe_ns: int | None = None
+    period_ns: int = 15_000_000
+    nonfinite_commands: int = 0
+    commands: int = 0
+    bag_readable: bool = False
+    bag_complete: bool = False
+    bag_detail: str = ""
+    stop_before_fault: bool = False
+    notes: list[str] = field(default_factory=list)
+    arm_lag_ns: dict[int, int] = field(default_factory=dict)  # arm -> safe − its detection
+
+    @property
+    def cycles_to_safe(self) -> float | None:
+        if self.safe_ns is None or self.fault_ns is None:
+            return None
+        return max(0.0, (self.safe_ns - self.fault_ns) / self.period_ns)
+
+    @property
+    def stopped_within_one_cycle(self) -> bool:
+        """Every arm applies zero within one cycle of its detection."""
+        return (self.safe_ns is not None and bool(self.arm_lag_ns)
+                and max(self.arm_lag_ns.values()) <= self.period_ns)
+
+
+def _status(msg):
+    for st in msg.status:
+        yield st.name, st.message, {kv.key: kv.value for kv in st.values}
+
+
+def analyse_fault_bag(path: str | Path) -> FaultRow:
+    """The fault matrix row of one bag (module docstring)."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    from spas_control.analysis.bag import _custom_data, read_bag
+
+    path = Path(path)
+    row = FaultRow()
+    try:
+        bag = read_bag(path)
+        row.bag_readable = True
+    except Exception as exc:  # noqa: BLE001 - the row says what went wrong
+        row.bag_detail = f"unreadable: {exc}"
+        return row
+    scenario = bag.scenario or {}
+    period = (scenario.get("sim") or {}).get("control_period_s", 0.015)
+    row.period_ns = int(round(float(period) * 1e9))
+    arms = bag.arms or [1, 2]
+
+    custom = _custom_data(path)
+    received = json.loads(custom.get("spas.received", "{}"))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    diag: list[tuple[int, str, str, dict]] = []
+    in_bag: dict[str, int] = {}
+    commands = {topics.joint_command(a) for a in arms}
+    with Reader(path) as reader:
+        for c in reader.connections:
+            in_bag[c.topic] = in_bag.get(c.topic, 0) + c.msgcount
+        wanted = [c for c in reader.connections if c.topic in commands
+                  or c.topic == topics.DIAGNOSTICS]
+        for conn, t, raw in reader.messages(connections=wanted):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == topics.DIAGNOSTICS:
+                stamp = int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+                diag.extend((stamp or t, *s) for s in _status(msg))
+            else:
+                row.commands += 1
+                row.nonfinite_commands += int(not all(math.isfinite(v) for v in msg.velocity))
+    if not received:
+        row.bag_detail = "no spas.received in the metadata (recorder did not close the bag)"
+    else:
+        lost = {k: (v, in_bag.get(k, 0)) for k, v in received.items() if in_bag.get(k, 0) != v}
+        row.bag_complete = not lost
+        row.bag_detail = ("every received message is in the bag "
+                          f"({sum(received.values())})" if not lost else
+                          "lost: " + ", ".join(f"{k} {r} received, {b} in bag"
+                                               for k, (r, b) in sorted(lost.items())))
+
+    injected = [(s, v) for s, name, m, v in diag if name == "fault_injector"
+                and m.startswith("injected")]
+    if injected:
+        stamp, values = injected[0]
+        row.kind = values.get("kind", "")
+        row.fault_ns = int(values.get("start_ns", stamp))
+        row.fault = next(m for s, name, m, v in diag if name == "fault_injector"
+                         and m.startswith("injected"))[len("injected "):]
+    stops = [(int(v.get("since_ns") or s), m, v) for s, name, m, v in diag
+             if name == "safety_monitor" and m.startswith("protective stop")]
+    if stops:
+        row.stop_ns, message, values = stops[0]
+        row.cause_kind, row.cause_where = values.get("cause_kind", ""), values.get("cause_where",
+                                                                                    "")
+        row.reaction = message
+        if injected and "wall_time" in values and "wall_time" in injected[0][1]:
+            # by wall time: a stop stamped with the last sample a dead bridge sent is not early
+            row.stop_before_fault = float(values["wall_time"]) < float(
+                injected[0][1]["wall_time"])
+        else:
+            row.stop_before_fault = row.fault_ns is not None and row.stop_ns < row.fault_ns
+    zeros = sorted((s, name, m) for s, name, m, v in diag if "zero command" in m
+                   and (row.fault_ns is None or s >= row.fault_ns))
+    if zeros:
+        row.notes.append(f"first zero command: {zeros[0][1]} '{zeros[0][2]}' at "
+                         f"{zeros[0][0] / 1e9:.3f} s")
+    if not row.reaction and zeros:
+        row.reaction = f"{zeros[0][1]}: {zeros[0][2]}"
+    bridge_killed = row.kind == "kill" and "sim_bridge" in row.fault
+    stop = row.stop_ns if row.stop_ns is not None and (
+        row.fault_ns is None or row.stop_ns >= row.fault_ns) else None
+    safe, detect = [], []
+    for a in arms:
+        s_arm = _safe_from(bag, a, row.fault_ns, bridge_killed)
+        if s_arm is None:
+            row.safe_ns = row.detect_ns = None
+            return row
+        mine = [z for z, name, _ in zeros if name.startswith(f"{topics.arm_name(a)}/")]
+        # the decision that made the arm safe: the latest of the stop and this arm's
+        # controller's zero-command bursts at or before the safe sample (an earlier one-off
+        # zero that the arm moved on from is not it); none: the bridge's watchdog, which
+        # decides and acts in the same cycle (detection = safe)
+        decided = [t for t in [stop, *mine] if t is not None and t <= s_arm]
+        d_arm = max(decided) if decided else s_arm
+        safe.append(s_arm)
+        detect.append(d_arm)
+        row.arm_lag_ns[a] = s_arm - d_arm
+    row.safe_ns, row.detect_ns = max(safe), min(detect)
+    if bridge_killed:
+        row.notes.append("physics stopped with the bridge: safe at its last sample")
+    return row
+
+
+def _safe_from(bag, arm: int, fault_ns, physics_ended: bool = False) -> int | None:
+    """First stamp >= fault_ns from which the arm's applied command is zero to the end of the
+    bag (None: still moving at the end); physics_ended (the bridge died): its last sample."""
+    if fault_ns is None:
+        return None
+    data = bag.get(topics.sim_applied_command(arm))
+    if data is None:
+        return None
+    stamps, v = data.stamp_ns, data.values["velocity"]
+    if physics_ended:
+        return max(int(stamps[-1]), int(fault_ns))
+    moving = np.flatnonzero(np.any(v != 0.0, axis=1) & (stamps >= fault_ns))
+    if moving.size == 0:
+        after = stamps[stamps >= fault_ns]
+        return int(after[0]) if after.size else None
+    last = moving[-1]
+    return None if last + 1 >= len(stamps) else int(stamps[last + 1])
+
+
+__all__ = ["FaultRow", "analyse_fault_bag"]

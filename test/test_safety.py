@@ -1,0 +1,132 @@
+"""The protective stop's rules (spas_control.safety) and the fault plans (spas_control.faults),
+with numbers a reader can check: the ATI Gamma SI-65-5's 65 N / 5 N*m rating, a 3-sample burst,
+a 150 ms stream timeout."""
+
+import math
+
+import numpy as np
+import pytest
+
+from spas_control import faults as fl
+from spas_control.safety import (
+    BurstCounter,
+    Cause,
+    ProtectiveStop,
+    StreamWatch,
+    joint_fault,
+    wrench_fault,
+)
+
+
+def test_a_wrench_within_the_rating_is_usable_and_beyond_it_is_not():
+    assert wrench_fault([64.9, -64.9, 0.0, 4.99, -4.99, 0.0]) is None
+    assert "65.1 N beyond the rated 65 N" in wrench_fault([0.0, 65.1, 0.0, 0.0, 0.0, 0.0])
+    assert "5.01 N*m beyond the rated 5 N*m" in wrench_fault([0.0, 0.0, 0.0, 0.0, 0.0, -5.01])
+    assert wrench_fault([math.nan, 0, 0, 0, 0, 0]) == "non-finite force.x"
+    assert wrench_fault([0, 0, 0, 0, math.inf, -math.inf]) == "non-finite torque.y, torque.z"
+    assert "shape" in wrench_fault([0.0] * 5)
+
+
+def test_joint_limits_with_a_margin():
+    lo, hi = np.full(6, -1.0), np.full(6, 1.0)
+    assert joint_fault(np.zeros(6), lo, hi) is None
+    assert joint_fault(np.full(6, 0.95), lo, hi, margin_rad=0.1).startswith("joint 1 at 0.9500")
+    q = np.zeros(6)
+    q[3] = -1.2
+    assert joint_fault(q, lo, hi) == "joint 4 at -1.2000 rad outside [-1.0000, 1.0000] rad"
+    q[4] = math.inf
+    assert "non-finite joint position(s) [4]" == joint_fault(q, lo, hi)
+
+
+def test_a_burst_trips_once_at_its_length_and_ends_at_a_good_sample():
+    b = BurstCounter(3)
+    assert [b.bad("nan"), b.bad("nan")] == [False, False] and not b.ongoing
+    assert b.bad("nan") and b.ongoing  # the 3rd consecutive bad sample
+    assert not b.bad("nan")  # reported once per burst
+    b.good()
+    assert not b.ongoing and b.total == 4
+    assert not b.bad("nan") and not b.bad("nan")  # a new burst counts from 1
+    with pytest.raises(ValueError):
+        BurstCounter(0)
+
+
+def test_a_stream_behind_the_newest_sample_and_a_stopped_clock_are_silent():
+    w = StreamWatch(timeout_ns=150_000_000, clock_timeout_s=0.3)
+    for k in range(11):  # 11 samples of 15 ms: 0 ... 150 ms
+        w.clock(k * 15_000_000, wall_s=k * 0.015)
+        w.saw("/arm1/joint_states", k * 15_000_000)
+        if k == 0:
+            w.saw("/arm1/joint_command", 0)
+    assert w.silent(wall_s=0.16) == []  # the command is exactly 150 ms behind: not yet
+    w.clock(165_000_000, wall_s=0.165)
+    w.saw("/arm1/joint_states", 165_000_000)
+    assert w.silent(wall_s=0.17) == [("/arm1/joint_command",
+                                      "165 ms behind the newest sample (0.165 s)")]
+    w.saw("/arm1/joint_command", 165_000_000)
+    assert w.silent(wall_s=0.40) == []  # the clock advanced 0.235 s ago: fine
+    w.clock(165_000_000, wall_s=0.5)  # a repeated value does not count as advancing
+    assert w.silent(wall_s=0.47)[0][0] == "/clock"
+    assert "not advanced for 305 ms wall (stuck at 0.165 s)" in w.silent(wall_s=0.47)[0][1]
+
+
+def test_the_stop_latches_and_a_reset_is_refused_while_the_cause_is_present():
+    stop = ProtectiveStop()
+    cause = Cause("force_limit", "/arm1/ft_sensor/wrench", "|F| = 12.00 N above the limit 10 N")
+    assert stop.reset([]) == (True, "no protective stop active")
+    assert stop.trip(cause, 2_000_000_000) and stop.active and stop.since_ns == 2_000_000_000
+    later = Cause("burst", "/arm2/joint_states", "3 consecutive invalid samples")
+    assert not stop.trip(later, 2_015_000_000)  # the first cause is kept
+    assert stop.cause is cause and stop.trips == 2
+    granted, message = stop.reset([cause])
+    assert not granted and stop.active
+    assert message == ("refused: cause still present: force_limit (/arm1/ft_sensor/wrench): "
+                       "|F| = 12.00 N above the limit 10 N")
+    granted, message = stop.reset([])
+    assert granted and not stop.active and stop.resets == 1
+    assert message.startswith("protective stop cleared (was force_limit")
+
+
+# -- fault plans ----------------------------------------------------------------------------
+
+
+def test_fault_plans_parse_with_defaults_and_relay_what_they_corrupt():
+    faults = fl.parse_faults([
+        {"time": 2.0, "kind": "nan_wrench", "arm": 1, "duration": 0.15},
+        {"time": 2.0, "kind": "spike_wrench", "arm": 2, "duration": 0.1},
+        {"time": 1.0, "kind": "drop", "topic": "/arm1/joint_command", "duration": 0.5},
+        {"time": 1.0, "kind": "freeze_clock", "duration": 0.5},
+        {"time": 3.0, "kind": "kill", "node": "arm1/force_position_controller"},
+        {"time": 3.0, "kind": "fulcrum_shift", "offset": [0.04, 0, 0]},
+    ], arm_count=2, duration_s=3.5)
+    assert faults[1].force_n == 100.0 and faults[4].relayed_topic is None
+    assert fl.relayed_topics(faults) == ["/arm1/ft_sensor/wrench_raw", "/arm1/joint_command",
+                                         "/arm2/ft_sensor/wrench_raw", "/clock"]
+    assert fl.relay_input("/clock") == "/_faults/clock"
+    nan = faults[0]
+    assert not nan.active(1.999) and nan.active(2.0) and nan.active(2.149)
+    assert not nan.active(2.15)
+    assert fl.Fault("freeze_clock", 1.0).active(100.0)  # duration 0: to the end
+    assert fl.corrupt_wrench(faults[1], [1.0, 2.0, 3.0, 0.1, 0.2, 0.3]) == [100.0, 2.0, 3.0,
+                                                                             0.1, 0.2, 0.3]
+    assert all(math.isnan(v) for v in fl.corrupt_wrench(nan, [0.0] * 6)[:3])
+    assert faults[5].describe() == "fulcrum_shift by [40.0, 0.0, 0.0] mm at 3 s"
+
+
+@pytest.mark.parametrize("item, message", [
+    ({"time": 1.0, "kind": "melt"}, "faults[0].kind: expected one of nan_wrench"),
+    ({"kind": "nan_wrench", "arm": 1}, "faults[0].time: missing"),
+    ({"time": 4.0, "kind": "nan_wrench", "arm": 1}, "not before the end of the run (3.5 s)"),
+    ({"time": 1.0, "kind": "nan_wrench", "arm": 3}, "faults[0].arm: expected an arm 1..2"),
+    ({"time": 1.0, "kind": "nan_wrench", "arm": 1, "topic": "/x"}, "unknown key(s) ['topic']"),
+    ({"time": 1.0, "kind": "drop", "topic": "/nope"}, "faults[0].topic: expected a topic"),
+    ({"time": 1.0, "kind": "kill", "node": "arm1/nothing"}, "faults[0].node: expected a node"),
+    ({"time": 1.0, "kind": "signal", "signal": "SIGKILL"}, "faults[0].signal: expected one of"),
+    ({"time": 1.0, "kind": "delay", "topic": "/clock"}, "faults[0].delay_s: expected a finite"),
+    ({"time": -1.0, "kind": "freeze_clock"}, "faults[0].time: expected >= 0"),
+    ({"time": 1.0, "kind": "fulcrum_shift", "offset": [0, 0]}, "faults[0].offset: expected"),
+])
+def test_a_bad_fault_plan_names_the_entry_and_key(item, message):
+    with pytest.raises(ValueError) as err:
+        fl.parse_faults([item], arm_count=2, duration_s=3.5, topics={"/clock", "/arm1/x"},
+                        nodes={"sim_bridge", "arm1/force_position_controller"})
+    assert message in str(err.value)
