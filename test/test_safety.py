@@ -130,3 +130,49 @@ def test_a_bad_fault_plan_names_the_entry_and_key(item, message):
         fl.parse_faults([item], arm_count=2, duration_s=3.5, topics={"/clock", "/arm1/x"},
                         nodes={"sim_bridge", "arm1/force_position_controller"})
     assert message in str(err.value)
+
+
+# -- configuration errors (issue 8 item 5): one line naming the file and key, exit 2 ----------
+
+
+def _launch_refuses(tmp_path, capsys, args):
+    from spas_control.launch import cli
+
+    run_dir = tmp_path / "run"
+    code = cli.main([*args, "--run-dir", str(run_dir)])
+    err = capsys.readouterr().err.strip()
+    print(f"exit {code}: {err}")
+    assert code == 2 and not run_dir.exists() and len(err.splitlines()) == 1
+    return err
+
+
+def test_malformed_yaml_unknown_keys_wrong_types_and_ranges_exit_2_naming_file_and_key(
+        tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scenario: {duration: 2.0\ncontroller: [\n")
+    assert _launch_refuses(tmp_path, capsys, [str(bad)]).startswith(f"spas-launch: {bad}: ")
+    err = _launch_refuses(tmp_path, capsys, ["exp4", "--set", "safety.force_limt_n=5.0"])
+    assert "safety.force_limt_n: unknown key" in err and "safety.force_limit_n" in err
+    err = _launch_refuses(tmp_path, capsys, ["exp4", "--set", "safety.force_limit_n=strong"])
+    assert "safety.force_limit_n" in err and "strong" in err
+    err = _launch_refuses(tmp_path, capsys, ["exp4", "--set", "safety.force_limit_n=-1.0"])
+    assert "safety.force_limit_n" in err and "-1.0" in err
+    err = _launch_refuses(tmp_path, capsys, [
+        "exp4", "--set", "faults=[{time: 1.0, kind: nan_wrench, arm: 7}]"])
+    assert "faults[0].arm: expected an arm 1..2, got 7" in err
+
+
+def test_a_missing_urdf_is_a_configuration_error_naming_the_platform_file_and_key(tmp_path):
+    import yaml
+
+    from spas_control.params import ConfigurationError
+    from spas_msgs_py.paths import config_path
+    from spas_sim.platform import load_platform
+
+    data = yaml.safe_load(config_path("platform.yaml").read_text())
+    data["arms"]["arm2"]["urdf"] = "arm9.urdf"
+    path = tmp_path / "platform.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigurationError) as err:
+        load_platform(path)
+    assert str(err.value).startswith(f"{path}: arms.arm2.urdf: 'arm9.urdf' not found")

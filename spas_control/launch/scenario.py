@@ -324,8 +324,17 @@ def _read_yaml(path: Path) -> dict:
     except OSError as exc:
         raise ScenarioError(f"cannot read ({exc.strerror})", source=str(path)) from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"not valid YAML: {exc}", source=str(path)) from None
+        raise ScenarioError(f"not valid YAML: {_yaml_problem(exc)}", source=str(path)) from None
     return {} if data is None else data
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """PyYAML's several-line message as one line: the problem and where (1-based)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or _first_line(exc)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    context = getattr(exc, "context", None)
+    return f"{problem}{where}" + (f" ({context})" if context else "")
 
 
 def _set_key(data: dict, key: str, value: Any) -> None:
