@@ -10,6 +10,9 @@
 # use_tissue_state: wait for tissue/state(t_k) and freeze the force loop while touching.
 # kalman: pivot about /fulcrum/estimate; false (Table III "Kalman estimation disabled"): about
 #   the arm's own latest /armN/fulcrum/measurement.
+# pivot: along_shaft (the estimate's depth along the shaft sets the pivot, followed at most at
+#   pivot_rate_max_m_s; lateral correction by the force loop) or point (spas_control/
+#   force_position.py, "Which point the caller passes as p̂_F").
 # fulcrum_prior_m: the pivot before any estimate (m, world); give the trajectory generator the
 #   same point (spas_control.estimator.start_pivots).
 # stale_cycles: realtime, sensor input older than this many cycles -> zero command.
@@ -22,6 +25,7 @@
     wait_for_estimate: true
     use_tissue_state: false
     kalman: true
+    pivot: along_shaft
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
     stale_cycles: 3
     diagnostics_period_s: 0.5
@@ -31,14 +35,15 @@
     dls_sigma_threshold: 0.02
     dls_lambda_max: 0.02
     delta_P_max_m: 0.04
-    F_small_n: 0.2
-    F_medium_n: 1.0
+    F_small_n: 0.1
+    F_medium_n: 0.5
     F_large_n: 3.0
     trend_n_per_s: 2.0
     trend_filter_s: 0.1
     g_small_m_per_n_s: 0.0
     g_moderate_m_per_n_s: 0.004
     g_high_m_per_n_s: 0.01
+    pivot_rate_max_m_s: 0.03
     dt_max_s: 0.1
     use_sim_time: true
 /arm2/force_position_controller:
@@ -49,6 +54,7 @@
     wait_for_estimate: true
     use_tissue_state: false
     kalman: true
+    pivot: along_shaft
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
     stale_cycles: 3
     diagnostics_period_s: 0.5
@@ -58,13 +64,14 @@
     dls_sigma_threshold: 0.02
     dls_lambda_max: 0.02
     delta_P_max_m: 0.04
-    F_small_n: 0.2
-    F_medium_n: 1.0
+    F_small_n: 0.1
+    F_medium_n: 0.5
     F_large_n: 3.0
     trend_n_per_s: 2.0
     trend_filter_s: 0.1
     g_small_m_per_n_s: 0.0
     g_moderate_m_per_n_s: 0.004
     g_high_m_per_n_s: 0.01
+    pivot_rate_max_m_s: 0.03
     dt_max_s: 0.1
     use_sim_time: true

@@ -40,7 +40,7 @@ A measurement lies on the arm's shaft line, so its error has two parts:
   `world` without its component along z; K_a = `abdomen_stiffness_n_m`, a nominal value, not
   the scenario's; 0 turns the correction off).
   A wrong nominal costs little because the loop drives F_lat down: with 350 N/m, held-out exp4
-  runs end 0.67 mm from F at K_a = 350, 0.80 mm at 200 and 0.53 mm at 1000 N/m (means,
+  runs end 0.33 mm from F at K_a = 350, 1.01 mm at 200 and 0.31 mm at 1000 N/m (means,
   config/kalman_tuning.yaml). What is left (clearance, a wrong K_a, the port's own motion) is
   `R_lateral_m2`.
 

@@ -57,7 +57,7 @@ def test_offline_same_parameters_reproduces_estimate(bag, capsys):
     assert report["max_diff_m"] <= 1e-9
     rec, off = report["est_error_mm"]["recorded"], report["est_error_mm"]["offline"]
     assert off["fused"]["end"] == pytest.approx(rec["fused"]["end"], abs=1e-6)
-    assert report["parameters"]["Q_m2"] == pytest.approx(3e-8)  # config/kalman_tuning.yaml
+    assert report["parameters"]["Q_m2"] == pytest.approx(1e-7)  # config/kalman_tuning.yaml
 
 
 def test_offline_other_Q_differs(bag):
