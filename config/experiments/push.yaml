@@ -1,9 +1,10 @@
 # Pushing (the paper's conclusion asks for experiments beyond grasping): arm 2 presses its
-# instrument ~11 mm into the tissue and withdraws; arm 1 holds still, so the estimator runs on
+# instrument ~10 mm into the tissue and withdraws; arm 1 holds still, so the estimator runs on
 # arm 1 alone while arm 2 touches (Fig. 3 case b). Depths as in grasp.yaml: once the estimate
-# has converged arm 2's tip rests ~0.088 m below the true fulcrum; a 25 mm insertion from
-# 1.0 s (18.3 mm down) meets the surface 0.095 m below F and presses ~11 mm into it (~3.4 N
-# at 300 N/m). Tissue detector on; fulcrum prior 35 mm off; Kalman fusion and force feedback on.
+# has converged arm 2's tip rests ~0.086 m below the true fulcrum; a 46 mm insertion from
+# 1.0 s (34 mm down) meets the surface 0.110 m below F and presses ~10 mm into it (~5 N
+# at 500 N/m). Tissue detector on; fulcrum prior 35 mm off; Kalman fusion and force feedback on.
+# spas-tissue-dataset randomises this file's depth, stiffness, press depth, speeds, noise, seed.
 scenario:
   name: push
   description: "arm 2 presses into the tissue, holds, withdraws; arm 1 free"
@@ -19,8 +20,8 @@ sensor:
   noise_torque_nm: 0.002
 tissue:
   enabled: true
-  depth: 0.095                       # m below the fulcrum
-  stiffness: 300.0                   # N/m
+  depth: 0.110                       # m below the fulcrum
+  stiffness: 500.0                   # N/m
 detector:
   enabled: true
 estimator:
@@ -29,5 +30,5 @@ estimator:
 controller:
   force_feedback: true
 actions:
-  - {time: 1.0, arm: 2, label: press, goal: {insertion_delta: 0.025, duration: 1.0}}
-  - {time: 3.0, arm: 2, label: withdraw, goal: {insertion_delta: -0.025, duration: 1.0}}
+  - {time: 1.0, arm: 2, label: press, goal: {insertion_delta: 0.046, duration: 1.2}}
+  - {time: 3.0, arm: 2, label: withdraw, goal: {insertion_delta: -0.046, duration: 1.2}}
