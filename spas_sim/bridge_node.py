@@ -12,11 +12,11 @@ Modes (DESIGN.md "Time"):
   controller that joins late catches up. Deterministic for a given seed.
 - realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
   a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
-  With `wait_for_start` (the launcher sets it for separate processes) sample 0 is re-sent every
-  `republish_period_s` and time starts only when `/sim/start` (latched Bool) says true — the
-  launcher publishes it once every endpoint has matched, so no subscriber misses the start of
-  the run (without it the recorder's first ~1-2 s of a realtime bag were lost) — or after
-  `start_timeout_s` of wall time, with a warning.
+  With `wait_for_start` (the launcher sets it for separate processes) sample 0 is re-sent and
+  time starts only when `/sim/start` (latched Bool) says true — the launcher publishes it once
+  the graph is up — and every subscriber the bridge has discovered on its outputs is matched,
+  so no subscriber misses the start of the run (without it a realtime bag lost its first
+  1-2 s); or after `start_timeout_s` of wall time, with a warning.
 
 Commands that are non-finite, name other joints or have the wrong length are rejected (logged
 once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).
@@ -189,8 +189,9 @@ class SimBridge(Node):
             self.create_timer(p["republish_period_s"], self._republish, clock=steady)
         elif p["wait_for_start"]:
             self._waiting_since = time.monotonic()
-            self._hold_timer = self.create_timer(p["republish_period_s"], self._hold_zero,
-                                                 clock=steady)
+            self._start_requested = False
+            self._hold_timer = self.create_timer(min(0.05, p["republish_period_s"]),
+                                                 self._hold_zero, clock=steady)
             self.create_subscription(Bool, topics.SIM_START, self._on_start,
                                      qos(topics.SIM_START))
         else:
@@ -213,16 +214,36 @@ class SimBridge(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _hold_zero(self) -> None:
-        """Realtime, waiting for /sim/start: re-send sample 0; start anyway after the timeout."""
+        """Realtime, waiting for /sim/start: re-send sample 0; start once it came and every
+        subscriber this node has discovered on its outputs is matched (the graph lists an
+        endpoint before DDS has matched it: seen as a recorder getting nothing for the first
+        2 s of a run); start anyway after the timeout."""
         if self._hold_timer is None:
             return
         if time.monotonic() - self._waiting_since > self.get_parameter("start_timeout_s").value:
-            self.get_logger().warning("no /sim/start within start_timeout_s: starting anyway")
-            return self._on_start(Bool(data=True))
+            unmatched = self._unmatched()
+            self.get_logger().warning(
+                "starting after start_timeout_s without "
+                + ("/sim/start" if not self._start_requested else
+                   f"every subscriber matched: {', '.join(unmatched)}"))
+            return self._start()
+        if self._start_requested and not self._unmatched():
+            return self._start()
         self._publish_sample()
 
+    def _unmatched(self) -> list[str]:
+        """Output topics with a discovered subscriber that is not yet matched."""
+        pubs = [self.pub_clock, *self.pub_joint, *self.pub_wrench,
+                *(p for group in self.pub_truth for p in group)]
+        return [p.topic_name for p in pubs
+                if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
+
     def _on_start(self, msg: Bool) -> None:
-        if not msg.data or self._hold_timer is None:
+        if msg.data:
+            self._start_requested = True
+
+    def _start(self) -> None:
+        if self._hold_timer is None:
             return
         self._hold_timer.cancel()
         self.destroy_timer(self._hold_timer)

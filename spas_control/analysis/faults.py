@@ -48,6 +48,7 @@ class FaultRow:
     bag_complete: bool = False
     bag_detail: str = ""
     stop_before_fault: bool = False
+    moving_at_fault_rad_s: float = 0.0  # largest applied joint speed in the cycle before it
     notes: list[str] = field(default_factory=list)
     arm_lag_ns: dict[int, int] = field(default_factory=dict)  # arm -> safe − its detection
 
@@ -146,6 +147,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
                          f"{zeros[0][0] / 1e9:.3f} s")
     if not row.reaction and zeros:
         row.reaction = f"{zeros[0][1]}: {zeros[0][2]}"
+    row.moving_at_fault_rad_s = _speed_before(bag, arms, row.fault_ns, row.period_ns)
     bridge_killed = row.kind == "kill" and "sim_bridge" in row.fault
     stop = row.stop_ns if row.stop_ns is not None and (
         row.fault_ns is None or row.stop_ns >= row.fault_ns) else None
@@ -169,6 +171,22 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     if bridge_killed:
         row.notes.append("physics stopped with the bridge: safe at its last sample")
     return row
+
+
+def _speed_before(bag, arms, fault_ns, period_ns) -> float:
+    """Largest applied joint speed (rad/s) of any arm in the last cycle before the fault: a
+    fault that hits arms at rest proves nothing about stopping them."""
+    if fault_ns is None:
+        return 0.0
+    out = 0.0
+    for a in arms:
+        data = bag.get(topics.sim_applied_command(a))
+        if data is None:
+            continue
+        m = (data.stamp_ns < fault_ns) & (data.stamp_ns >= fault_ns - period_ns)
+        if m.any():
+            out = max(out, float(np.abs(data.values["velocity"][m]).max()))
+    return out
 
 
 def _safe_from(bag, arm: int, fault_ns, physics_ended: bool = False) -> int | None:

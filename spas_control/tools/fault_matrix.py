@@ -8,6 +8,7 @@ simulated time, during the π/6 rotation (moved to start at 1.5 s, `MOTION_START
 green when:
 - the expected reaction happened: the protective stop latched with the expected cause (kind and
   stream), or for SIGINT/SIGTERM an orderly stop (the launcher exits 130);
+- an arm was moving at the fault (> 0.01 rad/s applied: else stopping proves nothing);
 - nothing tripped before the fault (a spurious stop would hide a missing reaction). A run that
   did (a stall of a loaded machine: the realtime clock stopping for 0.3 s) is run once more,
   and the row says so;
@@ -34,6 +35,10 @@ MOTION_START_S = 1.5
 """The rotation starts at 1.5 s (exp4: 0.5 s) and ends at 3.0 s: in realtime the clock starts
 with the bridge, before every endpoint has matched (~1 s on two cores), so the fault at 2.0 s
 hits a moving arm in a settled graph."""
+
+
+MOVING_RAD_S = 0.01
+"""A row counts only if some arm was moving faster than this at the fault (rad/s)."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +96,9 @@ def judge(spec: MatrixRow, row: FaultRow, exit_code: int) -> list[str]:
                    f"({spec.expect_where or 'any'})")
     if row.stop_before_fault:
         bad.append(f"protective stop before the fault: {row.reaction}")
+    if row.moving_at_fault_rad_s < MOVING_RAD_S:
+        bad.append(f"the arms were not moving at the fault (max {row.moving_at_fault_rad_s:.4f} "
+                   "rad/s): nothing to stop")
     if row.safe_ns is None:
         bad.append("an arm still moving at the end of the bag")
     elif not row.stopped_within_one_cycle:
@@ -127,9 +135,10 @@ def run_row(spec: MatrixRow, out_dir: Path, *, fault_time_s: float, duration_s: 
 
 def table(results) -> str:
     """The matrix as Markdown: [(MatrixRow, FaultRow, exit code, problems)]."""
-    head = ("| fault | reaction (protective stop cause / end) | fault → safe (cycles) | "
-            "non-finite commands | stopped ≤ 1 cycle after detection | bag readable, complete "
-            "to the fault | row |\n|---|---|---|---|---|---|---|")
+    head = ("| fault | reaction (protective stop cause / end) | joint speed at the fault "
+            "(rad/s) | fault → safe (cycles) | non-finite commands | stopped ≤ 1 cycle after "
+            "detection | bag readable, complete to the fault | row |\n"
+            "|---|---|---|---|---|---|---|---|")
     lines = [head]
     for spec, row, code, bad in results:
         if spec.expect_kind is None:
@@ -139,7 +148,8 @@ def table(results) -> str:
                         f"{(row.stop_ns or 0) / 1e9:.3f} s" if row.cause_kind else "none")
         cycles = row.cycles_to_safe
         lines.append(
-            f"| {spec.name} | {reaction} | {'-' if cycles is None else f'{cycles:.0f}'} | "
+            f"| {spec.name} | {reaction} | {row.moving_at_fault_rad_s:.2f} | "
+            f"{'-' if cycles is None else f'{cycles:.0f}'} | "
             f"{row.nonfinite_commands} of {row.commands} | "
             f"{'yes' if row.stopped_within_one_cycle else 'NO'} | "
             f"{'yes' if row.bag_readable and row.bag_complete else 'NO'} | "
@@ -169,6 +179,7 @@ def run_matrix(out_dir: Path, rows=ROWS, *, fault_time_s: float = 2.0, duration_
     (out_dir / "fault_matrix.json").write_text(json.dumps([
         {"fault": spec.name, "green": not bad, "problems": bad, "exit_code": code,
          "cause": f"{row.cause_kind} ({row.cause_where})", "cycles_to_safe": row.cycles_to_safe,
+         "moving_at_fault_rad_s": row.moving_at_fault_rad_s,
          "nonfinite_commands": row.nonfinite_commands, "commands": row.commands,
          "stopped_within_one_cycle": row.stopped_within_one_cycle,
          "bag_complete": row.bag_complete, "bag": row.bag_detail, "notes": row.notes}
