@@ -53,7 +53,7 @@ CASES = (
 def _settings(quick: bool) -> dict:
     if quick:
         return {"rounds": 1, "duration_s": 0.6, "growth_rounds": 1, "profile": True}
-    return {"rounds": 4, "duration_s": 3.5, "growth_rounds": 2, "profile": True}
+    return {"rounds": 4, "duration_s": 3.5, "growth_rounds": 1, "profile": True}
 
 
 def _case(kind: dict, duration: float, arms: int = 2) -> dict:
@@ -134,11 +134,12 @@ def _c_package(name: str) -> str:
 # ------------------------------------------------------------------------------- the group
 
 
-def _ceiling_wall_rtf(scene, r: int) -> float:
+def _ceiling(scene, r: int) -> tuple[float, float]:
+    """(wall, CPU) real-time factor of one ~1 s repeat of the physics ceiling's cycle."""
     from bench.physics import measure
 
     one = measure(scene, 1, 67, first=r, warm_up=r == 0)
-    return one["samples"]["rtf"]["wall"][0]
+    return one["samples"]["rtf"]["wall"][0], one["samples"]["rtf"]["cpu"][0]
 
 
 def run(quick: bool = False) -> dict:
@@ -148,21 +149,27 @@ def run(quick: bool = False) -> dict:
     grp = GroupRun("lockstep", quick, {**s, "scenario": "exp4", "cases": [c[0] for c in CASES]})
     records: dict = {key: [] for key, _, _ in CASES}
     ceiling: list[float] = []
+    ceiling_cpu: list[float] = []
     scene = SpasScene()
     try:
         for r in range(s["rounds"]):
-            ceiling.append(_ceiling_wall_rtf(scene, r))
+            wall, cpu_rtf = _ceiling(scene, r)
+            ceiling.append(wall)
+            ceiling_cpu.append(cpu_rtf)
             for key, _, kind in CASES:
                 rec = graph.spawn("bench.lockstep", _case(kind, s["duration_s"]))
                 records[key].append(rec)
                 print(f"  lockstep round {r + 1}/{s['rounds']} {key}: "
                       f"{_f(rec['rtf'])}x real time, load {rec['load_before']}",
                       file=sys.stderr, flush=True)
-        ceiling.append(_ceiling_wall_rtf(scene, s["rounds"]))
+        wall, cpu_rtf = _ceiling(scene, s["rounds"])
+        ceiling.append(wall)
+        ceiling_cpu.append(cpu_rtf)
     finally:
         scene.close()
     ceil = summary(ceiling)
     grp.data["ceiling_wall_rtf"] = ceil
+    grp.data["ceiling_cpu_rtf"] = summary(ceiling_cpu)
     grp.data["runs"] = records
     rows, rss_rows = [], []
     for key, label, kind in CASES:
@@ -226,11 +233,46 @@ def run(quick: bool = False) -> dict:
                 f"physics ceiling measured alongside ({fmt(ceil['median'])}× wall); "
                 f"{fmt(grp.data[key]['cpu_s_per_sim_s']['median'])} CPU s per simulated s; "
                 f"peak RSS {fmt(grp.data[key]['peak_rss_mib']['median'])} MiB.")
+    _budget(grp)
     _growth(grp, s)
     _identical(grp, s)
     if s["profile"]:
         _profile(grp, s)
     return grp.result()
+
+
+def _budget(grp: GroupRun) -> None:
+    """Where a 15 ms cycle's CPU goes, from the figures of this run: the graph's CPU per cycle
+    against the physics' (the ceiling's CPU clock) and the targets' budgets."""
+    phys_ms = PERIOD_S * 1e3 / grp.data["ceiling_cpu_rtf"]["median"]
+    rows = []
+    for key, label, kind in CASES:
+        if key not in grp.data:
+            continue
+        cpu_ms = grp.data[key]["cpu_s_per_sim_s"]["median"] * PERIOD_S * 1e3
+        target = TARGET_RTF_COMPOSED if kind["composed"] else TARGET_RTF_PROCESSES
+        budget_ms = PERIOD_S * 1e3 / target
+        rows.append([label, fmt(cpu_ms), fmt(phys_ms), fmt(cpu_ms - phys_ms),
+                     f"{100 * phys_ms / cpu_ms:.0f} %", fmt(budget_ms),
+                     fmt(PERIOD_S * 1e3 / cpu_ms)])
+    grp.data["cycle_budget_physics_cpu_ms"] = phys_ms
+    if "events" in grp.data:
+        cpu_ms = grp.data["events"]["cpu_s_per_sim_s"]["median"] * PERIOD_S * 1e3
+        grp.headlines.append(
+            f"cycle budget (composed, Events): {fmt(cpu_ms)} ms of CPU per 15 ms cycle, of which "
+            f"the physics {fmt(phys_ms)} ms and the graph (messages, executor, node math) "
+            f"{fmt(cpu_ms - phys_ms)} ms; 10× needs ≤ 1.5 ms per cycle in all, so on this "
+            f"machine the physics alone ({fmt(PERIOD_S * 1e3 / phys_ms)}× on its CPU clock) "
+            "already misses it.")
+    grp.table("Where a 15 ms cycle's CPU goes (all processes of the graph), from this run",
+              ["case", "CPU ms per cycle", "of which physics (ceiling, CPU clock)",
+               "the rest: messages, executor, node math", "physics share",
+               "wall ms per cycle at the target", "15 ms / CPU ms (the factor one dedicated "
+               "core would allow)"], rows,
+              "CPU ms per cycle = CPU s per simulated s × 15 ms. With separate processes the "
+              "CPU is spread over the 2 cores but the lockstep cycle is a serial chain (bridge → "
+              "compensators → estimator → controllers → bridge), so every hop's wake-up latency "
+              "adds to the wall time as well.")
 
 
 def _growth(grp: GroupRun, s: dict) -> None:

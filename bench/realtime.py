@@ -31,7 +31,7 @@ cannot keep up is cut at `window` + lead + 10 s of wall time (the launcher's --t
 figures are over what it ran. Targets: 15 ms with separate processes, 0 deadline misses; 2 ms
 composed, p99 latency ≤ 1 ms.
 
-Run alone: `python -m bench.realtime [--quick] [--window S]` (default window 40 s, so that
+Run alone: `python -m bench.realtime [--quick] [--window S]` (default window 30 s, so that
 `make bench` stays within ~10 min; issue 7's figure is `--window 60`).
 """
 
@@ -60,7 +60,7 @@ _STAMP_BE = struct.Struct(">iI")
 def _settings(quick: bool, window_s: float | None = None) -> dict:
     if quick:
         return {"window_s": window_s or 2.0, "lead_processes_s": 12.0, "lead_composed_s": 1.0}
-    return {"window_s": window_s or 40.0, "lead_processes_s": 15.0, "lead_composed_s": 1.0}
+    return {"window_s": window_s or 30.0, "lead_processes_s": 15.0, "lead_composed_s": 1.0}
 
 
 def _stamp(data: bytes) -> int:
@@ -286,7 +286,7 @@ def main(argv=None) -> int:
         return code
     ap = group_parser("realtime", __doc__)
     ap.add_argument("--window", type=float, default=None, metavar="S",
-                    help="measured window per case, s (default 40, so that `make bench` stays "
+                    help="measured window per case, s (default 30, so that `make bench` stays "
                     "within 10 min; issue 7 asks for 60; --quick: 2)")
     args = ap.parse_args(argv)
     if args.window is not None and args.window <= 0:
