@@ -150,3 +150,27 @@ def test_a_controller_under_the_stop_commands_zero_and_resumes_after_it(ros_cont
         assert np.abs(rig.commands[-1].velocity).max() > 0.01  # commanding again
     finally:
         rig.close()
+
+
+def test_a_joint_beyond_its_urdf_limit_trips_the_stop(ros_context):
+    from spas_sim.platform import load_platform
+
+    rig = MonitorRig(ros_context)
+    js_pub = rig.peer.create_publisher(message_class(topics.JOINT_STATE_TYPE),
+                                       topics.joint_states(1),
+                                       qos.profile_for(topics.ROLE_SENSOR, "lockstep"))
+    model = load_platform().arms["arm1"].model
+    try:
+        assert rig.spin_until(lambda: js_pub.get_subscription_count() > 0)
+        q = (model.q_lower + model.q_upper) / 2.0
+        js_pub.publish(convert.joint_state_to_msg(frames.joint_names(1), [*q, 0.0],
+                                                  stamp=PERIOD_NS))
+        q[2] = model.q_upper[2] + 0.01
+        js_pub.publish(convert.joint_state_to_msg(frames.joint_names(1), [*q, 0.0],
+                                                  stamp=2 * PERIOD_NS))
+        assert rig.spin_until(lambda: rig.estop == [False, True])
+        cause = rig.monitor.stop.cause
+        assert (cause.kind, cause.where) == ("joint_limit", "/arm1/joint_states")
+        assert cause.detail.startswith(f"joint 3 at {q[2]:.4f} rad outside")
+    finally:
+        rig.close()
