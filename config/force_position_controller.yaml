@@ -10,9 +10,10 @@
 # use_tissue_state: wait for tissue/state(t_k) and freeze the force loop while touching.
 # kalman: pivot about /fulcrum/estimate; false (Table III "Kalman estimation disabled"): about
 #   the arm's own latest /armN/fulcrum/measurement.
-# pivot: along_shaft (the estimate's depth along the shaft sets the pivot, followed at most at
-#   pivot_rate_max_m_s; lateral correction by the force loop) or point (spas_control/
-#   force_position.py, "Which point the caller passes as p̂_F").
+# pivot: point (the shaft is driven through the estimate) or along_shaft (the estimate's depth
+#   along the shaft sets the pivot, followed at most at pivot_rate_max_m_s; lateral correction
+#   by the force loop only; Table III's exp1-4 use it): spas_control/force_position.py, "Which
+#   point the caller passes as p̂_F".
 # fulcrum_prior_m: the pivot before any estimate (m, world); give the trajectory generator the
 #   same point (spas_control.estimator.start_pivots).
 # stale_cycles: realtime, sensor input older than this many cycles -> zero command.
@@ -25,7 +26,7 @@
     wait_for_estimate: true
     use_tissue_state: false
     kalman: true
-    pivot: along_shaft
+    pivot: point
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
     stale_cycles: 3
     diagnostics_period_s: 0.5
@@ -54,7 +55,7 @@
     wait_for_estimate: true
     use_tissue_state: false
     kalman: true
-    pivot: along_shaft
+    pivot: point
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
     stale_cycles: 3
     diagnostics_period_s: 0.5

@@ -42,16 +42,22 @@ velocity ω_ref in world, insertion rate δ̇_ref); with it a constant-rate refe
 without the lag ω_ref/K_J. The twist is carried from {F''} to J's point (d_HF along z):
 Ṗ_J = Ṗ + ω × ((d_HF − s)·z); zero when the caller evaluates J at d_HF = s, as it should.
 
-Which point the caller passes as p̂_F (the controller node's `pivot` parameter): by default
-(`along_shaft`) the pivot of `pivot_along_shaft`, which takes only the estimate's depth along
-the shaft (eq. (4)'s |H'D_F''|, what section IV says the controller needs) and follows it at
-most at `pivot_rate_max_m_s`; its position across the shaft stays where the shaft started, so
-the only lateral correction is the force loop's ΔP_F, and the force it measures is the one it
-acts on. With `point` the shaft is driven through the estimated point itself: the fused
-estimate is corrected by F_lat/K_a (estimator.py), so the Kalman estimate then also moves the
-shaft towards the fulcrum sideways, a second lateral force loop beside ΔP_F (Table III's
-"force feedback disabled" then still had one), and at the start the mean of the two arms'
-priors (30 mm from F, 15 mm off each shaft) drags both shafts sideways before the motion.
+Which point the caller passes as p̂_F (the controller node's `pivot` parameter):
+- `along_shaft` (Table III's scenarios, config/experiments/exp1-4.yaml): the pivot of
+  `pivot_along_shaft`, which takes only the estimate's depth along the shaft (eq. (4)'s
+  |H'D_F''|, what section IV says the controller needs) and follows it at most at
+  `pivot_rate_max_m_s`; its position across the shaft stays where the shaft started, so the
+  only lateral correction is the force loop's ΔP_F, and the force it measures is the one it
+  acts on.
+- `point` (the node's default): the shaft is driven through the estimated point itself. The
+  fused estimate is corrected by F_lat/K_a (estimator.py), so the Kalman estimate then also
+  moves the shaft towards the fulcrum sideways, a second lateral force loop beside ΔP_F (with
+  it Table III's exps. 2 and 4 come out the same within noise); and at the start the mean of
+  the two arms' priors (30 mm from F, 15 mm off each shaft) drags both shafts sideways before
+  any motion. That start is also what lets a run without rotation (grasp, push: insertion
+  only) measure the fulcrum at all: along the shaft alone there is no lateral force, eq. (3)
+  has nothing to measure, and the estimate stays at its prior (grasp: 47.6 mm off at the end
+  with `along_shaft`, 0.8 mm with `point`).
 
 Inverse Jacobian with damped least squares (singularity robust; the common σ_min-based
 schedule, e.g. Chiaverini 1997): with the SVD J = U·diag(σ)·Vᵀ and σ_min its smallest

@@ -33,3 +33,6 @@ estimator:
   prior_error: 0.035                 # m along each start shaft
 controller:
   force_feedback: false
+  pivot: along_shaft                 # the estimate's depth along the shaft sets the pivot, at most
+                                     # 0.03 m/s (pivot_rate_max_m_s); sideways only the force loop
+                                     # acts (spas_control/force_position.py)

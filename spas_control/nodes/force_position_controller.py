@@ -94,7 +94,7 @@ PARAMS = (
               "force loop while it says touching (false: no detector, tip free)"),
     ParamSpec("kalman", True, "pivot about /fulcrum/estimate (Kalman fusion, eqs. 6-7); false: "
               "about this arm's latest fulcrum/measurement (eqs. 3-4), Table III"),
-    ParamSpec("pivot", "along_shaft", "how the fulcrum estimate sets the pivot: along_shaft (its "
+    ParamSpec("pivot", "point", "how the fulcrum estimate sets the pivot: along_shaft (its "
               "depth along the shaft moves the pivot, eq. (4); lateral correction by the force "
               "loop) or point (the shaft is driven through the estimated point itself)",
               choices=("along_shaft", "point")),

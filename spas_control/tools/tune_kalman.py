@@ -8,8 +8,8 @@ Runs: the paper's control experiment (exp4: force feedback and Kalman fusion on,
 6 s) so that Q is not tuned to a fulcrum that never moves. Each run is a closed loop in-process,
 with no ROS graph: the PyBullet scene (spas_sim.scene), the gravity compensation
 (wrench.compensate), the estimator (estimator.FulcrumEstimator), the force-position law
-(force_position, with the controller node's default pivot: the estimate's depth along the
-shaft, followed at most at `pivot_rate_max_m_s`, force_position.pivot_along_shaft) and the
+(force_position, with Table III's scenarios' pivot, `pivot: along_shaft`: the estimate's
+depth along the shaft, followed at most at `pivot_rate_max_m_s`, pivot_along_shaft) and the
 trajectory generator's references (trajectory.FulcrumMove; feed-forward by finite differences
 of the references, as the controller node does), one cycle per 15 ms sample in the cycle
 protocol's order. It follows the graph's data flow, not its
@@ -185,7 +185,7 @@ def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> 
                 omega, rate = _finite_difference(previous_ref[i], ref, dt)
                 previous_ref[i] = ref
                 T = poses[i]
-                anchor, step = T[:3, 3], None  # as the controller node's default pivot
+                anchor, step = T[:3, 3], None  # pivot: along_shaft, as in exp1-4
                 if pivots[i] is not None:
                     anchor, step = pivots[i], cp.pivot_rate_max_m_s * dt
                 p_F = pivots[i] = pivot_along_shaft(anchor, out.pivots_m[i], T, step)
