@@ -112,9 +112,11 @@ so the two do not fight; a pivot error growing at v (m/s) during a motion is fol
 lateral force ≈ v/g_high. The price of the dead band: the steady lateral force ends near
 F_small, not at 0. The dead band only has to hold the sensor noise: with σ_F = 0.05 N per axis
 |F_lat| of noise alone has mean σ_F·√(π/2) = 0.06 N, and what noise above F_small integrates
-(g ≤ 4 mm/(N·s) below F_medium) is a random walk of ~0.1 mm over a run, inside the 0.5 mm
-channel clearance. With F_small = 0.2 N, F_medium = 1 N (the first defaults) the loop barely
-acted below 0.5 N: the PyBullet exp4 run ended at 0.31 N steady, against 0.15 N now. The gains
+(g ≤ 4 mm/(N·s) below F_medium) is a random walk of under 0.1 mm over a run (at most
+4 mm/(N·s)·0.1 N·15 ms = 6 µm a cycle, √200·6 µm = 85 µm), inside the 0.5 mm channel
+clearance. With F_small = 0.2 N, F_medium = 1 N (the first defaults) the loop barely acted
+below 0.5 N: the PyBullet exp4 run (seed 1) ended at 0.31 N steady true force, against 0.16 N
+now. The gains
 were chosen on the floating-instrument model of test/test_force_position.py (35 mm error, π/6
 in 1.5 s, K_a = 200-1000 N/m; also with one extra cycle of delay, a 30 ms actuator lag and a
 10 ms sensor low-pass); the dead band on the PyBullet exp1-exp4 runs (README, Table III).
