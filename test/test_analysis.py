@@ -46,6 +46,25 @@ def test_peak_and_steady_force_over_the_last_half_second():
     assert steady_mean(t, magnitude, t_end_ns=-S) is None
 
 
+def test_metrics_are_scored_up_to_the_scenarios_end_not_the_recordings():
+    """A 3.5 s scenario recorded until 3.96 s (the graph steps on while the launcher stops it)
+    is scored up to 3.5 s; a recording shorter than its scenario, or without one, up to its
+    last sample. With |F| = t, the last 0.5 s of the scenario average 3.25 N, of the recording
+    3.71 N."""
+    scenario = {"scenario": {"duration": 3.5}}
+    assert metrics.score_end_ns(scenario, 0, 3_960 * MS) == 3_500 * MS
+    assert metrics.score_end_ns(scenario, 100 * MS, 3_960 * MS) == 3_600 * MS
+    assert metrics.score_end_ns(scenario, 0, 2 * S) == 2 * S
+    assert metrics.score_end_ns(None, 0, 3_960 * MS) == 3_960 * MS
+    assert metrics.score_end_ns({"scenario": {"duration": "x"}}, 0, S) == S
+    t = np.arange(0, 3_961, 15) * MS
+    magnitude = t / S
+    at_scenario_end = steady_mean(t, magnitude, metrics.score_end_ns(scenario, 0, t[-1]))
+    assert at_scenario_end == pytest.approx(np.mean(magnitude[(t >= 3 * S) & (t <= 3_500 * MS)]))
+    assert at_scenario_end == pytest.approx(3.25, abs=0.01)
+    assert steady_mean(t, magnitude, t[-1]) == pytest.approx(3.71, abs=0.01)
+
+
 def test_estimate_error_is_held_between_measurements_and_rms_is_over_the_hold():
     t_true = np.arange(11) * 100 * MS
     truth = np.zeros((11, 3))

@@ -3,11 +3,16 @@ out of a `bag.Bag`). Definitions are part of the contract; the paper's counterpa
 (peak force, steady-state force, steady-state estimation error) and Fig. 10.
 
 Time base. Every stream is keyed by its integer-ns sample stamp. The run spans the bag's `/clock`
-samples [t_start, t_end]; `sim_duration_s` = t_end - t_start. The hold is the part of the run after
-the last commanded motion ends: hold_start = the latest goal end, where a goal ends at its start
-(its header stamp, or its receipt time when the stamp is 0 = "start on receipt") plus its last
-point's time_from_start, taken from the goals recorded on `/armN/trajectory/goal` and, when the
-scenario is known, from `scenario.motion` (start + duration); with neither, the whole run.
+samples [t_start, t_end]; `sim_duration_s` = t_end - t_start. The metrics below are scored up to
+t_score = t_start + `scenario.duration` when the scenario is known and the recording runs past
+it (the graph keeps stepping while the launcher stops it: 0.45 s more of hold with every node in
+its own process, one sample with --composed), else up to t_end; so "the last 0.5 s" and "the
+end" are the scenario's, the same however the run was launched.
+The hold is the part of the run after the last commanded motion ends: hold_start = the latest
+goal end, where a goal ends at its start (its header stamp, or its receipt time when the stamp
+is 0 = "start on receipt") plus its last point's time_from_start, taken from the goals recorded
+on `/armN/trajectory/goal` and, when the scenario is known, from `scenario.motion` (start +
+duration); with neither, the whole run.
 A caller may give hold_start itself (`spas-analyze --hold-start`).
 
 Per arm N:
@@ -15,7 +20,8 @@ Per arm N:
   port exerts on the instrument, N); `sensor` = max of |F_H| = |force part of
   `/armN/ft_sensor/wrench`| (compensated: the external force on the instrument, the paper's
   |F_H|, Fig. 10 rows 1-2).
-- `steady_force_n`: the mean of the same magnitudes over the samples with t >= t_end - 0.5 s.
+- `steady_force_n`: the mean of the same magnitudes over the samples with
+  t_score - 0.5 s <= t <= t_score.
 - `est_error_mm`: error of the arm's measurement-based estimate. The per-arm estimate at sample t
   is the arm's latest `/armN/fulcrum/measurement` (eqs. (3)-(4)) stamped at or before t: the
   estimator publishes a measurement only when it is valid, so this is "the latest valid
@@ -45,6 +51,7 @@ A metric that does not apply is None (JSON null), never left out.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -252,20 +259,33 @@ def _run_span(bag) -> tuple[int, int]:
     return int(allst.min()), int(allst.max())
 
 
-def _force(bag, name: str, field: str):
+def score_end_ns(scenario: dict | None, t_start_ns: int, t_end_ns: int) -> int:
+    """t_score of the module docstring: t_start + scenario.duration, if that is before t_end."""
+    try:
+        duration_s = float(((scenario or {}).get("scenario") or {})["duration"])
+    except (KeyError, TypeError, ValueError):
+        return int(t_end_ns)
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        return int(t_end_ns)
+    return min(int(t_end_ns), int(t_start_ns) + round(duration_s * NS_PER_S))
+
+
+def _force(bag, name: str, field: str, t_score_ns: int):
     data = bag.get(name)
     if data is None:
         return None
-    return data.stamp_ns, magnitudes(data.values[field], name)
+    keep = data.stamp_ns <= t_score_ns
+    return data.stamp_ns[keep], magnitudes(data.values[field][keep], name)
 
 
-def _error_of(bag, name: str, field: str, truth, hold_ns: int) -> dict:
+def _error_of(bag, name: str, field: str, truth, hold_ns: int, t_score_ns: int) -> dict:
     data = bag.get(name)
     if data is None or truth is None:
         return {"end": None, "rms_hold": None}
     t, e = estimate_error_m(truth.stamp_ns, truth.values["point"], data.stamp_ns,
                             data.values[field])
-    return error_summary_mm(t, e, hold_ns)
+    keep = t <= t_score_ns
+    return error_summary_mm(t[keep], e[keep], hold_ns)
 
 
 def estimate_error_series(bag, arm: int | None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -288,14 +308,15 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
     hold_ns = (round(hold_start_s * NS_PER_S) if hold_start_s is not None
                else hold_start_ns(np.concatenate(goals) if goals else [], bag.scenario, t_start))
     truth = bag.get(topics.SIM_FULCRUM)
+    t_score = score_end_ns(bag.scenario, t_start, t_end)
     arms = {}
     for n in bag.arms:
-        true_f = _force(bag, topics.sim_abdominal_force(n), "vector")
-        sensor_f = _force(bag, topics.wrench(n), "wrench")
+        true_f = _force(bag, topics.sim_abdominal_force(n), "vector", t_score)
+        sensor_f = _force(bag, topics.wrench(n), "wrench", t_score)
         peak_f = {"true": None if true_f is None else peak(true_f[1]),
                   "sensor": None if sensor_f is None else peak(sensor_f[1])}
-        steady_f = {"true": None if true_f is None else steady_mean(*true_f, t_end),
-                    "sensor": None if sensor_f is None else steady_mean(*sensor_f, t_end)}
+        steady_f = {"true": None if true_f is None else steady_mean(*true_f, t_score),
+                    "sensor": None if sensor_f is None else steady_mean(*sensor_f, t_score)}
         contact = bag.get(topics.sim_tip_contact(n))
         state = bag.get(topics.tissue_state(n))
         if contact is None or state is None:
@@ -306,7 +327,8 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
         arms[topics.arm_name(n)] = {
             "peak_force_n": peak_f,
             "steady_force_n": steady_f,
-            "est_error_mm": _error_of(bag, topics.fulcrum_measurement(n), "point", truth, hold_ns),
+            "est_error_mm": _error_of(bag, topics.fulcrum_measurement(n), "point", truth,
+                                      hold_ns, t_score),
             "tissue": tissue,
         }
     clock = bag.get(topics.CLOCK)
@@ -323,7 +345,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
         "sim_duration_s": (t_end - t_start) / NS_PER_S,
         "arms": arms,
         "fused": {"est_error_mm": _error_of(bag, topics.FULCRUM_ESTIMATE, "position", truth,
-                                            hold_ns)},
+                                            hold_ns, t_score)},
         "loop": {
             "cycles": None if clock is None else int(len(clock)),
             "deadline_misses": None if diagnostics is None else deadline_misses(
@@ -337,5 +359,5 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
 __all__ = [
     "magnitudes", "peak", "steady_mean", "held", "estimate_error_m", "error_summary_mm",
     "detection_metrics", "latency_percentiles_ms", "deadline_misses", "hold_start_ns",
-    "run_metrics", "estimate_error_series", "RunResult", "STEADY_WINDOW_S",
+    "run_metrics", "estimate_error_series", "score_end_ns", "RunResult", "STEADY_WINDOW_S",
 ]
