@@ -3,12 +3,13 @@
 #
 # model_file: the circular HMM λ = (A, B, π) written by `spas-train-hmm BAG… -o FILE`; a
 #   relative path is taken under the package's config/ directory. tissue_hmm.yaml is the
-#   shipped model (read its PROVENANCE header: the first one is trained on synthetic bags).
+#   shipped model (read its PROVENANCE header: trained on simulated bags, spas-tissue-dataset).
 #   A missing, malformed or wrong-shape file stops the node with exit code 2.
 # window: n of eq. (5), the previous observations of the Viterbi window (10 = 150 ms).
 # prior: pi (eq. 5 literally: every window starts in S1) or filtered (the window's first state
 #   forward-filtered from the observations that left it).
-# F_min_n, F_max_n, v_min_m_s: the Table II thresholds (the paper's 1 N and 2 N). They must
+# F_min_n, F_max_n, v_min_m_s: the Table II thresholds (the shipped model's: F_min 0.5 N, lowered
+#   from the paper's 1 N for a shorter onset latency, docs/tissue_detection.md; F_max 2 N). They must
 #   equal the model file's `quantizer` (the node refuses to start otherwise): a model is
 #   trained for one quantizer; retrain with spas-train-hmm --F-min-n … to change them.
 # tip_velocity: jacobian (J_P(q)·qdot of the sample) or difference (FK finite difference);
@@ -21,7 +22,7 @@
     model_file: tissue_hmm.yaml
     window: 10
     prior: pi
-    F_min_n: 1.0
+    F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005
     tip_velocity: jacobian
@@ -33,7 +34,7 @@
     model_file: tissue_hmm.yaml
     window: 10
     prior: pi
-    F_min_n: 1.0
+    F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005
     tip_velocity: jacobian

@@ -113,6 +113,12 @@ def _check_thresholds(F_min_n, F_max_n, v_min_m_s, where: str) -> None:
 
 DEFAULT_THRESHOLDS = QuantizerThresholds()
 
+DETECTOR_THRESHOLDS = QuantizerThresholds(F_min_n=0.5, F_max_n=2.0, v_min_m_s=0.005)
+"""The thresholds of the shipped model (config/tissue_hmm.yaml) and the tissue_detector node's
+defaults: F_min lowered from the paper's 1 N to 0.5 N, chosen by cross-validation on the
+simulated training bags (docs/tissue_detection.md: onset 37.5 ms vs 67.5 ms median, touching F1
+0.968 vs 0.938); F_max the paper's 2 N."""
+
 
 def quantize(v_axial_m_s: float, v_lateral_m_s: float, F_v_n: float, F_h_n: float,
              F_t_n: float, gripper_event: int = GRIPPER_NONE,

@@ -104,7 +104,7 @@ def offline(run, n=10):
     model = th.CircularHMM.load(config_path("tissue_hmm.yaml"))
     kin = load_platform().arms["arm1"].model
     symbols = observation_symbols(kin, run["q"], run["qd"], run["wrench"], run["closure"],
-                                  run["stamps_ns"])
+                                  run["stamps_ns"], thresholds=model.thresholds)
     states, posteriors = th.decode_windowed(model, symbols, n)
     return symbols, states, posteriors
 
@@ -209,7 +209,7 @@ def write(path, data):
 @pytest.mark.parametrize("overrides, match", [
     ([Parameter("F_min_n", value=1.5)],
      r"parameter 'F_min_n' = 1.5 differs from the model file .*tissue_hmm.yaml \(field "
-     r"'quantizer.F_min_n' = 1.0\)"),
+     r"'quantizer.F_min_n' = 0.5\)"),
     ([Parameter("v_min_m_s", value=0.01)], r"parameter 'v_min_m_s' = 0.01 differs"),
     ([Parameter("tip_velocity", value="difference")],
      r"'provenance.features.tip_velocity' = 'jacobian'"),

@@ -308,17 +308,20 @@ def test_help_explains_the_inputs_labels_and_choices():
 # ---------------------------------------------------------------------------------------------
 
 
-def test_the_shipped_model_is_a_ring_with_the_papers_thresholds_and_says_where_it_came_from():
+def test_the_shipped_model_is_a_ring_with_the_detectors_thresholds_and_says_where_it_came_from():
     from spas_msgs_py.paths import config_path
 
     path = config_path("tissue_hmm.yaml")
     model = th.CircularHMM.load(path)
-    assert model.thresholds == th.QuantizerThresholds(1.0, 2.0, 0.005)
+    # the node's defaults (F_min 0.5 N, F_max 2 N: docs/tissue_detection.md)
+    assert model.thresholds == th.DETECTOR_THRESHOLDS == th.QuantizerThresholds(0.5, 2.0, 0.005)
     assert np.all(model.A[~th.RING_MASK] == 0.0)
     prov = model.provenance
-    assert prov["trained_by"] == "spas-train-hmm" and "synthetic" in prov["note"]
+    assert prov["trained_by"] == "spas-train-hmm" and "SIMULATED bags" in prov["note"]
+    assert "spas-tissue-dataset generate" in prov["note"]
     assert prov["features"]["tip_velocity"] == "jacobian"
-    assert "# PROVENANCE" in path.read_text()
+    text = path.read_text()
+    assert "# PROVENANCE" in text and "# regenerate: spas-train-hmm" in text
 
 
 def test_the_shipped_model_detects_a_held_out_synthetic_push_and_grasp(tmp_path):
@@ -334,7 +337,8 @@ def test_the_shipped_model_detects_a_held_out_synthetic_push_and_grasp(tmp_path)
         from spas_sim.platform import load_platform
 
         kin = load_platform().arms[topics.arm_name(arm)].model
-        s = observation_symbols(kin, r.q, r.qd, r.wrench, r.closure, r.stamps_ns)
+        s = observation_symbols(kin, r.q, r.qd, r.wrench, r.closure, r.stamps_ns,
+                                thresholds=model.thresholds)
         touching = th.decode_windowed(model, s, 10)[0] == th.S3_TT
         scores = train_hmm.touching_scores(touching, r.contact)
         print(f"\nheld-out {action} seed {seed}: {int(r.contact.sum())} contact cycles, F1 "

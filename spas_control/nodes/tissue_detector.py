@@ -44,7 +44,7 @@ from spas_control.nodes._common import (
     run_node,
 )
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
-from spas_control.tissue_hmm import DEFAULT_THRESHOLDS, CircularHMM, WindowedViterbi
+from spas_control.tissue_hmm import DETECTOR_THRESHOLDS, CircularHMM, WindowedViterbi
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
@@ -66,11 +66,11 @@ PARAMS = (
     ParamSpec("prior", "pi", "first state of each window: pi (eq. 5 literally) or filtered "
               "(forward-filtered from the observations that left the window)",
               choices=("pi", "filtered")),
-    ParamSpec("F_min_n", DEFAULT_THRESHOLDS.F_min_n, "Table II F_min, N; must equal the "
+    ParamSpec("F_min_n", DETECTOR_THRESHOLDS.F_min_n, "Table II F_min, N; must equal the "
               "model's", min=0.0),
-    ParamSpec("F_max_n", DEFAULT_THRESHOLDS.F_max_n, "Table II F_max, N; must equal the "
+    ParamSpec("F_max_n", DETECTOR_THRESHOLDS.F_max_n, "Table II F_max, N; must equal the "
               "model's", min=0.0),
-    ParamSpec("v_min_m_s", DEFAULT_THRESHOLDS.v_min_m_s, "tip speed below which there is no "
+    ParamSpec("v_min_m_s", DETECTOR_THRESHOLDS.v_min_m_s, "tip speed below which there is no "
               "movement (Table II), m/s; must equal the model's", min=0.0),
     ParamSpec("tip_velocity", "jacobian", "tip velocity from J_P(q)·qdot (jacobian) or the "
               "finite difference of FK (difference); must match the model's training",

@@ -59,8 +59,8 @@ TRAIN = {
     "press_force_n": [(2.5, 3.4), (5.0, 5.9)],  # N, normal force at the planned press depth
     "speed_m_s": [(0.022, 0.0255), (0.0315, 0.035)],  # m/s, insertion speed of the moves
     "sensor.noise_force_n": [(0.03, 0.039), (0.061, 0.069)],  # N per sample
-    "scenario.abdomen_stiffness": [(600.0, 790.0), (1110.0, 1290.0)],  # N/m, free_motion
-    "estimator.prior_error": [(0.030, 0.0375), (0.0485, 0.054)],  # m, free_motion
+    "scenario.abdomen_stiffness": [(500.0, 640.0), (800.0, 940.0)],  # N/m, free_motion
+    "estimator.prior_error": [(0.030, 0.036), (0.042, 0.048)],  # m, free_motion
     "angle_rad": [(0.15, 0.175), (0.225, 0.25)],  # rad, free_motion lateral moves
 }
 HELDOUT = {
@@ -71,8 +71,8 @@ HELDOUT = {
     "press_force_n": [(3.6, 4.8), (6.1, 6.5)],
     "speed_m_s": [(0.026, 0.031)],
     "sensor.noise_force_n": [(0.04, 0.06), (0.07, 0.08)],
-    "scenario.abdomen_stiffness": [(800.0, 1100.0), (1300.0, 1450.0)],
-    "estimator.prior_error": [(0.038, 0.048), (0.0545, 0.060)],
+    "scenario.abdomen_stiffness": [(650.0, 790.0), (950.0, 1000.0)],
+    "estimator.prior_error": [(0.0365, 0.0415)],
     "angle_rad": [(0.18, 0.22)],
 }
 RANGES = {"train": TRAIN, "heldout": HELDOUT}
@@ -161,7 +161,7 @@ def plan(split: str) -> list:
                 d["angle_rad"] = angle
                 sets.update({"scenario.abdomen_stiffness": d["abdomen_stiffness_n_m"],
                              "estimator.prior_error": d["prior_error_m"],
-                             "estimator.kalman": False, "controller.force_feedback": False})
+                             "controller.force_feedback": False})
                 scale = 0.03 / v  # move durations scale with the drawn speed
                 moves = [("lateral +X", {"axis": [1.0, 0.0, 0.0], "angle": angle}, 1.0),
                          ("lateral -X", {"axis": [1.0, 0.0, 0.0], "angle": -angle}, 1.0),
@@ -553,11 +553,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs at a time (default 1)")
     g.add_argument("--force", action="store_true", help="re-record bags that exist")
     g.set_defaults(func=cmd_generate)
-    t = sub.add_parser("train", help="spas-train-hmm on DIR/train/*")
+    t = sub.add_parser("train", help="spas-train-hmm on DIR/train/*; spas-train-hmm options "
+                       "after `--` (train DIR -o MODEL -- --k 1 --anchor 30)")
     t.add_argument("dir", type=Path, metavar="DIR")
     t.add_argument("-o", "--output", type=Path, required=True, metavar="MODEL")
-    t.add_argument("extra", nargs="*", metavar="-- SPAS-TRAIN-HMM-OPTION",
-                   help="further spas-train-hmm options, after --")
     t.set_defaults(func=cmd_train)
     e = sub.add_parser("evaluate", help="held-out scores of the three detectors")
     e.add_argument("dir", type=Path, metavar="DIR")
@@ -585,7 +584,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra = []
+    if "--" in argv:
+        i = argv.index("--")
+        argv, extra = argv[:i], argv[i + 1:]
     args = build_parser().parse_args(argv)
+    args.extra = extra
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as exc:
