@@ -37,9 +37,9 @@ GROUPS = (
     Group("realtime", "bench.realtime",
           "realtime mode at 15 ms and 2 ms cycles: deadline misses, jitter, sensor-to-command "
           "latency p50/p99/max from stamps, separate processes and composed", "3"),
-    Group("recording", None,
-          "per-cycle cost against the number of recorded topics", "5 (topics)",
-          "the recorder node"),
+    Group("recording", "bench.recording",
+          "per-cycle cost against the number of recorded topics (exp4 lockstep composed with "
+          "a recorder of 0, 1, 8 and all topics)", "5 (topics)"),
 )
 
 
