@@ -48,7 +48,7 @@ class FaultRow:
     bag_complete: bool = False
     bag_detail: str = ""
     stop_before_fault: bool = False
-    moving_at_fault_rad_s: float = 0.0  # largest applied joint speed in the cycle before it
+    moving_at_fault_rad_s: float = 0.0  # largest applied joint speed in the 5 cycles before
     notes: list[str] = field(default_factory=list)
     arm_lag_ns: dict[int, int] = field(default_factory=dict)  # arm -> safe − its detection
 
@@ -174,7 +174,8 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
 
 
 def _speed_before(bag, arms, fault_ns, period_ns) -> float:
-    """Largest applied joint speed (rad/s) of any arm in the last cycle before the fault: a
+    """Largest applied joint speed (rad/s) of any arm in the 5 cycles before the fault (not
+    just the last: a loaded machine's one-off watchdog zero must not hide a moving arm): a
     fault that hits arms at rest proves nothing about stopping them."""
     if fault_ns is None:
         return 0.0
@@ -183,7 +184,7 @@ def _speed_before(bag, arms, fault_ns, period_ns) -> float:
         data = bag.get(topics.sim_applied_command(a))
         if data is None:
             continue
-        m = (data.stamp_ns < fault_ns) & (data.stamp_ns >= fault_ns - period_ns)
+        m = (data.stamp_ns < fault_ns) & (data.stamp_ns >= fault_ns - 5 * period_ns)
         if m.any():
             out = max(out, float(np.abs(data.values["velocity"][m]).max()))
     return out
