@@ -7,6 +7,12 @@ its training on them, and its held-out evaluation against the baselines.
                  DIR/heldout/; DIR/manifest.yaml lists every run with its --set values.
   train DIR      spas-train-hmm on DIR/train/* (the circular 4-state model; options after `--`
                  go to spas-train-hmm), the provenance note naming this dataset.
+  cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds,
+                 label margin k, anchor, window n and prior: how the shipped settings were
+                 chosen without looking at the held-out runs.
+  gating DIR     the closed loop: grasp.yaml (plus a lateral move of arm 1 during the grasp)
+                 with the tissue detector in the graph and without; fused estimate error side
+                 by side.
   evaluate DIR   re-run the detectors offline on DIR/heldout/* (the Table II symbols exactly as
                  the node computes them, eq. (5) windowed Viterbi as the node decodes them) and
                  print frame accuracy, precision / recall / F1 of touching, median and max
@@ -447,6 +453,47 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_cv(args) -> int:
+    """2-fold cross-validation on the TRAIN split (bags alternately in fold A and B; each fold
+    decoded with the model trained on the other): the figures the settings were chosen by, so
+    that the held-out split is scored once, with the settings fixed."""
+    import itertools
+
+    from spas_control import tissue_hmm as th
+
+    bags = split_bags(args.dir, "train")
+    print("| F_min N | F_max N | k | anchor | n | prior | touching F1 | onset ms median / max | "
+          "release ms median / max | false touching frames (free arms touched) |")
+    print("|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|")
+    for F_min, F_max in itertools.product(args.F_min_n, args.F_max_n):
+        q = th.QuantizerThresholds(F_min, F_max, args.v_min_m_s)
+        runs = load_runs(bags, q, "jacobian")
+        names = sorted({r.bag for r in runs})
+        folds = (set(names[0::2]), set(names[1::2]))
+        for k, anchor in itertools.product(args.k, args.anchor):
+            models = []
+            for fold in folds:
+                train = [r for r in runs if r.bag not in fold]
+                models.append(th.train_circular_hmm(
+                    [r.symbols for r in train], [th.contact_labels(r.contact, k) for r in train],
+                    thresholds=q, anchor=anchor)[0])
+            for n, prior in itertools.product(args.window, args.prior):
+                def detect(r, n=n, prior=prior, models=models, folds=folds):
+                    model = models[0] if r.bag in folds[0] else models[1]
+                    return th.decode_windowed(model, r.symbols, n, prior)[0] == th.S3_TT
+
+                res = evaluate(runs, {"cv": detect}, args.period_s)["cv"]
+                c, free = res["contact"], res["free"]
+                print(f"| {F_min:g} | {F_max:g} | {k} | {anchor:g} | {n} | {prior} | "
+                      f"{_f(c['f1'])} | {_f(c['onset_latency_ms_median'], '.1f')} / "
+                      f"{_f(c['onset_latency_ms_max'], '.0f')} | "
+                      f"{_f(c['release_latency_ms_median'], '.1f')} / "
+                      f"{_f(c['release_latency_ms_max'], '.0f')} | "
+                      f"{free['false_touching_frames']} ({free['free_runs_touched']}/"
+                      f"{free['free_runs']}) |", flush=True)
+    return 0
+
+
 # ============================================================================ closed loop
 
 
@@ -457,8 +504,9 @@ touches and grasps, so a corrupted estimate shows as abdominal force on arm 1.""
 
 
 def gating_runs(root: Path, scenario: str, extra_sets: list) -> dict:
-    """name -> spas-launch command of the two closed-loop runs (detector on in both; the
-    estimator gated by it or not)."""
+    """name -> spas-launch command of the two closed-loop runs: with the tissue detector in the
+    graph (it gates the estimator, Fig. 3, and freezes the controllers' force loop while
+    touching) and without it (`detector.enabled` routes to both nodes' use_tissue_state)."""
     from spas_control.launch.scenario import load_scenario
 
     base = load_scenario(scenario, list(extra_sets)).data
@@ -466,8 +514,8 @@ def gating_runs(root: Path, scenario: str, extra_sets: list) -> dict:
                      key=lambda a: a["time"])
     runs = {}
     for name, gated in (("gating_on", True), ("gating_off", False)):
-        sets = ["detector.enabled=true", f"estimator.use_tissue_state={str(gated).lower()}",
-                f"actions={_flow(actions)}"] + list(extra_sets)
+        sets = [f"detector.enabled={str(gated).lower()}", f"actions={_flow(actions)}"] + list(
+            extra_sets)
         runs[name] = (_launcher() + [scenario, "--lockstep", "--composed",
                                      "--bag", str(root / name), "--run-dir",
                                      str(root / "runs" / name), "--set"] + sets)
@@ -572,6 +620,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="control cycle, s (default 0.015)")
     e.add_argument("--json", type=Path, default=None, help="also write the scores (YAML)")
     e.set_defaults(func=cmd_evaluate)
+    v = sub.add_parser("cv", help="2-fold cross-validation on DIR/train (how the settings "
+                       "were chosen); several values per option make a grid")
+    v.add_argument("dir", type=Path, metavar="DIR")
+    v.add_argument("--F-min-n", type=number_type(0.0), nargs="+", default=[0.5])
+    v.add_argument("--F-max-n", type=number_type(0.0), nargs="+", default=[2.0])
+    v.add_argument("--v-min-m-s", type=number_type(0.0), default=0.005)
+    v.add_argument("--k", type=number_type(1, kind=int), nargs="+", default=[1])
+    v.add_argument("--anchor", type=number_type(0.0), nargs="+", default=[30.0])
+    v.add_argument("--window", type=number_type(1, kind=int), nargs="+", default=[10])
+    v.add_argument("--prior", choices=("pi", "filtered"), nargs="+", default=["pi"])
+    v.add_argument("--period-s", type=number_type(0.0, True), default=0.015)
+    v.set_defaults(func=cmd_cv)
     c = sub.add_parser("gating", help="closed loop: the grasp with the estimator gated by the "
                        "detector and without, fused estimate error side by side")
     c.add_argument("dir", type=Path, metavar="DIR", help="where the two bags go")
