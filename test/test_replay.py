@@ -96,9 +96,21 @@ def test_offline_detector_reproduces_states_and_estimate(detector_bag):
     assert report["detector_parameters"]["window"] == 10
 
 
-def test_offline_detector_other_window_differs(detector_bag):
-    report = replay.offline(detector_bag, ["detector.window=1"])
-    print(f"\ndetector.window = 1: states differing {report['detector']}")
+def test_offline_detector_other_window_differs(detector_bag, tmp_path):
+    # The shipped model stays in S1 all through this contact-free run whatever the window, so
+    # the re-run also gets a model whose S1 moves on to S2 (A[S1] = [0.1, 0.9, 0, 0], S2 emitting
+    # like S1): the recorded states (shipped model, n = 10) must then differ.
+    import yaml
+
+    from spas_msgs_py.paths import config_path
+
+    data = yaml.safe_load(config_path("tissue_hmm.yaml").read_text())
+    data["A"][0] = [0.1, 0.9, 0.0, 0.0]
+    data["B"][1] = data["B"][0]
+    eager = tmp_path / "eager_hmm.yaml"
+    eager.write_text(yaml.safe_dump(data))
+    report = replay.offline(detector_bag, ["detector.window=1", f"detector.model_file={eager}"])
+    print(f"\ndetector.window = 1, eager model: states differing {report['detector']}")
     assert report["detector_parameters"]["window"] == 1
     assert sum(d["states_differing"] for d in report["detector"].values()) > 0
     assert "states differ from the recorded" in replay.offline_markdown(report)
