@@ -72,8 +72,9 @@ DRAWN_KEYS = {"depth_m": "tissue.depth", "stiffness_n_m": "tissue.stiffness",
 
 
 def test_held_out_runs_use_other_seeds_and_parameter_intervals_than_training():
-    train, held = ds.plan("train"), ds.plan("heldout")
+    train, held = ds.plan("train"), ds.plan("heldout") + ds.plan("heldout_ff")
     assert {r.seed for r in train}.isdisjoint({r.seed for r in held})
+    assert len({r.seed for r in held}) == len(held)
     assert {r.action for r in held} == set(ds.ACTIONS)
     for r in held:
         for field, value in r.drawn.items():
@@ -86,13 +87,13 @@ def test_held_out_runs_use_other_seeds_and_parameter_intervals_than_training():
 
 
 def test_every_planned_run_is_a_valid_scenario_without_the_detector_in_the_loop():
-    for r in ds.plan("train") + ds.plan("heldout"):
+    for r in [r for split in ds.SPLITS for r in ds.plan(split)]:
         s = load_scenario(r.action, r.set_args(), nodes=INSTALLED)
         assert not s.warnings, (r.name, s.warnings)
         assert s.data["detector"]["enabled"] is False
         assert s.data["scenario"]["seed"] == r.seed
-        if r.action == "free_motion":  # abdominal forces: no fusion, no force loop
-            assert s.data["controller"]["force_feedback"] is False
+        if r.action == "free_motion":  # abdominal forces: no force loop but in heldout_ff
+            assert s.data["controller"]["force_feedback"] is (r.split == "heldout_ff")
             assert s.data["tissue"]["enabled"] is False
         else:  # a fixed pivot at the true fulcrum: no estimator to gate (FIXED_PIVOT_NODES)
             assert s.data["tissue"]["depth"] == r.drawn["depth_m"]
@@ -107,7 +108,7 @@ def test_every_planned_run_is_a_valid_scenario_without_the_detector_in_the_loop(
 def test_list_prints_the_runs_and_help_explains_the_split(capsys):
     assert ds.main(["generate", "/nonexistent-dir", "--list"]) == 0
     out = capsys.readouterr().out
-    assert len(out.splitlines()) == len(ds.plan("train")) + len(ds.plan("heldout"))
+    assert len(out.splitlines()) == sum(len(ds.plan(split)) for split in ds.SPLITS)
     with pytest.raises(SystemExit):
         ds.main(["--help"])
     assert "held-out runs use other seeds AND parameter" in capsys.readouterr().out

@@ -3,8 +3,9 @@ its training on them, and its held-out evaluation against the baselines.
 
   generate DIR   run grasp / push / free_motion through spas-launch (lockstep, composed) with
                  randomised tissue depth and stiffness, press depth, speeds (goal durations),
-                 sensor noise and seed, recording one bag per run under DIR/train/ and
-                 DIR/heldout/; DIR/manifest.yaml lists every run with its --set values.
+                 sensor noise and seed, recording one bag per run under DIR/train/,
+                 DIR/heldout/ and DIR/heldout_ff/ (free motion with the force loop on);
+                 DIR/manifest.yaml lists every run with its --set values.
   train DIR      spas-train-hmm on DIR/train/* (the circular 4-state model; options after `--`
                  go to spas-train-hmm), the provenance note naming this dataset.
   cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds,
@@ -43,7 +44,7 @@ import yaml
 
 EXIT_BAD_INPUT = 2
 ACTIONS = ("grasp", "push", "free_motion")
-SPLITS = ("train", "heldout")
+SPLITS = ("train", "heldout", "heldout_ff")
 
 REST_DEPTH_ARM2_M = 0.1054
 """Depth of arm 2's tip below the true fulcrum at its start pose, where it stays until the first
@@ -81,7 +82,11 @@ HELDOUT = {
     "estimator.prior_error": [(0.0365, 0.0415)],
     "angle_rad": [(0.18, 0.22)],
 }
-RANGES = {"train": TRAIN, "heldout": HELDOUT}
+HELDOUT_FF = {**HELDOUT, "seed0": 300, "runs": {"grasp": 0, "push": 0, "free_motion": 3},
+              "controller.force_feedback": True}
+"""A second held-out set: free motion drawn from the held-out intervals with the force loop ON
+(the paper's scheme), other seeds."""
+RANGES = {"train": TRAIN, "heldout": HELDOUT, "heldout_ff": HELDOUT_FF}
 
 
 @dataclass
@@ -167,7 +172,8 @@ def plan(split: str) -> list:
                 d["angle_rad"] = angle
                 sets.update({"scenario.abdomen_stiffness": d["abdomen_stiffness_n_m"],
                              "estimator.prior_error": d["prior_error_m"],
-                             "controller.force_feedback": False})
+                             "controller.force_feedback": bool(
+                                 ranges.get("controller.force_feedback", False))})
                 scale = 0.03 / v  # move durations scale with the drawn speed
                 moves = [("lateral +X", {"axis": [1.0, 0.0, 0.0], "angle": angle}, 1.0),
                          ("lateral -X", {"axis": [1.0, 0.0, 0.0], "angle": -angle}, 1.0),
@@ -292,7 +298,8 @@ def cmd_generate(args) -> int:
     if failed:
         print(f"failed: {failed} (logs in {root / 'logs'})", file=sys.stderr)
         return 1
-    print(f"bags under {root}/train and {root}/heldout; manifest {root / 'manifest.yaml'}")
+    print(f"bags under {', '.join(str(root / s) for s in splits)}; manifest "
+          f"{root / 'manifest.yaml'}")
     return 0
 
 
