@@ -117,3 +117,20 @@ def test_list_prints_the_runs_and_help_explains_the_split(capsys):
 def test_evaluate_without_bags_exits_2_naming_the_directory(tmp_path, capsys):
     assert ds.main(["evaluate", str(tmp_path), "--model", "config/tissue_hmm.yaml"]) == 2
     assert f"no bags under {tmp_path / 'heldout'}" in capsys.readouterr().err
+
+
+def test_train_without_bags_exits_2(tmp_path, capsys):
+    assert ds.main(["train", str(tmp_path), "-o", str(tmp_path / "m.yaml"), "--", "--k", "1"]) == 2
+    assert f"no bags under {tmp_path / 'train'}" in capsys.readouterr().err
+
+
+def test_the_gating_runs_differ_only_in_the_detector_and_move_arm_1_during_the_grasp(tmp_path):
+    runs = ds.gating_runs(tmp_path, "grasp", [])
+    assert list(runs) == ["gating_on", "gating_off"]
+    for name, command in runs.items():
+        sets = command[command.index("--set") + 1:]
+        s = load_scenario("grasp", sets, nodes=INSTALLED)
+        assert s.data["detector"]["enabled"] is (name == "gating_on")
+        moves = [a for a in s.data["actions"] if a["arm"] == 1]
+        assert [a["label"] for a in moves] == ["arm 1 lateral during the grasp"]
+        assert command[command.index("--bag") + 1] == str(tmp_path / name)
