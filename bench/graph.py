@@ -130,7 +130,9 @@ class RssPoller:
             if st is not None:
                 with self._lock:
                     old = self.peak.get(pid)
-                    if old is None or st[1] > old[1]:
+                    # a new label: the child has exec'd its node (between fork and exec it
+                    # shows the launcher's command line and memory), and exec resets VmHWM
+                    if old is None or old[0] != st[0] or st[1] > old[1]:
                         self.peak[pid] = st
 
     def mark(self) -> None:

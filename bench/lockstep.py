@@ -17,8 +17,8 @@ arms, 15 steps per cycle, no ROS), one repeat of ~1 s simulated between rounds, 
 on the wall clock like the lockstep figures; each case is given as a fraction of it. The
 targets are 10× real time composed and 3× with separate processes.
 
-Growth with the arms: the same exp4 with `sim.arm_count` 1 (arm 1 alone: 6 nodes) and 2 (the
-paper's two arms: 9 nodes), composed (EventsExecutor) and as processes. 4 arms: the launcher
+Growth with the arms: the same exp4 with `sim.arm_count` 1 (arm 1 alone) and 2 (the
+paper's two arms), composed (EventsExecutor) and as processes. 4 arms: the launcher
 refuses them (config/platform.yaml defines arm1 and arm2 only; the per-arm nodes read their arm
 from it); the refusal is reported, and bench.growth measures the 4-arm scene alone.
 
@@ -200,7 +200,9 @@ def run(quick: bool = False) -> dict:
         rss_rows.append([label, str(last["processes"]), fmt(rss["median"]),
                          f"{fmt(rss['min'])}–{fmt(rss['max'])}", fmt(budget),
                          "met" if rss["max"] <= budget else "missed", detail])
-    grp.table(f"exp4 in lockstep ({s['duration_s']:g} s simulated, 2 arms, 9 nodes), real-time "
+    n_nodes = records["processes"][-1]["rss"]["processes"] if records["processes"] else "?"
+    grp.table(f"exp4 in lockstep ({s['duration_s']:g} s simulated, 2 arms, {n_nodes} nodes), "
+              "real-time "
               "factor on the wall clock (item 2)",
               ["case", "real-time factor median", "IQR", "min–max", "runs completed",
                "target", "verdict", "÷ physics ceiling (wall)", "CPU s per simulated s",
@@ -288,7 +290,8 @@ def _growth(grp: GroupRun, s: dict) -> None:
     rows = []
     grp.data["growth_arms"] = {}
     for n in arms:
-        row = [str(n), str(6 if n == 1 else 9)]
+        nodes = [x["rss"]["processes"] for x in recs[(n, "processes")] if x["completed"]]
+        row = [str(n), str(nodes[-1]) if nodes else "?"]
         for key, _, _ in kinds:
             done = [x for x in recs[(n, key)] if x["completed"] and x["rtf"]]
             if not done:
