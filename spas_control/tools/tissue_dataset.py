@@ -2,7 +2,7 @@
 its training on them, and its held-out evaluation against the baselines.
 
   generate DIR   run grasp / push / free_motion through spas-launch (lockstep, composed) with
-                 randomised tissue depth and stiffness, press depth, speeds (goal durations),
+                 randomised tissue depth and stiffness, press force, speeds (goal durations),
                  sensor noise and seed, recording one bag per run under DIR/train/,
                  DIR/heldout/ and DIR/heldout_ff/ (free motion with the force loop on);
                  DIR/manifest.yaml lists every run with its --set values.
@@ -140,7 +140,7 @@ def plan(split: str) -> list:
                 t_down = _r(insertion / v + RAMP_S, 3)
                 sets.update({"tissue.depth": d["depth_m"], "tissue.stiffness": d["stiffness_n_m"],
                              "estimator.prior_error": 0.0, "controller.wait_for_estimate": False,
-                             "controller.force_feedback": False})
+                             "controller.force_feedback": False, "controller.pivot": "point"})
                 if action == "grasp":
                     t_grasp = _r(1.0 + t_down + 0.2, 3)
                     t_up = _r(t_grasp + 0.4, 3)
@@ -173,7 +173,11 @@ def plan(split: str) -> list:
                 sets.update({"scenario.abdomen_stiffness": d["abdomen_stiffness_n_m"],
                              "estimator.prior_error": d["prior_error_m"],
                              "controller.force_feedback": bool(
-                                 ranges.get("controller.force_feedback", False))})
+                                 ranges.get("controller.force_feedback", False)),
+                             "controller.pivot": "along_shaft"})
+                # along_shaft: the pivot follows the estimate at most at pivot_rate_max_m_s,
+                # so the first moves pivot about a wrong point and the abdomen pushes back
+                # (pinned: the controller's default pivot mode has changed before)
                 scale = 0.03 / v  # move durations scale with the drawn speed
                 moves = [("lateral +X", {"axis": [1.0, 0.0, 0.0], "angle": angle}, 1.0),
                          ("lateral -X", {"axis": [1.0, 0.0, 0.0], "angle": -angle}, 1.0),
