@@ -12,6 +12,8 @@
 #   from the paper's 1 N for a shorter onset latency, docs/tissue_detection.md; F_max 2 N). They must
 #   equal the model file's `quantizer` (the node refuses to start otherwise): a model is
 #   trained for one quantizer; retrain with spas-train-hmm --F-min-n … to change them.
+# still_force: the force of Table II's "no movement" class: total (F_t, as printed) or axial
+#   (F_v, the shipped model's: a still instrument under abdominal force is not "touching").
 # tip_velocity: jacobian (J_P(q)·qdot of the sample) or difference (FK finite difference);
 #   must match the model's provenance.features.tip_velocity.
 # mode: lockstep (reliable QoS) or realtime (best effort), as the bridge.
@@ -25,6 +27,7 @@
     F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005
+    still_force: axial
     tip_velocity: jacobian
     use_sim_time: true
 /arm2/tissue_detector:
@@ -37,5 +40,6 @@
     F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005
+    still_force: axial
     tip_velocity: jacobian
     use_sim_time: true

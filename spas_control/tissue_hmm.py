@@ -57,6 +57,10 @@ RING_MASK.setflags(write=False)
 MODEL_FORMAT = "spas.tissue_hmm"
 MODEL_VERSION = 1
 
+STILL_TOTAL, STILL_AXIAL = "total", "axial"
+STILL_FORCES = (STILL_TOTAL, STILL_AXIAL)
+"""Force of Table II's "no movement" class: F_t (as printed) or F_v (variant)."""
+
 # Movement classes × force classes → symbol = 3·movement + force (Table II's row order).
 _VERTICAL, _HORIZONTAL, _STILL = 0, 1, 2
 _WITHOUT, _HIGHER, _LOWER = 0, 1, 2
@@ -74,18 +78,24 @@ class QuantizerThresholds:
     F_min_n, F_max_n: force classes, N (the paper's experiment: 1 N and 2 N).
     v_min_m_s: tip speed below which the movement class is "no movement", m/s (not given by the
     paper; a parameter — it must sit above the velocity noise of the FK tip speed).
+    still_force: the force of the "no movement" class: "total" = F_t, Table II as printed;
+    "axial" = F_v, a variant (docs/tissue_detection.md): the abdominal wall pushes a still
+    instrument sideways (F_h), a tip pressed into tissue also along the shaft, which F_t cannot
+    tell apart and F_v can.
     """
 
     F_min_n: float = 1.0
     F_max_n: float = 2.0
     v_min_m_s: float = 0.005
+    still_force: str = STILL_TOTAL
 
     def __post_init__(self):
         _check_thresholds(self.F_min_n, self.F_max_n, self.v_min_m_s, "QuantizerThresholds")
+        _check_still_force(self.still_force, "QuantizerThresholds")
 
     def to_dict(self) -> dict:
         return {"F_min_n": float(self.F_min_n), "F_max_n": float(self.F_max_n),
-                "v_min_m_s": float(self.v_min_m_s)}
+                "v_min_m_s": float(self.v_min_m_s), "still_force": self.still_force}
 
     @classmethod
     def from_dict(cls, data, where: str) -> QuantizerThresholds:
@@ -98,7 +108,14 @@ class QuantizerThresholds:
             if name not in data:
                 raise ValueError(f"{where}: field 'quantizer.{name}' is missing")
         _check_thresholds(*(data[name] for name in names), f"{where}: field 'quantizer'")
-        return cls(*(float(data[name]) for name in names))
+        still = data.get("still_force", STILL_TOTAL)  # files before the variant: Table II's
+        _check_still_force(still, f"{where}: field 'quantizer.still_force'")
+        return cls(*(float(data[name]) for name in names), still)
+
+
+def _check_still_force(value, where: str) -> None:
+    if value not in STILL_FORCES:
+        raise ValueError(f"{where}: 'still_force' must be one of {STILL_FORCES}, got {value!r}")
 
 
 def _check_thresholds(F_min_n, F_max_n, v_min_m_s, where: str) -> None:
@@ -113,11 +130,13 @@ def _check_thresholds(F_min_n, F_max_n, v_min_m_s, where: str) -> None:
 
 DEFAULT_THRESHOLDS = QuantizerThresholds()
 
-DETECTOR_THRESHOLDS = QuantizerThresholds(F_min_n=0.5, F_max_n=2.0, v_min_m_s=0.005)
-"""The thresholds of the shipped model (config/tissue_hmm.yaml) and the tissue_detector node's
-defaults: F_min lowered from the paper's 1 N to 0.5 N, chosen by cross-validation on the
-simulated training bags (docs/tissue_detection.md: onset 37.5 ms vs 67.5 ms median, touching F1
-0.968 vs 0.938); F_max the paper's 2 N."""
+DETECTOR_THRESHOLDS = QuantizerThresholds(F_min_n=0.5, F_max_n=2.0, v_min_m_s=0.005,
+                                          still_force="axial")
+"""The quantizer of the shipped model (config/tissue_hmm.yaml) and the tissue_detector node's
+defaults, chosen by cross-validation on the simulated training bags (docs/tissue_detection.md):
+F_min lowered from the paper's 1 N to 0.5 N (onset 37.5 ms vs 67.5 ms median, touching F1 0.968
+vs 0.938); F_max the paper's 2 N; "no movement" classed by F_v (false touching on the free
+arms 0 vs 478 frames with Table II's F_t)."""
 
 
 def quantize(v_axial_m_s: float, v_lateral_m_s: float, F_v_n: float, F_h_n: float,
@@ -141,7 +160,8 @@ def quantize(v_axial_m_s: float, v_lateral_m_s: float, F_v_n: float, F_h_n: floa
          |v| < v_min → no movement (Q); |v| = v_min exactly counts as moving. A moving tip is
          vertical if |v_axial| >= |v_lateral| (a tie is vertical), else horizontal.
       3. Force class, with the force that belongs to the movement (Table II): F_v for vertical,
-         F_h for horizontal, F_t for no movement. "without" F < F_min; "higher" F > F_max;
+         F_h for horizontal, F_t for no movement (F_v with thresholds.still_force "axial").
+         "without" F < F_min; "higher" F > F_max;
          "lower" F_min <= F <= F_max (Table II prints "F_min > F > F_max"; the meaning is between
          the two). Both boundary values, F = F_min and F = F_max exactly, are "lower": Table II's
          strict inequalities for "without" (F < F_min) and "higher" (F > F_max) exclude them.
@@ -167,7 +187,8 @@ def quantize(v_axial_m_s: float, v_lateral_m_s: float, F_v_n: float, F_h_n: floa
     a = abs(v_axial_m_s)
     h = abs(v_lateral_m_s)
     if a * a + h * h < thresholds.v_min_m_s * thresholds.v_min_m_s:
-        movement, F = _STILL, F_t_n
+        movement = _STILL
+        F = F_t_n if thresholds.still_force == STILL_TOTAL else abs(F_v_n)
     elif a >= h:
         movement, F = _VERTICAL, abs(F_v_n)
     else:
@@ -217,7 +238,8 @@ def quantize_array(v_axial_m_s, v_lateral_m_s, F_v_n, F_h_n, F_t_n, gripper_even
     still = a * a + h * h < thresholds.v_min_m_s * thresholds.v_min_m_s
     vertical = ~still & (a >= h)
     movement = np.where(still, _STILL, np.where(vertical, _VERTICAL, _HORIZONTAL))
-    F = np.where(still, F_t, np.where(vertical, F_v, F_h))
+    F_still = F_t if thresholds.still_force == STILL_TOTAL else F_v
+    F = np.where(still, F_still, np.where(vertical, F_v, F_h))
     force = np.where(F < thresholds.F_min_n, _WITHOUT,
                      np.where(F > thresholds.F_max_n, _HIGHER, _LOWER))
     symbols = (3 * movement + force).astype(np.int64)

@@ -211,6 +211,8 @@ def write(path, data):
      r"parameter 'F_min_n' = 1.5 differs from the model file .*tissue_hmm.yaml \(field "
      r"'quantizer.F_min_n' = 0.5\)"),
     ([Parameter("v_min_m_s", value=0.01)], r"parameter 'v_min_m_s' = 0.01 differs"),
+    ([Parameter("still_force", value="total")],
+     r"parameter 'still_force' = 'total' differs .*'quantizer.still_force' = 'axial'"),
     ([Parameter("tip_velocity", value="difference")],
      r"'provenance.features.tip_velocity' = 'jacobian'"),
     ([Parameter("window", value=0)], r"parameter 'window'"),

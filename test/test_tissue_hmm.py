@@ -89,6 +89,37 @@ def test_quantizer_gives_the_table_II_symbol(name):
     print(f"{name}: {th.SYMBOL_NAMES[expected]}")
 
 
+AXIAL = QuantizerThresholds(F_min_n=1.0, F_max_n=2.0, v_min_m_s=0.005, still_force="axial")
+
+
+@pytest.mark.parametrize("F_v, F_h, expected", [
+    (0.0, 2.5, th.E7_Q),  # a still instrument pushed sideways by the abdomen: no force
+    (1.5, 0.0, th.E9_QF_LOW),  # pressed along the shaft: lower force
+    (-2.5, 1.0, th.E8_QF_HIGH),  # pulled along the shaft (sign ignored): higher force
+    (1.0, 3.0, th.E9_QF_LOW),  # F_v = F_min exactly: lower, F_h not looked at
+])
+def test_still_force_axial_classes_no_movement_by_F_v(F_v, F_h, expected):
+    F_t = float(np.hypot(F_v, F_h))
+    assert th.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=AXIAL) == expected
+    assert th.quantize_array([0.0], [0.0], [F_v], [F_h], [F_t], thresholds=AXIAL).tolist() == [
+        expected]
+    # Table II as printed classes the same samples by F_t
+    assert th.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=PAPER) == (
+        th.E7_Q if F_t < 1.0 else th.E9_QF_LOW if F_t <= 2.0 else th.E8_QF_HIGH)
+
+
+def test_still_force_is_stored_in_the_model_file_and_old_files_read_as_total(tmp_path):
+    model = th.CircularHMM(np.array(th.RING_MASK, float) / 2, np.full((4, 11), 1 / 11),
+                           thresholds=AXIAL)
+    data = yaml.safe_load(model.save(tmp_path / "m.yaml").read_text())
+    assert data["quantizer"]["still_force"] == "axial"
+    del data["quantizer"]["still_force"]  # a file written before the variant
+    assert th.CircularHMM.from_dict(data).thresholds.still_force == "total"
+    data["quantizer"]["still_force"] = "lateral"
+    with pytest.raises(ValueError, match=r"quantizer.still_force.*'lateral'"):
+        th.CircularHMM.from_dict(data)
+
+
 def test_table_II_samples_cover_all_eleven_symbols():
     assert sorted(expected for _, expected in TABLE_II.values()) == list(range(11))
 

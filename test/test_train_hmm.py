@@ -313,8 +313,9 @@ def test_the_shipped_model_is_a_ring_with_the_detectors_thresholds_and_says_wher
 
     path = config_path("tissue_hmm.yaml")
     model = th.CircularHMM.load(path)
-    # the node's defaults (F_min 0.5 N, F_max 2 N: docs/tissue_detection.md)
-    assert model.thresholds == th.DETECTOR_THRESHOLDS == th.QuantizerThresholds(0.5, 2.0, 0.005)
+    # the node's defaults (F_min 0.5 N, F_max 2 N, still force F_v: docs/tissue_detection.md)
+    assert model.thresholds == th.DETECTOR_THRESHOLDS == th.QuantizerThresholds(
+        0.5, 2.0, 0.005, "axial")
     assert np.all(model.A[~th.RING_MASK] == 0.0)
     prov = model.provenance
     assert prov["trained_by"] == "spas-train-hmm" and "SIMULATED bags" in prov["note"]

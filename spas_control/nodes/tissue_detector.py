@@ -44,7 +44,12 @@ from spas_control.nodes._common import (
     run_node,
 )
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
-from spas_control.tissue_hmm import DETECTOR_THRESHOLDS, CircularHMM, WindowedViterbi
+from spas_control.tissue_hmm import (
+    DETECTOR_THRESHOLDS,
+    STILL_FORCES,
+    CircularHMM,
+    WindowedViterbi,
+)
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
@@ -72,6 +77,9 @@ PARAMS = (
               "model's", min=0.0),
     ParamSpec("v_min_m_s", DETECTOR_THRESHOLDS.v_min_m_s, "tip speed below which there is no "
               "movement (Table II), m/s; must equal the model's", min=0.0),
+    ParamSpec("still_force", DETECTOR_THRESHOLDS.still_force, "force of the no-movement class: "
+              "total (F_t, Table II as printed) or axial (F_v); must equal the model's",
+              choices=STILL_FORCES),
     ParamSpec("tip_velocity", "jacobian", "tip velocity from J_P(q)·qdot (jacobian) or the "
               "finite difference of FK (difference); must match the model's training",
               choices=VELOCITY_METHODS),
@@ -102,6 +110,10 @@ def load_model(p: dict) -> CircularHMM:
                 f"'quantizer.{name}' = {stored[name]}): the model was trained with its "
                 f"thresholds; set the parameter to {stored[name]} or retrain with "
                 f"spas-train-hmm")
+    if p["still_force"] != stored["still_force"]:
+        raise ConfigError(
+            f"parameter 'still_force' = {p['still_force']!r} differs from the model file {path} "
+            f"(field 'quantizer.still_force' = {stored['still_force']!r})")
     trained = (model.provenance.get("features") or {}).get("tip_velocity")
     if trained is not None and trained != p["tip_velocity"]:
         raise ConfigError(f"parameter 'tip_velocity' = {p['tip_velocity']!r} differs from the "

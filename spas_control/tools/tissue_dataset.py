@@ -452,7 +452,8 @@ def cmd_evaluate(args) -> int:
     results = evaluate(held, detectors, args.period_s)
     print(f"{args.split} runs of {args.dir}: {len({r.bag for r in held})} bags, {len(held)} arm "
           f"runs; model {args.model}; window n = {n}, prior {prior}; quantizer F_min "
-          f"{q.F_min_n:g} N, F_max {q.F_max_n:g} N, v_min {q.v_min_m_s:g} m/s")
+          f"{q.F_min_n:g} N, F_max {q.F_max_n:g} N, v_min {q.v_min_m_s:g} m/s, still force "
+          f"{q.still_force}")
     free = [r for r in held if r.action == "free_motion" and r.abdominal_peak_n is not None]
     if free:
         print("free_motion peak true abdominal force per arm run, N: "
@@ -473,11 +474,11 @@ def cmd_cv(args) -> int:
     from spas_control import tissue_hmm as th
 
     bags = split_bags(args.dir, "train")
-    print("| F_min N | F_max N | k | anchor | n | prior | touching F1 | onset ms median / max | "
-          "release ms median / max | false touching frames (free arms touched) |")
-    print("|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|")
-    for F_min, F_max in itertools.product(args.F_min_n, args.F_max_n):
-        q = th.QuantizerThresholds(F_min, F_max, args.v_min_m_s)
+    print("| F_min N | F_max N | still force | k | anchor | n | prior | touching F1 | onset ms "
+          "median / max | release ms median / max | false touching frames (free arms touched) |")
+    print("|---:|---:|---|---:|---:|---:|---|---:|---:|---:|---:|")
+    for F_min, F_max, still in itertools.product(args.F_min_n, args.F_max_n, args.still_force):
+        q = th.QuantizerThresholds(F_min, F_max, args.v_min_m_s, still)
         runs = load_runs(bags, q, "jacobian")
         names = sorted({r.bag for r in runs})
         folds = (set(names[0::2]), set(names[1::2]))
@@ -495,7 +496,7 @@ def cmd_cv(args) -> int:
 
                 res = evaluate(runs, {"cv": detect}, args.period_s)["cv"]
                 c, free = res["contact"], res["free"]
-                print(f"| {F_min:g} | {F_max:g} | {k} | {anchor:g} | {n} | {prior} | "
+                print(f"| {F_min:g} | {F_max:g} | {still} | {k} | {anchor:g} | {n} | {prior} | "
                       f"{_f(c['f1'])} | {_f(c['onset_latency_ms_median'], '.1f')} / "
                       f"{_f(c['onset_latency_ms_max'], '.0f')} | "
                       f"{_f(c['release_latency_ms_median'], '.1f')} / "
@@ -637,6 +638,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--F-min-n", type=number_type(0.0), nargs="+", default=[0.5])
     v.add_argument("--F-max-n", type=number_type(0.0), nargs="+", default=[2.0])
     v.add_argument("--v-min-m-s", type=number_type(0.0), default=0.005)
+    v.add_argument("--still-force", choices=("total", "axial"), nargs="+", default=["total"])
     v.add_argument("--k", type=number_type(1, kind=int), nargs="+", default=[1])
     v.add_argument("--anchor", type=number_type(0.0), nargs="+", default=[30.0])
     v.add_argument("--window", type=number_type(1, kind=int), nargs="+", default=[10])

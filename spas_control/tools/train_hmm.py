@@ -281,6 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--v-min-m-s", type=non_negative, default=t.v_min_m_s,
                     help=f"tip speed below which there is no movement, m/s (default "
                          f"{t.v_min_m_s:g})")
+    ap.add_argument("--still-force", choices=th.STILL_FORCES, default=t.still_force,
+                    help="force of Table II's no-movement class: total (F_t, as printed; "
+                         "default) or axial (F_v; docs/tissue_detection.md)")
     ap.add_argument("--tip-velocity", choices=VELOCITY_METHODS, default=VELOCITY_METHODS[0],
                     help="tip velocity from J_P(q)·qdot or the finite difference of FK "
                          "(default jacobian; the node's parameter must match)")
@@ -308,7 +311,8 @@ def run(args, argv: list) -> int:
     from spas_sim.platform import load_platform
 
     try:
-        thresholds = th.QuantizerThresholds(args.F_min_n, args.F_max_n, args.v_min_m_s)
+        thresholds = th.QuantizerThresholds(args.F_min_n, args.F_max_n, args.v_min_m_s,
+                                            args.still_force)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     platform_arms = load_platform().arms
