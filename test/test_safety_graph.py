@@ -139,8 +139,9 @@ def test_a_controller_under_the_stop_commands_zero_and_resumes_after_it(ros_cont
             rig.sample(k * PERIOD_NS, reference=target)
         assert rig.spin_until(lambda: rig.commands[-1].stamp_ns == 3 * PERIOD_NS)
         after = [c for c in rig.commands[1:]]
-        # the stop's immediate zero (stamped with the newest sample, 1) then zeros for 2 and 3
-        assert [c.stamp_ns // PERIOD_NS for c in after] == [1, 2, 3]
+        # lockstep: samples 2 and 3 are answered with zeros (in realtime one more zero, stamped
+        # with the newest sample, goes out the moment the stop latches)
+        assert [c.stamp_ns // PERIOD_NS for c in after] == [2, 3]
         assert all(np.all(c.velocity == 0.0) for c in after)
         assert rig.controllers[0].counts["estop"] >= 2
         estop.publish(convert.estop_to_msg(False))

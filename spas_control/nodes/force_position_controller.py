@@ -34,14 +34,15 @@ Per sample t_k (docs/CONVENTIONS.md "The cycle protocol"):
   /diagnostics naming the input; joint velocity limits θ̇max are the URDF's (ArmModel.qdot_max).
 - protective stop: while `/estop` (latched, spas_control/nodes/safety_monitor.py) is true,
   every sample is answered with an explicit zero command (kind `estop`) and the law is not
-  stepped (ΔP_F neither integrates nor is applied); the moment it latches, a zero command
-  stamped with the newest sample goes out at once (the arm stops within the cycle). It clears
-  when the monitor publishes false after a granted `/estop/reset`.
+  stepped (ΔP_F neither integrates nor is applied); realtime: the moment it latches, a zero
+  command stamped with the newest sample goes out at once (the arm stops within the cycle).
+  It clears when the monitor publishes false after a granted `/estop/reset`.
 - realtime, wall-clock watchdog: a steady-time timer every cycle sends an explicit zero when no
   wrench has arrived for `stale_cycles` cycles of WALL time (a dead bridge or compensator, a
   frozen /clock: simulated time and the /clock watchdog stop with them).
-- shutdown (SIGINT/SIGTERM, destroy): one last explicit zero command, stamped with the newest
-  sample, before the node goes (zero velocity is a command, never silence).
+- shutdown (SIGINT/SIGTERM, destroy), realtime: one last explicit zero command, stamped with the
+  newest sample, before the node goes (zero velocity is a command, never silence; in lockstep
+  the bridge does not step without an answer).
 - /diagnostics: one entry per arm, `armN/force_position_controller`, every
   `diagnostics_period_s` of simulated time and at the start and end of each burst of zero
   commands: e_p, e_ω, insertion error, ΔP_F, |F_lat|, fuzzy gain, velocity scale, counts.
@@ -282,7 +283,8 @@ class ForcePositionControllerNode(Node):
         self.estop = active
         if active:
             self.get_logger().error("protective stop: commanding zero until it is reset")
-            self.zero(self.newest_ns, "estop", "protective stop (/estop)", remember=False)
+            if self.mode == qos.REALTIME_MODE:  # lockstep: the next sample's answer is zero
+                self.zero(self.newest_ns, "estop", "protective stop (/estop)", remember=False)
         else:
             self.get_logger().info("protective stop cleared: commanding again")
 
@@ -395,7 +397,12 @@ class ForcePositionControllerNode(Node):
             self.report(stamp, DiagnosticLevel.WARN, f"zero command ({kind}): {reason}")
 
     def destroy_node(self):
-        """One last explicit zero before the node goes (module docstring)."""
+        """One last explicit zero before the node goes (module docstring). Realtime only: in
+        lockstep the bridge does not step without this node's answer, and a zero stamped with
+        an unanswered sample would be taken as its answer (a run's last sample then depends on
+        when the shutdown came, and two bags of the same seed differ)."""
+        if self.mode != qos.REALTIME_MODE:
+            return super().destroy_node()
         try:
             self.send(self.newest_ns, np.zeros(len(self.joint_names)), remember=False)
             self.report(self.newest_ns, DiagnosticLevel.WARN,
