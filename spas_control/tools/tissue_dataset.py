@@ -8,14 +8,15 @@ its training on them, and its held-out evaluation against the baselines.
                  DIR/manifest.yaml lists every run with its --set values.
   train DIR      spas-train-hmm on DIR/train/* (the circular 4-state model; options after `--`
                  go to spas-train-hmm), the provenance note naming this dataset.
-  cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds,
-                 label margin k, anchor, window n and prior: how the shipped settings were
-                 chosen without looking at the held-out runs.
+  cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds
+                 (F_min, F_max, the no-movement force), label margin k, anchor, window n and
+                 prior: how the shipped settings were chosen without the held-out runs.
   gating DIR     the closed loop: grasp.yaml (plus a lateral move of arm 1 during the grasp)
                  with the tissue detector in the graph and without; fused estimate error side
                  by side.
-  evaluate DIR   re-run the detectors offline on DIR/heldout/* (the Table II symbols exactly as
-                 the node computes them, eq. (5) windowed Viterbi as the node decodes them) and
+  evaluate DIR   re-run the detectors offline on DIR/heldout/* (--split heldout_ff, or train for
+                 training-set figures) with the Table II symbols exactly as the node computes
+                 them and eq. (5)'s windowed Viterbi as the node decodes them, and
                  print frame accuracy, precision / recall / F1 of touching, median and max
                  onset / release latency (ms) per action and false touching on the contact-free
                  arms: the circular 4-state HMM (--model), the 2-state HMM (trained here on
@@ -48,8 +49,8 @@ SPLITS = ("train", "heldout", "heldout_ff")
 
 REST_DEPTH_ARM2_M = 0.1054
 """Depth of arm 2's tip below the true fulcrum at its start pose, where it stays until the first
-action when the controllers pivot about the true fulcrum (grasp/push runs here: Kalman off,
-prior error 0; measured)."""
+action when the controllers pivot about the true fulcrum (grasp/push runs here: no estimator,
+FIXED_PIVOT_NODES, prior error 0; measured)."""
 VERTICAL_PER_INSERTION = 0.735
 """World-z descent of arm 2's tip per metre of insertion (its shaft is ~43 deg off vertical)."""
 
