@@ -162,6 +162,8 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
         executor = _executor(node.context)
         executor.add_node(node)
         spin(executor, node.context, stop)
+        if stop and hasattr(node, "messages_taken"):
+            drain(executor, node)
     except ConfigurationError as exc:  # ConfigError, or a platform/model file's own error
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         return EXIT_CONFIG
@@ -174,6 +176,23 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def drain(executor, node, quiet_s: float = 0.15, limit_s: float = 2.0) -> None:
+    """After a stop signal: keep taking what has already arrived (a node that counts
+    `messages_taken`, the recorder) until nothing new came for `quiet_s`, at most `limit_s`, so
+    messages already delivered to its readers are not dropped with the process."""
+    import time
+
+    end = time.monotonic() + limit_s
+    last, quiet_since = node.messages_taken(), time.monotonic()
+    while rclpy.ok(context=node.context) and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        now = node.messages_taken()
+        if now != last:
+            last, quiet_since = now, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            return
 
 
 def spin(executor, context=None, stop=()) -> None:

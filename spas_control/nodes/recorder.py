@@ -26,8 +26,10 @@ finer, but rclpy's EventsExecutor does not deliver it on these wheels.)
 
 Finalised (MCAP summary and index, then metadata.yaml) on every end: the node's context shutting
 down, `destroy_node()` (the composed launcher), and SIGINT / SIGTERM, whose handlers `main()`
-installs: they only set a flag, the spin loop sees it within 0.1 s and the writer is closed
-outside any callback, so a signal can never cut a record in half. SIGKILL loses the bag.
+installs: they only set a flag, the spin loop sees it within 0.1 s, then takes what has already
+arrived until nothing new comes for 0.15 s (at most 2 s: `_common.drain`), and the writer is
+closed outside any callback, so a signal can never cut a record in half nor drop what was
+already delivered. SIGKILL loses the bag.
 
 At close the bag metadata's custom_data gets `spas.received`: a JSON object {topic: messages this
 recorder received}, so a reader can check that every message that reached the recorder is in the
@@ -292,6 +294,10 @@ class Recorder(Node):
             return Path(value).expanduser().read_text()
         except OSError as exc:
             raise ConfigError(f"parameter 'scenario_file': cannot read {value!r}: {exc}") from exc
+
+    def messages_taken(self) -> int:
+        """Messages received so far (run_node drains until this stops growing on a signal)."""
+        return sum(self.received.values())
 
     def close(self) -> None:
         """Finalise the bag (MCAP summary, metadata.yaml). Idempotent."""
