@@ -799,6 +799,17 @@ def viterbi(model: DiscreteHMM, symbols, log_prior=None) -> tuple[float, np.ndar
     return float(log_delta.max()), path
 
 
+def _symbol_index(symbol, who: str) -> int:
+    """A Table II symbol index 0..10 (any int-like), or ValueError naming the caller."""
+    try:
+        value = operator.index(symbol)
+    except TypeError:
+        value = -1
+    if not 0 <= value < N_SYMBOLS:
+        raise ValueError(f"{who}: symbol must be an int in 0..10, got {symbol!r}")
+    return value
+
+
 class WindowedViterbi:
     """Online detector of eq. (5): at cycle k, Viterbi over O = o_{k-n} … o_{k-1} o_k (the n
     previous observations and the current one, n + 1 symbols; fewer at start-up) and return
@@ -868,14 +879,7 @@ class WindowedViterbi:
 
     def push(self, symbol: int) -> int:
         """Append this cycle's symbol (0..10) and return q_k (0..S-1) of eq. (5)."""
-        try:
-            value = operator.index(symbol)
-        except TypeError:
-            value = -1
-        if not 0 <= value < N_SYMBOLS:
-            raise ValueError(f"WindowedViterbi.push: symbol must be an int in 0..10, got "
-                             f"{symbol!r}")
-        symbol = value
+        symbol = _symbol_index(symbol, "WindowedViterbi.push")
         L, buf = self._L, self._buf
         if self._count < L:
             buf[self._count] = buf[self._count + L] = symbol
@@ -1011,13 +1015,7 @@ class IncrementalWindowedViterbi(WindowedViterbi):
 
     def push(self, symbol: int) -> int:
         """Append this cycle's symbol (0..10) and return q_k (0..S-1) of eq. (5)."""
-        try:
-            value = operator.index(symbol)
-        except TypeError:
-            value = -1
-        if not 0 <= value < N_SYMBOLS:
-            raise ValueError(f"IncrementalWindowedViterbi.push: symbol must be an int in 0..10, "
-                             f"got {symbol!r}")
+        value = _symbol_index(symbol, "IncrementalWindowedViterbi.push")
         if self._count == 0:
             self._head_sym = value
         elif self._count < self._L:
