@@ -61,6 +61,7 @@ from collections import OrderedDict
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from spas_control.force_position import (
@@ -80,6 +81,7 @@ from spas_msgs_py.msg_types import message_class
 #: The paper's fulcrum F (config/platform.yaml), the prior when none is given.
 PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
 BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
+SHUTDOWN_ACK_S = 0.2  # wall time the last zero command may take to be acknowledged
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm this controller drives (namespace /armN)",
@@ -407,6 +409,11 @@ class ForcePositionControllerNode(Node):
             self.send(self.newest_ns, np.zeros(len(self.joint_names)), remember=False)
             self.report(self.newest_ns, DiagnosticLevel.WARN,
                         "zero command (shutdown): the controller is stopping")
+            # reliable: wait until the bridge has it (a publisher destroyed right after a
+            # publish can lose it; seen in a fresh clone's fault matrix: the arm stopped only
+            # at the bridge's 45 ms watchdog)
+            for pub in (self.cmd_pub, self.diag_pub):
+                pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_S))
         except Exception:  # noqa: BLE001 - the context may already be shut down
             pass
         return super().destroy_node()
