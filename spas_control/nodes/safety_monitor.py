@@ -94,7 +94,8 @@ class SafetyMonitor(Node):
         self.present: dict[str, Cause] = {}  # where -> cause still present in the newest data
         self.watch = StreamWatch(p["stream_timeout_cycles"] * self.period_ns, p["clock_timeout_s"])
         self.newest_ns = 0
-        self.counts = dict(force_limit=0, joint_limit=0, invalid=0, silent=0)
+        self.counts = dict(force_limit=0, joint_limit=0, invalid=0, silent=0, starved_checks=0)
+        self.last_check_wall_s: float | None = None
 
         sensor = qos.profile_for(topics.ROLE_SENSOR, self.mode)
         command = qos.profile_for(topics.ROLE_COMMAND, self.mode)
@@ -232,10 +233,17 @@ class SafetyMonitor(Node):
 
     # -- liveness (realtime) -----------------------------------------------------------------
     def check_liveness(self) -> None:
+        now = time.monotonic()
+        last, self.last_check_wall_s = self.last_check_wall_s, now
         if self.watch.clock_ns < self.p["liveness_from_s"] * 1e9:
-            self.watch.clock_wall_s = time.monotonic() if self.watch.clock_ns >= 0 else None
+            self.watch.clock_wall_s = now if self.watch.clock_ns >= 0 else None
             return
-        silent = self.watch.silent(time.monotonic())
+        if last is not None and now - last > 0.5 * self.p["clock_timeout_s"]:
+            # this process was not scheduled for a while: the /clock it has not taken yet may
+            # be waiting in its queue; judge at the next check, after the callbacks ran
+            self.counts["starved_checks"] += 1
+            return
+        silent = self.watch.silent(now)
         for key in [k for k in self.present if k.startswith("silent:")]:
             del self.present[key]
         for stream, why in silent:
