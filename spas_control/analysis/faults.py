@@ -9,7 +9,9 @@ Everything is measured from what the graph published, as recorded:
 - per arm, safe: the first sample from which `/sim/armN/applied_command` (what the physics
   applies) is exactly zero to the end of the bag (a bag whose bridge was killed: its last
   sample, no physics runs any more); detection: the earliest of the stop's stamp, that arm's
-  controller's "zero command" entries after the fault, the latest at or before safe (else safe
+  controller's "zero command" entries after the fault (their `decided_ns` when given: a
+  controller stopping on a signal says the simulated time of its decision, which can be cycles
+  after the newest sample it had), the latest at or before safe (else safe
   itself: the bridge's watchdog decides and acts in the same cycle); the row's safe state is the
   latest arm's; "stopped before the fault" compares the entries' wall times (`wall_time`);
 - non-finite commands: every `/armN/joint_command` message in the bag with a NaN/Inf velocity;
@@ -140,8 +142,8 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
                 injected[0][1]["wall_time"])
         else:
             row.stop_before_fault = row.fault_ns is not None and row.stop_ns < row.fault_ns
-    zeros = sorted((s, name, m) for s, name, m, v in diag if "zero command" in m
-                   and (row.fault_ns is None or s >= row.fault_ns))
+    zeros = sorted((int(v.get("decided_ns") or s), name, m) for s, name, m, v in diag
+                   if "zero command" in m and (row.fault_ns is None or s >= row.fault_ns))
     if zeros:
         row.notes.append(f"first zero command: {zeros[0][1]} '{zeros[0][2]}' at "
                          f"{zeros[0][0] / 1e9:.3f} s")

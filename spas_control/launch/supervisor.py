@@ -22,10 +22,12 @@ get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
 of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
 its `stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive
-after 5 s, SIGKILL after 5 more: first the stack (controllers send a last zero command), then
-the bridge, then the recorder. The same happens on Ctrl-C / SIGTERM of the launcher (a second
-Ctrl-C skips to the next step), when a required node dies (every node of the run is required;
-the launcher names it and its exit code; it first gives the stack `DEATH_GRACE_S` to react —
+after 5 s, SIGKILL after 5 more: first the controllers (each sends a last zero command and
+waits for it to be acknowledged; stopped alone, so it goes out before ten processes exit at
+once), then the rest of the stack, then the bridge, then the recorder. The same happens on
+Ctrl-C / SIGTERM of the launcher (a second Ctrl-C skips to the next step), when a required
+node dies (every node of the run is required; the launcher names it and its exit code; it
+first gives the stack `DEATH_GRACE_S` to react —
 the safety monitor's protective stop, the bridge's watchdog — so the bag records the reaction)
 and on the wall-clock timeout.
 
@@ -558,14 +560,17 @@ class Supervisor:
 
     # -- shutdown ----------------------------------------------------------------------------
     def _stop_all(self) -> None:
-        """Stop the stack, then the bridge (which applies the controllers' last zero commands),
-        then the recorder: so the bag holds everything the graph published
-        (stopped together, the recorder could quit between a sample's /clock and its joint
-        states). Each group: SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C
-        skips ahead)."""
+        """Stop the controllers (each sends a last zero command, acknowledged), then the rest of
+        the stack, then the bridge (which applies those zeros), then the recorder: so the bag
+        holds everything the graph published (stopped together, the recorder could quit between
+        a sample's /clock and its joint states). Each group: SIGINT; SIGTERM after 5 s; SIGKILL
+        after 5 more (a new Ctrl-C skips ahead)."""
         recorders = [c for c in self.children if c.node.kind == "recorder"]
         bridges = [c for c in self.children if c.node.kind == "sim_bridge"]
-        self._stop([c for c in self.children if c not in recorders and c not in bridges])
+        controllers = [c for c in self.children if c.node.kind == "force_position_controller"]
+        self._stop(controllers)  # their last zero commands go out while the rest still runs
+        self._stop([c for c in self.children
+                    if c not in recorders and c not in bridges and c not in controllers])
         self._stop(bridges)
         if recorders and any(c.poll() is None for c in recorders):
             time.sleep(RECORDER_DRAIN_S)  # messages already sent reach the recorder

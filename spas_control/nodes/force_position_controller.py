@@ -407,8 +407,12 @@ class ForcePositionControllerNode(Node):
             return super().destroy_node()
         try:
             self.send(self.newest_ns, np.zeros(len(self.joint_names)), remember=False)
+            # the simulated time of the decision (realtime: sim time runs with the wall clock),
+            # not just the newest sample, which may be cycles old when the signal comes
+            since_s = 0.0 if self.wrench_wall_s is None else time.monotonic() - self.wrench_wall_s
             self.report(self.newest_ns, DiagnosticLevel.WARN,
-                        "zero command (shutdown): the controller is stopping")
+                        "zero command (shutdown): the controller is stopping",
+                        {"decided_ns": str(self.newest_ns + int(max(0.0, since_s) * 1e9))})
             # reliable: wait until the bridge has it (a publisher destroyed right after a
             # publish can lose it; seen in a fresh clone's fault matrix: the arm stopped only
             # at the bridge's 45 ms watchdog)
@@ -424,9 +428,11 @@ class ForcePositionControllerNode(Node):
             self.burst_reason = f"{name}: {reason}"
             self.get_logger().warning(f"dropped {name}: {reason}")
 
-    def report(self, stamp: int, level: DiagnosticLevel, message: str) -> None:
+    def report(self, stamp: int, level: DiagnosticLevel, message: str,
+               extra: dict | None = None) -> None:
         self.next_diag_ns = stamp + self.diag_period_ns
         values = {k: str(v) for k, v in self.counts.items()}
+        values.update(extra or {})
         values["fulcrum_source"] = self.fulcrum_source
         values["p_F_hat_m"] = str(np.round(self.p_F_hat, 5).tolist())
         out = self.last_out
