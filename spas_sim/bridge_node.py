@@ -40,6 +40,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -412,6 +413,18 @@ class SimBridge(Node):
         self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
 
     def destroy_node(self):
+        """Wait (up to 0.2 s in all) until what was published is acknowledged, then close: a
+        writer destroyed right after a publish can lose it (a Ctrl-C'd lockstep bag had a
+        /clock without its joint states)."""
+        end = time.monotonic() + 0.2
+        for pub in list(self.publishers):
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 - best effort, the context may be shutting down
+                break
         self.scene.close()
         return super().destroy_node()
 
