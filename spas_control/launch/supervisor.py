@@ -22,7 +22,8 @@ get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
 of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
 its `stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive
-after 5 s, SIGKILL after 5 more: first the controllers (each sends a last zero command and
+after 5 s, SIGKILL after 5 more: first the safety monitor (the controllers' exit would read as
+silent streams and latch a stop), then the controllers (each sends a last zero command and
 waits for it to be acknowledged; stopped alone, so it goes out before ten processes exit at
 once), then the rest of the stack, then the bridge, then the recorder. The same happens on
 Ctrl-C / SIGTERM of the launcher (a second Ctrl-C skips to the next step), when a required
@@ -560,17 +561,19 @@ class Supervisor:
 
     # -- shutdown ----------------------------------------------------------------------------
     def _stop_all(self) -> None:
-        """Stop the controllers (each sends a last zero command, acknowledged), then the rest of
-        the stack, then the bridge (which applies those zeros), then the recorder: so the bag
-        holds everything the graph published (stopped together, the recorder could quit between
-        a sample's /clock and its joint states). Each group: SIGINT; SIGTERM after 5 s; SIGKILL
-        after 5 more (a new Ctrl-C skips ahead)."""
+        """Stop the safety monitor, the controllers (each sends a last zero command,
+        acknowledged), the rest of the stack, the bridge (which applies those zeros), then the
+        recorder: so the bag holds everything the graph published (stopped together, the
+        recorder could quit between a sample's /clock and its joint states). Each group:
+        SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C skips ahead)."""
         recorders = [c for c in self.children if c.node.kind == "recorder"]
         bridges = [c for c in self.children if c.node.kind == "sim_bridge"]
         controllers = [c for c in self.children if c.node.kind == "force_position_controller"]
+        monitors = [c for c in self.children if c.node.kind == "safety_monitor"]
+        self._stop(monitors)  # else the controllers' exit reads as "silent" and latches a stop
         self._stop(controllers)  # their last zero commands go out while the rest still runs
-        self._stop([c for c in self.children
-                    if c not in recorders and c not in bridges and c not in controllers])
+        self._stop([c for c in self.children if c not in recorders + bridges + controllers
+                    + monitors])
         self._stop(bridges)
         if recorders and any(c.poll() is None for c in recorders):
             time.sleep(RECORDER_DRAIN_S)  # messages already sent reach the recorder
