@@ -77,7 +77,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    from spas_control.analysis.bag import _custom_data, read_bag
+    from spas_control.analysis.bag import read_bag
 
     path = Path(path)
     row = FaultRow()
@@ -92,8 +92,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     row.period_ns = int(round(float(period) * 1e9))
     arms = bag.arms or [1, 2]
 
-    custom = _custom_data(path)
-    received = json.loads(custom.get("spas.received", "{}"))
+    received = json.loads(bag.custom_data.get("spas.received", "{}"))
     store = get_typestore(Stores.ROS2_JAZZY)
     diag: list[tuple[int, str, str, dict]] = []
     in_bag: dict[str, int] = {}
