@@ -215,7 +215,9 @@ _PER_ARM = (
     (sim_tip_contact, JOINT_STATE_TYPE, ROLE_SENSOR, "ground truth: tip-tissue contact flag"),
     (sim_tip_force, VECTOR_TYPE, ROLE_SENSOR, "ground truth: force of the tissue on the tip, "
      "N, world"),
-    (sim_applied_command, JOINT_STATE_TYPE, ROLE_SENSOR, "ground truth: joint velocities the "
+    # a command record, reliable in both modes (ROLE_COMMAND): the fault matrix judges every
+    # stop from it, and a best-effort depth-1 stream could lose the very cycles an arm stopped in
+    (sim_applied_command, JOINT_STATE_TYPE, ROLE_COMMAND, "ground truth: joint velocities the "
      "physics applies from this sample on (after watchdog and protective stop), rad/s"),
 )
 

@@ -176,3 +176,21 @@ def test_a_missing_urdf_is_a_configuration_error_naming_the_platform_file_and_ke
     with pytest.raises(ConfigurationError) as err:
         load_platform(path)
     assert str(err.value).startswith(f"{path}: arms.arm2.urdf: 'arm9.urdf' not found")
+
+
+def test_the_fault_row_timeline_shows_each_applied_cycle_and_marks_a_missing_one():
+    from types import SimpleNamespace
+
+    from spas_control.analysis.faults import _timeline
+    from spas_msgs_py import topics
+
+    ms = 1_000_000
+    stamps = np.array([2010, 2025, 2040, 2070, 2085]) * ms  # 2055 never reached the bag
+    velocity = np.array([[0.5] * 6, [0.5] * 6, [0.4] * 6, [0.0] * 6, [0.0] * 6])
+    data = SimpleNamespace(stamp_ns=stamps, values={"velocity": velocity})
+    bag = SimpleNamespace(get=lambda t: data if t == topics.sim_applied_command(1) else None)
+    text, gap = _timeline(bag, 1, 2025 * ms, 2085 * ms, 15 * ms)
+    assert text == "2025:0.50 2040:0.40 (gap) 2070:0.00 2085:0.00" and gap
+    text, gap = _timeline(bag, 1, 2070 * ms, 2085 * ms, 15 * ms)
+    assert text == "2070:0.00 2085:0.00" and not gap
+    assert _timeline(bag, 2, 0, 10**10, 15 * ms) == ("", False)

@@ -53,6 +53,11 @@ class FaultRow:
     moving_at_fault_rad_s: float = 0.0  # largest applied joint speed in the 5 cycles before
     notes: list[str] = field(default_factory=list)
     arm_lag_ns: dict[int, int] = field(default_factory=dict)  # arm -> safe − its detection
+    # arm -> "t_ms:|qdot|max ..." of the applied command from 2 cycles before the detection to
+    # 1 after safe, gaps marked "(gap)": what a red "applies zero ... after" row is judged on
+    arm_timeline: dict[int, str] = field(default_factory=dict)
+    arm_gap: dict[int, bool] = field(default_factory=dict)  # a sample missing in that window
+    arm_detect_ns: dict[int, int] = field(default_factory=dict)  # arm -> its detection
 
     @property
     def cycles_to_safe(self) -> float | None:
@@ -168,6 +173,9 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
         safe.append(s_arm)
         detect.append(d_arm)
         row.arm_lag_ns[a] = s_arm - d_arm
+        row.arm_detect_ns[a] = d_arm
+        row.arm_timeline[a], row.arm_gap[a] = _timeline(bag, a, d_arm - 2 * row.period_ns,
+                                                        s_arm + row.period_ns, row.period_ns)
     row.safe_ns, row.detect_ns = max(safe), min(detect)
     if bridge_killed:
         row.notes.append("physics stopped with the bridge: safe at its last sample")
@@ -189,6 +197,26 @@ def _speed_before(bag, arms, fault_ns, period_ns) -> float:
         if m.any():
             out = max(out, float(np.abs(data.values["velocity"][m]).max()))
     return out
+
+
+def _timeline(bag, arm: int, start_ns: int, end_ns: int, period_ns: int) -> tuple[str, bool]:
+    """The arm's applied command between two stamps as "t_ms:|qdot|max" entries (a missing
+    cycle shown as "(gap)"), and whether a cycle is missing: a recorder that lost the samples
+    in which an arm stopped would otherwise read as a late stop."""
+    data = bag.get(topics.sim_applied_command(arm))
+    if data is None:
+        return "", False
+    m = (data.stamp_ns >= start_ns) & (data.stamp_ns <= end_ns)
+    stamps = data.stamp_ns[m]
+    speed = np.abs(data.values["velocity"][m]).max(axis=1) if m.any() else np.zeros(0)
+    parts, gap, prev = [], False, None
+    for t, v in zip(stamps, speed):
+        if prev is not None and t - prev > 1.5 * period_ns:
+            parts.append("(gap)")
+            gap = True
+        parts.append(f"{t / 1e6:.0f}:{v:.2f}")
+        prev = t
+    return " ".join(parts), gap
 
 
 def _safe_from(bag, arm: int, fault_ns, physics_ended: bool = False) -> int | None:

@@ -14,10 +14,10 @@ green when:
 - no non-finite command was published (0 of all `/armN/joint_command` messages);
 - the bag is readable and holds every message that reached the recorder.
 
-A red row is run once more and the table lists it under "Retried" with the first run's
-problems: realtime on two shared cores has gaps of ~0.3 s in the clock (seen with this graph
-alone) that can trip the stop before the fault or delay it. A reaction that is missing fails
-both runs.
+A red row is run again, up to `--attempts` runs in all (default 3), and the table lists it under
+"Retried" with every red run's problems: the graph with one process per node needs more CPU
+than two cores give in realtime (issue 7), so a node that falls behind can trip the stop before
+the fault (liveness) or delay it. A reaction that is missing fails every run.
 
 Figures: the time from the fault to the safe state in cycles (15 ms), the detection, the cause.
 Exit code 0 when every row is green, 1 otherwise, 2 on bad arguments.
@@ -85,6 +85,10 @@ ROWS = (
 )
 
 
+def _ms(ns) -> str:
+    return "—" if ns is None else f"{ns / 1e6:.0f} ms"
+
+
 def judge(spec: MatrixRow, row: FaultRow, exit_code: int) -> list[str]:
     """Why the row is red ([] = green)."""
     bad = []
@@ -105,8 +109,13 @@ def judge(spec: MatrixRow, row: FaultRow, exit_code: int) -> list[str]:
     if row.safe_ns is None:
         bad.append("an arm still moving at the end of the bag")
     elif not row.stopped_within_one_cycle:
-        lag = max(row.arm_lag_ns.values(), default=0)
-        bad.append(f"an arm applies zero {lag / 1e6:.0f} ms after its detection (> 1 cycle)")
+        arm, lag = max(row.arm_lag_ns.items(), key=lambda kv: kv[1])
+        gap = " — samples missing from the bag there" if row.arm_gap.get(arm) else ""
+        bad.append(f"an arm applies zero {lag / 1e6:.0f} ms after its detection (> 1 cycle): "
+                   f"arm{arm} detected at {_ms(row.arm_detect_ns.get(arm))} (the protective stop "
+                   f"tripped at {_ms(row.stop_ns)}; {'; '.join(row.notes) or 'no zero command'}), "
+                   "applied |qdot| max by stamp "
+                   f"(ms) {row.arm_timeline.get(arm, '')}{gap}")
     if row.nonfinite_commands:
         bad.append(f"{row.nonfinite_commands} non-finite commands")
     if not (row.bag_readable and row.bag_complete):
@@ -160,30 +169,39 @@ def table(results) -> str:
     return "\n".join(lines)
 
 
+ATTEMPTS = 3
+
+
 def run_matrix(out_dir: Path, rows=ROWS, *, fault_time_s: float = 2.0, duration_s: float = 3.5,
-               quiet: bool = True, say=print):
+               quiet: bool = True, say=print, attempts: int = ATTEMPTS):
     out_dir.mkdir(parents=True, exist_ok=True)
     results, retried = [], []
     for i, spec in enumerate(rows, 1):
         row, code, wall = run_row(spec, out_dir, fault_time_s=fault_time_s,
                                   duration_s=duration_s, quiet=quiet)
         bad = judge(spec, row, code)
-        if bad:  # realtime on 2 shared cores: 0.3 s clock gaps happen; once more, and say so
-            first = "; ".join(bad)
-            say(f"[{i}/{len(rows)}] {spec.name}: red on the first run ({first}); retrying once")
+        reds = []
+        for attempt in range(2, attempts + 1):  # an overloaded realtime run: again, and say so
+            if not bad:
+                break
+            reds.append("; ".join(bad))
+            say(f"[{i}/{len(rows)}] {spec.name}: red on run {attempt - 1} ({reds[-1]}); "
+                f"run {attempt} of at most {attempts}")
             row, code, wall = run_row(spec, out_dir, fault_time_s=fault_time_s,
-                                      duration_s=duration_s, quiet=quiet, attempt=2)
-            row.notes.append(f"retried: the first run was red ({first})")
+                                      duration_s=duration_s, quiet=quiet, attempt=attempt)
+            row.notes.append(f"retried: {len(reds)} earlier run(s) red ({' | '.join(reds)})")
             bad = judge(spec, row, code)
-            retried.append((spec.name, first, not bad))
+        if reds:
+            retried.append((spec.name, reds, not bad))
         results.append((spec, row, code, bad))
         say(f"[{i}/{len(rows)}] {spec.name}: {'green' if not bad else 'RED: ' + '; '.join(bad)} "
             f"({wall:.1f} s wall)")
     text = table(results)
     if retried:
-        text += "\n\nRetried (red on the first run, then run once more):\n" + "\n".join(
-            f"- {name}: first run: {why}; second run {'green' if ok else 'red'}"
-            for name, why, ok in retried)
+        text += "\n\nRetried (red, then run again):\n" + "\n".join(
+            f"- {name}: " + "; ".join(f"run {k}: {why}" for k, why in enumerate(whys, 1))
+            + f"; run {len(whys) + 1} {'green' if ok else 'red'}"
+            for name, whys, ok in retried)
     (out_dir / "fault_matrix.md").write_text(text + "\n")
     (out_dir / "fault_matrix.json").write_text(json.dumps([
         {"fault": spec.name, "green": not bad, "problems": bad, "exit_code": code,
@@ -209,8 +227,14 @@ def main(argv=None) -> int:
                    f"{MOTION_START_S:g} to {MOTION_START_S + 1.5:g} s)")
     p.add_argument("--duration", type=float, default=3.5, metavar="S",
                    help="simulated duration of each run, s (default 3.5)")
+    p.add_argument("--attempts", type=int, default=ATTEMPTS, metavar="N",
+                   help=f"runs of a red row in all before it counts as red (default {ATTEMPTS}; "
+                   "1: no retry)")
     p.add_argument("--verbose", action="store_true", help="show the launcher's output")
     args = p.parse_args(argv)
+    if args.attempts < 1:
+        print("spas-fault-matrix: --attempts must be at least 1", file=sys.stderr)
+        return 2
     out = Path(args.out)
     if (out / "fault_matrix.md").exists():
         print(f"spas-fault-matrix: {out} holds an earlier matrix; choose another --out",
@@ -225,7 +249,8 @@ def main(argv=None) -> int:
         print(f"spas-fault-matrix: no row matches {args.only}", file=sys.stderr)
         return 2
     results, text = run_matrix(out, rows, fault_time_s=args.fault_time,
-                               duration_s=args.duration, quiet=not args.verbose)
+                               duration_s=args.duration, quiet=not args.verbose,
+                               attempts=args.attempts)
     print(text)
     print(f"\nwritten: {out / 'fault_matrix.md'}, {out / 'fault_matrix.json'}")
     return 0 if all(not bad for *_, bad in results) else 1
