@@ -3,13 +3,19 @@
 | profile    | reliability | durability      | history        | used for                          |
 |------------|-------------|-----------------|----------------|-----------------------------------|
 | `SENSOR`   | best effort | volatile        | keep last 1    | sensor streams, realtime mode     |
-| `COMMAND`  | reliable    | volatile        | keep last 10   | commands, goals, status, realtime |
+| `COMMAND`  | reliable    | volatile        | keep last 100  | commands, goals, status, realtime |
 | `LOCKSTEP` | reliable    | volatile        | keep last 100  | every stream in lockstep mode     |
 | `LATCHED`  | reliable    | transient local | keep last 1    | `/estop`, both modes              |
 
 In realtime mode a late sample is worth less than the next one, so sensor streams drop rather than
-queue. In lockstep mode the bridge waits for every answer, so nothing may be dropped: everything
-is reliable, and the depth leaves room for a subscriber (the recorder) that falls behind.
+queue. `COMMAND` keeps 100 samples (1.5 s of 15 ms cycles) rather than 10: a reliable writer
+holds each sample until every reader acknowledged it, and when its history is full publish()
+has to make room (Fast DDS may wait there up to max_blocking_time, 100 ms); measured with 10
+on a loaded machine: one realtime bridge tick's publishes of /sim/armN/applied_command took
+331 ms, and the clock stopped for as long (a "silent /clock" protective stop).
+
+In lockstep mode the bridge waits for every answer, so nothing may be dropped: everything is
+reliable, and the depth leaves room for a subscriber (the recorder) that falls behind.
 
 Publishers and subscribers must take their profile from `profile_for(role, mode)` with the same
 mode: a reliable subscriber does not match a best-effort publisher. (A best-effort subscriber
@@ -35,7 +41,7 @@ COMMAND = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
 )
 LOCKSTEP = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,

@@ -146,6 +146,8 @@ class SimBridge(Node):
         self.gate = CommandGate(self.n_arms, 6, int(round(p["watchdog_period_s"] * 1e9)))
         self.cycles = 0
         self.deadline_misses = 0
+        self.stalls = 0  # realtime ticks more than STALL_S late
+        self._step_s = 0.0
         self.finished = False
         self.estop = False
         self.estop_cycles = 0
@@ -342,6 +344,11 @@ class SimBridge(Node):
         self.estop_cycles += self.estop
         self._advance()
 
+    STALL_S = 0.1
+    """Realtime: a tick this late (wall s) is logged with where the previous tick's time went,
+    so a clock gap can be told apart: the bridge's own work, or waiting (other callbacks, the
+    OS)."""
+
     def _realtime_tick(self) -> None:
         if self.finished:
             return
@@ -352,15 +359,37 @@ class SimBridge(Node):
             missed = int(late_s // period_s)
             self.deadline_misses += missed
             self._next_tick += missed * period_s
+            if late_s > self.STALL_S:
+                self._report_stall(late_s)
         self._next_tick += period_s
         now = self.scene.sim_time_ns
+        t0 = time.monotonic()
         for i in range(self.n_arms):
             self._apply(i, self.gate.realtime_command(i, now))
         self.estop_cycles += self.estop
+        t1 = time.monotonic()
         self._advance()
+        t2 = time.monotonic()
+        self._last_tick = (t0, t1 - t0, self._step_s, t2 - t1 - self._step_s, t2)
+
+    def _report_stall(self, late_s: float) -> None:
+        self.stalls += 1
+        last = getattr(self, "_last_tick", None)
+        where = "no earlier tick"
+        if last is not None:
+            start, apply_s, step_s, publish_s, end = last
+            where = (f"the previous tick took {1e3 * (end - start):.0f} ms (apply "
+                     f"{1e3 * apply_s:.1f}, physics {1e3 * step_s:.1f}, publish "
+                     f"{1e3 * publish_s:.1f} ms) and ended {1e3 * (time.monotonic() - end):.0f} "
+                     "ms ago")
+        self.get_logger().warning(
+            f"realtime tick {1e3 * late_s:.0f} ms late at t = {self.scene.sim_time_s:.3f} s "
+            f"(stall {self.stalls}): {where}", throttle_duration_sec=1.0)
 
     def _advance(self) -> None:
+        t0 = time.monotonic()
         self.scene.step(self.steps_per_cycle)
+        self._step_s = time.monotonic() - t0
         self.cycles += 1
         self._publish_sample()
         if self.stop_after_ns and self.scene.sim_time_ns >= self.stop_after_ns:
@@ -408,7 +437,8 @@ class SimBridge(Node):
         entries.append(convert.DiagnosticEntry(
             "sim_bridge: loop", DiagnosticLevel.OK, self.mode,
             {"cycles": str(self.cycles), "sim_time_s": f"{self.scene.sim_time_s:.3f}",
-             "deadline_misses": str(self.deadline_misses), "estop": str(self.estop),
+             "deadline_misses": str(self.deadline_misses), "stalls": str(self.stalls),
+             "estop": str(self.estop),
              "estop_cycles": str(self.estop_cycles)}))
         self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
 
