@@ -40,6 +40,10 @@ GROUPS = (
     Group("recording", "bench.recording",
           "per-cycle cost against the number of recorded topics (exp4 lockstep composed with "
           "a recorder of 0, 1, 8 and all topics)", "5 (topics)"),
+    Group("wakeups", "bench.wakeups",
+          "where the separate-process graph's time goes: CPU per thread wake-up on this "
+          "machine, per cross-process message, and per node process of exp4 lockstep (CPU and "
+          "wake-ups per cycle)", "2, 6 (profile of the missed 3× target)"),
 )
 
 
