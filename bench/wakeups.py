@@ -294,17 +294,17 @@ def run(quick: bool = False) -> dict:
                "switches, all threads)", "CPU µs per wake-up"], rows,
               f"{s['repeats']} runs of {s['duration_s']:g} s simulated; the launcher's own "
               "process is not counted.")
-    share = wake_us * tot_wake / 1e3 / tot_cpu if tot_cpu else 0.0
+    grp.data["graph"]["wake_share"] = (wake_us * tot_wake / 1e3 / tot_cpu) if tot_cpu else 0.0
     grp.headlines.append(
-        f"wakeups: a thread wake-up costs {fmt(wake_us)} µs of CPU on this machine (a sleeping "
-        f"loop against the same loop tight); one cross-process message costs its subscriber "
-        f"{fmt(m['sub_us']['median'])} µs and {fmt(m['sub_switches']['median'])} wake-ups, and "
-        f"a paced publish {fmt(m['pub_paced_us']['median'])} µs against "
-        f"{fmt(m['pub_tight_us']['median'])} µs in a tight loop; exp4 lockstep with one process "
-        f"per node makes {fmt(tot_wake)} wake-ups per 15 ms cycle for {fmt(tot_cpu)} ms of CPU "
-        f"({fmt(1e3 * tot_cpu / tot_wake) if tot_wake else '—'} µs each): at the bare wake-up "
-        f"cost alone that is {fmt(100 * share)} % of the graph's CPU, so the separate-process "
-        f"target is bound by how often the processes wake, not by their Python.")
+        f"a message 5 ms after the last costs its subscriber {fmt(m['sub_us']['median'])} µs of "
+        f"CPU ({fmt(m['sub_switches']['median'])} wake-ups) and its publisher "
+        f"{fmt(m['pub_paced_us']['median'])} µs, against {fmt(m['pub_tight_us']['median'])} µs "
+        f"for the same publish in a tight loop (a bare thread wake-up: {fmt(wake_us)} µs): "
+        "per message, the cost is waking cold threads, not work; exp4 lockstep with one "
+        f"process per node makes {fmt(tot_wake)} wake-ups per 15 ms cycle for {fmt(tot_cpu)} ms "
+        f"of CPU ({fmt(1e3 * tot_cpu / tot_wake) if tot_wake else '—'} µs each), so the way to "
+        "the 3× target is fewer cross-process messages and wake-ups per cycle, not faster node "
+        "Python.")
     return grp.result()
 
 
