@@ -194,3 +194,24 @@ def test_the_fault_row_timeline_shows_each_applied_cycle_and_marks_a_missing_one
     text, gap = _timeline(bag, 1, 2070 * ms, 2085 * ms, 15 * ms)
     assert text == "2070:0.00 2085:0.00" and not gap
     assert _timeline(bag, 2, 0, 10**10, 15 * ms) == ("", False)
+
+
+def test_an_arms_detection_is_the_latest_decision_it_did_not_move_on_from():
+    from spas_control.analysis.faults import arm_detection
+
+    ms = 1_000_000
+    ctl = "arm1/force_position_controller"
+    stale = (2070 * ms, ctl, "zero command (stale): wrench 60 ms old", 10)
+    shutdown = (2433 * ms, ctl, "zero command (shutdown): the controller is stopping", 20)
+    recovered = [(11, 2085 * ms, ctl)]  # the stale burst ended: the arm moved on
+    # the one-off stale zero is not it; the shutdown decision, estimated 3 ms after the arm
+    # already applied zero at 2430 ms, was not late: detection = safe
+    assert arm_detection("arm1/", 2430 * ms, None, [stale, shutdown], recovered) == 2430 * ms
+    # without the recovery the stale zero is the detection, and a 360 ms late stop shows
+    assert arm_detection("arm1/", 2430 * ms, None, [stale], []) == 2070 * ms
+    # a decision that is not followed by the safe state within a cycle stays the detection
+    late = (2100 * ms, ctl, "zero command (shutdown): the controller is stopping", 30)
+    assert arm_detection("arm1/", 2430 * ms, None, [stale, late], recovered) == 2100 * ms
+    # the protective stop counts for every arm; another arm's bursts do not
+    other = (2200 * ms, "arm2/force_position_controller", "zero command (stale): x", 40)
+    assert arm_detection("arm1/", 2430 * ms, 2040 * ms, [other], []) == 2040 * ms

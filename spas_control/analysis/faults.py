@@ -12,7 +12,8 @@ Everything is measured from what the graph published, as recorded:
   controller's "zero command" entries after the fault (their `decided_ns` when given: a
   controller stopping on a signal says the simulated time of its decision, which can be cycles
   after the newest sample it had), the latest at or before safe (else safe
-  itself: the bridge's watchdog decides and acts in the same cycle); the row's safe state is the
+  itself: the bridge's watchdog decides and acts in the same cycle; a zero burst its controller
+  ended with a "recovered" entry before safe is not a detection); the row's safe state is the
   latest arm's; "stopped before the fault" compares the entries' wall times (`wall_time`);
 - non-finite commands: every `/armN/joint_command` message in the bag with a NaN/Inf velocity;
 - bag readable and complete: `read_bag` reads it, and for every topic the bag holds as many
@@ -146,8 +147,11 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
                 injected[0][1]["wall_time"])
         else:
             row.stop_before_fault = row.fault_ns is not None and row.stop_ns < row.fault_ns
-    zeros = sorted((int(v.get("decided_ns") or s), name, m) for s, name, m, v in diag
+    zeros = sorted((int(v.get("decided_ns") or s), name, m, i) for i, (s, name, m, v)
+                   in enumerate(diag)
                    if "zero command" in m and (row.fault_ns is None or s >= row.fault_ns))
+    # a controller's "recovered" entry ends its zero burst: the arm moved on from that zero
+    recovered = [(i, s, name) for i, (s, name, m, v) in enumerate(diag) if m == "recovered"]
     if zeros:
         row.notes.append(f"first zero command: {zeros[0][1]} '{zeros[0][2]}' at "
                          f"{zeros[0][0] / 1e9:.3f} s")
@@ -163,13 +167,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
         if s_arm is None:
             row.safe_ns = row.detect_ns = None
             return row
-        mine = [z for z, name, _ in zeros if name.startswith(f"{topics.arm_name(a)}/")]
-        # the decision that made the arm safe: the latest of the stop and this arm's
-        # controller's zero-command bursts at or before the safe sample (an earlier one-off
-        # zero that the arm moved on from is not it); none: the bridge's watchdog, which
-        # decides and acts in the same cycle (detection = safe)
-        decided = [t for t in [stop, *mine] if t is not None and t <= s_arm]
-        d_arm = max(decided) if decided else s_arm
+        d_arm = arm_detection(f"{topics.arm_name(a)}/", s_arm, stop, zeros, recovered)
         safe.append(s_arm)
         detect.append(d_arm)
         row.arm_lag_ns[a] = s_arm - d_arm
@@ -180,6 +178,21 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     if bridge_killed:
         row.notes.append("physics stopped with the bridge: safe at its last sample")
     return row
+
+
+def arm_detection(prefix: str, safe_ns: int, stop_ns: int | None, zeros, recovered) -> int:
+    """The detection that made one arm safe at `safe_ns`: the latest of the protective stop
+    (`stop_ns`) and the arm's controller's zero-command bursts (`zeros`: (decided_ns, name,
+    message, index in the bag's /diagnostics order), names starting with `prefix`) at or before
+    the safe sample, leaving out a burst its controller ended with a "recovered" entry
+    (`recovered`: (index, stamp_ns, name)) before the safe sample — a one-off zero the arm moved
+    on from did not make it safe. None of them: `safe_ns` itself — the bridge's watchdog decides
+    and acts in the same cycle, and a stopping controller whose decision is stamped after the
+    arm already applied zero (its decided_ns is estimated from the wall clock) was not late."""
+    mine = [z for z, name, _, i in zeros if name.startswith(prefix) and not any(
+        j > i and r_s <= safe_ns and r_name == name for j, r_s, r_name in recovered)]
+    decided = [t for t in [stop_ns, *mine] if t is not None and t <= safe_ns]
+    return max(decided) if decided else safe_ns
 
 
 def _speed_before(bag, arms, fault_ns, period_ns) -> float:
@@ -238,4 +251,4 @@ def _safe_from(bag, arm: int, fault_ns, physics_ended: bool = False) -> int | No
     return None if last + 1 >= len(stamps) else int(stamps[last + 1])
 
 
-__all__ = ["FaultRow", "analyse_fault_bag"]
+__all__ = ["FaultRow", "analyse_fault_bag", "arm_detection"]
