@@ -215,3 +215,21 @@ def test_an_arms_detection_is_the_latest_decision_it_did_not_move_on_from():
     # the protective stop counts for every arm; another arm's bursts do not
     other = (2200 * ms, "arm2/force_position_controller", "zero command (stale): x", 40)
     assert arm_detection("arm1/", 2430 * ms, 2040 * ms, [other], []) == 2040 * ms
+
+
+def test_a_zero_the_controller_moved_on_from_is_not_the_detection_and_samples_set_the_grid():
+    from spas_control.analysis.faults import applies_within_one_cycle, arm_detection
+
+    ms = 1_000_000
+    ctl = "arm1/force_position_controller"
+    stale = (2235 * ms, ctl, "zero command (stale): wrench 60 ms old", 5)
+    # no "recovered" entry, but the controller commanded motion again at 2250..2295 ms
+    moving = [2250 * ms, 2265 * ms, 2280 * ms, 2295 * ms]
+    assert arm_detection("arm1/", 2325 * ms, None, [stale], [], moving) == 2325 * ms
+    assert arm_detection("arm1/", 2325 * ms, None, [stale], [], []) == 2235 * ms
+    # a decision on a sample: one cycle from its stamp
+    assert applies_within_one_cycle(2040 * ms, 2055 * ms, 15 * ms)
+    assert not applies_within_one_cycle(2040 * ms, 2070 * ms, 15 * ms)
+    # between samples (a stopping controller at 2410.99 ms): from the next sample, 2415 ms
+    assert applies_within_one_cycle(2410_990_613, 2430 * ms, 15 * ms)
+    assert not applies_within_one_cycle(2410_990_613, 2445 * ms, 15 * ms)

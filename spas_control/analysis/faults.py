@@ -13,7 +13,10 @@ Everything is measured from what the graph published, as recorded:
   controller stopping on a signal says the simulated time of its decision, which can be cycles
   after the newest sample it had), the latest at or before safe (else safe
   itself: the bridge's watchdog decides and acts in the same cycle; a zero burst its controller
-  ended with a "recovered" entry before safe is not a detection); the row's safe state is the
+  moved on from before safe — a "recovered" entry, or a non-zero command stamped after it — is
+  not a detection, `arm_detection`); "within one cycle": safe at most one cycle after the
+  detection, a detection between samples counting from the next sample, where the physics can
+  first act (`applies_within_one_cycle`); the row's safe state is the
   latest arm's; "stopped before the fault" compares the entries' wall times (`wall_time`);
 - non-finite commands: every `/armN/joint_command` message in the bag with a NaN/Inf velocity;
 - bag readable and complete: `read_bag` reads it, and for every topic the bag holds as many
@@ -68,9 +71,12 @@ class FaultRow:
 
     @property
     def stopped_within_one_cycle(self) -> bool:
-        """Every arm applies zero within one cycle of its detection."""
+        """Every arm applies zero within one cycle of its detection (`applies_within_one_cycle`:
+        a detection between samples counts from the next sample)."""
         return (self.safe_ns is not None and bool(self.arm_lag_ns)
-                and max(self.arm_lag_ns.values()) <= self.period_ns)
+                and all(applies_within_one_cycle(self.arm_detect_ns[a], self.arm_detect_ns[a]
+                                                 + lag, self.period_ns)
+                        for a, lag in self.arm_lag_ns.items()))
 
 
 def _status(msg):
@@ -103,6 +109,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     diag: list[tuple[int, str, str, dict]] = []
     in_bag: dict[str, int] = {}
     commands = {topics.joint_command(a) for a in arms}
+    moving_cmds: dict[str, list[int]] = {}  # command topic -> stamps of non-zero commands
     with Reader(path) as reader:
         for c in reader.connections:
             in_bag[c.topic] = in_bag.get(c.topic, 0) + c.msgcount
@@ -116,6 +123,9 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
             else:
                 row.commands += 1
                 row.nonfinite_commands += int(not all(math.isfinite(v) for v in msg.velocity))
+                if any(v != 0.0 for v in msg.velocity):
+                    moving_cmds.setdefault(conn.topic, []).append(
+                        int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec))
     if not received:
         row.bag_detail = "no spas.received in the metadata (recorder did not close the bag)"
     else:
@@ -167,7 +177,8 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
         if s_arm is None:
             row.safe_ns = row.detect_ns = None
             return row
-        d_arm = arm_detection(f"{topics.arm_name(a)}/", s_arm, stop, zeros, recovered)
+        d_arm = arm_detection(f"{topics.arm_name(a)}/", s_arm, stop, zeros, recovered,
+                              moving_cmds.get(topics.joint_command(a), []))
         safe.append(s_arm)
         detect.append(d_arm)
         row.arm_lag_ns[a] = s_arm - d_arm
@@ -180,19 +191,34 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     return row
 
 
-def arm_detection(prefix: str, safe_ns: int, stop_ns: int | None, zeros, recovered) -> int:
+def arm_detection(prefix: str, safe_ns: int, stop_ns: int | None, zeros, recovered,
+                  moving_ns=()) -> int:
     """The detection that made one arm safe at `safe_ns`: the latest of the protective stop
     (`stop_ns`) and the arm's controller's zero-command bursts (`zeros`: (decided_ns, name,
     message, index in the bag's /diagnostics order), names starting with `prefix`) at or before
-    the safe sample, leaving out a burst its controller ended with a "recovered" entry
-    (`recovered`: (index, stamp_ns, name)) before the safe sample — a one-off zero the arm moved
-    on from did not make it safe. None of them: `safe_ns` itself — the bridge's watchdog decides
-    and acts in the same cycle, and a stopping controller whose decision is stamped after the
-    arm already applied zero (its decided_ns is estimated from the wall clock) was not late."""
-    mine = [z for z, name, _, i in zeros if name.startswith(prefix) and not any(
-        j > i and r_s <= safe_ns and r_name == name for j, r_s, r_name in recovered)]
+    the safe sample, leaving out a burst the controller moved on from before the safe sample —
+    it reported "recovered" (`recovered`: (index, stamp_ns, name)) or published a non-zero
+    command stamped after the burst's decision (`moving_ns`: stamps of the arm's non-zero
+    `joint_command`s): a one-off zero the arm moved on from did not make it safe. None of
+    them: `safe_ns` itself — the bridge's watchdog decides and acts in the same cycle, and a
+    stopping controller whose decision is stamped after the arm already applied zero (its
+    decided_ns is estimated from the wall clock) was not late."""
+    def moved_on(decided: int, name: str, i: int) -> bool:
+        return (any(j > i and r_s <= safe_ns and r_name == name for j, r_s, r_name in recovered)
+                or any(decided < m <= safe_ns for m in moving_ns))
+
+    mine = [z for z, name, _, i in zeros if name.startswith(prefix) and not moved_on(z, name, i)]
     decided = [t for t in [stop_ns, *mine] if t is not None and t <= safe_ns]
     return max(decided) if decided else safe_ns
+
+
+def applies_within_one_cycle(detect_ns: int, safe_ns: int, period_ns: int) -> bool:
+    """The physics changes what it applies only at samples (stamps k·period): a detection
+    between two samples (a stopping controller's decision, stamped from the wall clock) counts
+    from the next sample, its first chance to act; the arm must apply zero no later than one
+    cycle after that. A detection on a sample (a tripping sample's stamp) keeps its stamp."""
+    first_chance = -(-detect_ns // period_ns) * period_ns
+    return safe_ns - first_chance <= period_ns
 
 
 def _speed_before(bag, arms, fault_ns, period_ns) -> float:
@@ -251,4 +277,4 @@ def _safe_from(bag, arm: int, fault_ns, physics_ended: bool = False) -> int | No
     return None if last + 1 >= len(stamps) else int(stamps[last + 1])
 
 
-__all__ = ["FaultRow", "analyse_fault_bag", "arm_detection"]
+__all__ = ["FaultRow", "analyse_fault_bag", "arm_detection", "applies_within_one_cycle"]
