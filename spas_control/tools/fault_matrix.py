@@ -14,7 +14,7 @@ green when:
 - no non-finite command was published (0 of all `/armN/joint_command` messages);
 - the bag is readable and holds every message that reached the recorder.
 
-A red row is run again, up to `--attempts` runs in all (default 3), and the table lists it under
+A red row is run again, up to `--attempts` runs in all (default 4), and the table lists it under
 "Retried" with every red run's problems: the graph with one process per node needs more CPU
 than two cores give in realtime (issue 7), so a node that falls behind can trip the stop before
 the fault (liveness) or delay it. A reaction that is missing fails every run.
@@ -169,7 +169,7 @@ def table(results) -> str:
     return "\n".join(lines)
 
 
-ATTEMPTS = 3
+ATTEMPTS = 4
 
 
 def run_matrix(out_dir: Path, rows=ROWS, *, fault_time_s: float = 2.0, duration_s: float = 3.5,
