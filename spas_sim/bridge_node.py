@@ -147,7 +147,7 @@ class SimBridge(Node):
         self.cycles = 0
         self.deadline_misses = 0
         self.stalls = 0  # realtime ticks more than STALL_S late
-        self._step_s = 0.0
+        self._last_tick: tuple | None = None  # realtime: (start, apply, physics, publish, end)
         self.finished = False
         self.estop = False
         self.estop_cycles = 0
@@ -368,13 +368,13 @@ class SimBridge(Node):
             self._apply(i, self.gate.realtime_command(i, now))
         self.estop_cycles += self.estop
         t1 = time.monotonic()
-        self._advance()
+        step_s = self._advance()
         t2 = time.monotonic()
-        self._last_tick = (t0, t1 - t0, self._step_s, t2 - t1 - self._step_s, t2)
+        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2)
 
     def _report_stall(self, late_s: float) -> None:
         self.stalls += 1
-        last = getattr(self, "_last_tick", None)
+        last = self._last_tick
         where = "no earlier tick"
         if last is not None:
             start, apply_s, step_s, publish_s, end = last
@@ -386,16 +386,18 @@ class SimBridge(Node):
             f"realtime tick {1e3 * late_s:.0f} ms late at t = {self.scene.sim_time_s:.3f} s "
             f"(stall {self.stalls}): {where}", throttle_duration_sec=1.0)
 
-    def _advance(self) -> None:
+    def _advance(self) -> float:
+        """One cycle of physics, its sample published; returns the physics' wall time, s."""
         t0 = time.monotonic()
         self.scene.step(self.steps_per_cycle)
-        self._step_s = time.monotonic() - t0
+        step_s = time.monotonic() - t0
         self.cycles += 1
         self._publish_sample()
         if self.stop_after_ns and self.scene.sim_time_ns >= self.stop_after_ns:
             self.finished = True
             self.get_logger().info(f"stop_after_s reached at t = {self.scene.sim_time_s:.3f} s")
             self.context.try_shutdown()
+        return step_s
 
     def _republish(self) -> None:
         if (not self.finished and self.mode == "lockstep"

@@ -56,12 +56,17 @@ class FaultRow:
     stop_before_fault: bool = False
     moving_at_fault_rad_s: float = 0.0  # largest applied joint speed in the 5 cycles before
     notes: list[str] = field(default_factory=list)
-    arm_lag_ns: dict[int, int] = field(default_factory=dict)  # arm -> safe − its detection
+    arm_safe_ns: dict[int, int] = field(default_factory=dict)  # arm -> its safe sample
     # arm -> "t_ms:|qdot|max ..." of the applied command from 2 cycles before the detection to
     # 1 after safe, gaps marked "(gap)": what a red "applies zero ... after" row is judged on
     arm_timeline: dict[int, str] = field(default_factory=dict)
     arm_gap: dict[int, bool] = field(default_factory=dict)  # a sample missing in that window
     arm_detect_ns: dict[int, int] = field(default_factory=dict)  # arm -> its detection
+
+    @property
+    def arm_lag_ns(self) -> dict[int, int]:
+        """Arm -> its safe sample − its detection."""
+        return {a: self.arm_safe_ns[a] - d for a, d in self.arm_detect_ns.items()}
 
     @property
     def cycles_to_safe(self) -> float | None:
@@ -73,10 +78,9 @@ class FaultRow:
     def stopped_within_one_cycle(self) -> bool:
         """Every arm applies zero within one cycle of its detection (`applies_within_one_cycle`:
         a detection between samples counts from the next sample)."""
-        return (self.safe_ns is not None and bool(self.arm_lag_ns)
-                and all(applies_within_one_cycle(self.arm_detect_ns[a], self.arm_detect_ns[a]
-                                                 + lag, self.period_ns)
-                        for a, lag in self.arm_lag_ns.items()))
+        return (self.safe_ns is not None and bool(self.arm_detect_ns)
+                and all(applies_within_one_cycle(d, self.arm_safe_ns[a], self.period_ns)
+                        for a, d in self.arm_detect_ns.items()))
 
 
 def _status(msg):
@@ -181,8 +185,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
                               moving_cmds.get(topics.joint_command(a), []))
         safe.append(s_arm)
         detect.append(d_arm)
-        row.arm_lag_ns[a] = s_arm - d_arm
-        row.arm_detect_ns[a] = d_arm
+        row.arm_safe_ns[a], row.arm_detect_ns[a] = s_arm, d_arm
         row.arm_timeline[a], row.arm_gap[a] = _timeline(bag, a, d_arm - 2 * row.period_ns,
                                                         s_arm + row.period_ns, row.period_ns)
     row.safe_ns, row.detect_ns = max(safe), min(detect)

@@ -103,17 +103,15 @@ def load_model(p: dict) -> CircularHMM:
     except ValueError as exc:
         raise ConfigError(f"parameter 'model_file': {exc}") from None
     stored = model.thresholds.to_dict()
-    for name in ("F_min_n", "F_max_n", "v_min_m_s"):
-        if not math.isclose(p[name], stored[name], rel_tol=1e-9, abs_tol=1e-12):
+    for name in ("F_min_n", "F_max_n", "v_min_m_s", "still_force"):
+        same = (p[name] == stored[name] if isinstance(stored[name], str) else
+                math.isclose(p[name], stored[name], rel_tol=1e-9, abs_tol=1e-12))
+        if not same:
             raise ConfigError(
-                f"parameter '{name}' = {p[name]} differs from the model file {path} (field "
-                f"'quantizer.{name}' = {stored[name]}): the model was trained with its "
-                f"thresholds; set the parameter to {stored[name]} or retrain with "
+                f"parameter '{name}' = {p[name]!r} differs from the model file {path} (field "
+                f"'quantizer.{name}' = {stored[name]!r}): the model was trained with its "
+                f"thresholds; set the parameter to {stored[name]!r} or retrain with "
                 f"spas-train-hmm")
-    if p["still_force"] != stored["still_force"]:
-        raise ConfigError(
-            f"parameter 'still_force' = {p['still_force']!r} differs from the model file {path} "
-            f"(field 'quantizer.still_force' = {stored['still_force']!r})")
     trained = (model.provenance.get("features") or {}).get("tip_velocity")
     if trained is not None and trained != p["tip_velocity"]:
         raise ConfigError(f"parameter 'tip_velocity' = {p['tip_velocity']!r} differs from the "
