@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spas_control.geometry import as_scalar, as_transform, point_along_z
+from spas_control.geometry import as_scalar, as_transform, cross3, point_along_z
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -57,7 +57,7 @@ class FulcrumMeasurement:
 
 def _wrench(value) -> np.ndarray:
     w = np.asarray(value, dtype=float)
-    if w.shape != (6,) or not np.all(np.isfinite(w)):
+    if w.shape != (6,) or not np.isfinite(w).all():
         raise ValueError(
             f"wrench_sensor: expected 6 finite numbers [Fx, Fy, Fz (N), Mx, My, Mz (N·m)], "
             f"got {value!r}"
@@ -67,7 +67,7 @@ def _wrench(value) -> np.ndarray:
 
 def lateral_force(wrench_sensor) -> np.ndarray:
     """z × F (N), the part of the force that produces a moment about the shaft axis."""
-    return np.cross(_Z, _wrench(wrench_sensor)[:3])
+    return cross3(_Z, _wrench(wrench_sensor)[:3])
 
 
 def fulcrum_distance(wrench_sensor) -> float:
@@ -77,7 +77,7 @@ def fulcrum_distance(wrench_sensor) -> float:
     `measure_fulcrum` for a thresholded, quality-checked measurement.
     """
     w = _wrench(wrench_sensor)
-    u = np.cross(_Z, w[:3])
+    u = cross3(_Z, w[:3])
     uu = float(u @ u)
     if uu == 0.0:
         raise ValueError("wrench_sensor: zero lateral force, the distance is unobservable")
@@ -113,7 +113,7 @@ def measure_fulcrum(
             raise ValueError(f"max_distance_m: must be > 0 m, got {d_max}")
 
     M = w[3:]
-    u = np.cross(_Z, w[:3])
+    u = cross3(_Z, w[:3])
     f_lat = float(np.linalg.norm(u))
     if f_lat < f_min or f_lat == 0.0:
         return FulcrumMeasurement(
@@ -127,4 +127,5 @@ def measure_fulcrum(
             False, None, None, f_lat, residual,
             f"distance {d:.4g} m outside [0, {d_max:.4g}] m",
         )
-    return FulcrumMeasurement(True, d, fulcrum_point(T, d), f_lat, residual)
+    # eq. (4) as fulcrum_point, T already checked: T·[0, 0, d, 1]ᵀ
+    return FulcrumMeasurement(True, d, T[:3, 3] + d * T[:3, 2], f_lat, residual)

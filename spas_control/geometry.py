@@ -11,15 +11,19 @@ All transforms are 4x4 homogeneous float64 arrays ^B0 T_A (columns of the rotati
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _ORTHONORMAL_TOL = 1e-6
+_I3 = np.eye(3)
+_I3.flags.writeable = False
 
 
 def as_vector3(value, name: str) -> np.ndarray:
     """`value` as a finite float 3-vector, else ValueError naming `name`."""
     v = np.asarray(value, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    if v.shape != (3,) or not np.isfinite(v).all():
         raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
     return v
 
@@ -30,17 +34,28 @@ def as_scalar(value, name: str) -> float:
         x = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected a finite number, got {value!r}") from None
-    if not np.isfinite(x):
+    if not math.isfinite(x):
         raise ValueError(f"{name}: expected a finite number, got {value!r}")
     return x
+
+
+def det3(R) -> float:
+    """det R of a 3x3 matrix (the triple product of its rows, plain floats)."""
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def is_proper_rotation(R) -> bool:
+    """A finite 3x3 array R is orthonormal to 1e-6 and has det R ≥ 0."""
+    return bool(np.abs(R.T @ R - _I3).max() <= _ORTHONORMAL_TOL) and det3(R) >= 0.0
 
 
 def as_rotation(value, name: str) -> np.ndarray:
     """`value` as a 3x3 proper rotation (orthonormal to 1e-6, det +1), else ValueError."""
     R = np.asarray(value, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+    if R.shape != (3, 3) or not np.isfinite(R).all():
         raise ValueError(f"{name}: expected a finite 3x3 rotation matrix, got shape {R.shape}")
-    if np.max(np.abs(R.T @ R - np.eye(3))) > _ORTHONORMAL_TOL or np.linalg.det(R) < 0.0:
+    if not is_proper_rotation(R):
         raise ValueError(f"{name}: not a proper rotation (RᵀR ≠ I or det R < 0)")
     return R
 
@@ -48,12 +63,20 @@ def as_rotation(value, name: str) -> np.ndarray:
 def as_transform(value, name: str) -> np.ndarray:
     """`value` as a finite 4x4 homogeneous transform with a proper rotation, else ValueError."""
     T = np.asarray(value, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+    if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"{name}: expected a finite 4x4 homogeneous transform, shape {T.shape}")
-    if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
+    if T[3].tolist() != [0.0, 0.0, 0.0, 1.0]:
         raise ValueError(f"{name}: last row must be [0, 0, 0, 1], got {T[3]}")
     as_rotation(T[:3, :3], f"{name} (rotation block)")
     return T
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b of two float 3-vectors: the same products and differences, in the same order, as
+    `np.cross` (so the same bits), without its per-call set-up (~15 µs against ~2 µs here)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def as_unit(value, name: str) -> np.ndarray:

@@ -46,8 +46,13 @@ from pathlib import Path
 
 import numpy as np
 
+from spas_control.geometry import cross3, is_proper_rotation
+
 GRAVITY_WORLD = (0.0, 0.0, -9.81)
 """Gravity in `world` (m/s²), z up (docs/CONVENTIONS.md)."""
+
+_G_WORLD = np.array(GRAVITY_WORLD)
+_G_WORLD.flags.writeable = False
 
 N_UNKNOWNS = 10
 """b_F (3), b_M (3), m (1), m·c (3)."""
@@ -65,7 +70,7 @@ def _vector(value, shape, field: str, source: str = "") -> np.ndarray:
             f"{field}{where}: expected numbers of shape {shape}, got {value!r}") from None
     if arr.shape != tuple(shape):
         raise ValueError(f"{field}{where}: expected shape {tuple(shape)}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{field}{where}: must be finite (no NaN/Inf), got {arr.tolist()}")
     return arr
 
@@ -75,8 +80,13 @@ def _rotations(R_world_sensor, field: str = "R_world_sensor") -> np.ndarray:
     R = np.asarray(R_world_sensor, dtype=float)
     if R.shape[-2:] != (3, 3) or R.ndim not in (2, 3):
         raise ValueError(f"{field}: expected shape (3, 3) or (N, 3, 3), got {R.shape}")
-    if not np.all(np.isfinite(R)):
+    if not np.isfinite(R).all():
         raise ValueError(f"{field}: must be finite (no NaN/Inf)")
+    if R.ndim == 2:  # one rotation, the per-sample case: the cheaper check of geometry.py
+        if not is_proper_rotation(R):
+            raise ValueError(f"{field}: not a rotation matrix (|RᵀR - I| = "
+                             f"{np.abs(R.T @ R - np.eye(3)).max():.2e} at index 0, or det < 0)")
+        return R
     Rs = R.reshape(-1, 3, 3)
     ortho = np.abs(np.einsum("nji,njk->nik", Rs, Rs) - np.eye(3)).max(axis=(1, 2))
     if np.any(ortho > 1e-6) or np.any(np.linalg.det(Rs) < 0.0):
@@ -188,9 +198,13 @@ def gravity_wrench(R_world_sensor, mass_kg: float, com_sensor_m, g=GRAVITY_WORLD
         raise ValueError(f"R_world_sensor: expected shape (3, 3), got {R.shape}")
     c = _vector(com_sensor_m, (3,), "com_sensor_m")
     m = float(_vector(mass_kg, (), "mass_kg"))
-    g_s = R.T @ _vector(g, (3,), "g")
-    F = m * g_s
-    return np.concatenate([F, np.cross(c, F)])
+    return _gravity_wrench(R, m, c, _vector(g, (3,), "g"))
+
+
+def _gravity_wrench(R, m: float, c, g) -> np.ndarray:
+    """gravity_wrench of checked inputs (R a 3x3 rotation, m a float, c and g 3-vectors)."""
+    F = m * (R.T @ g)
+    return np.concatenate([F, cross3(c, F)])
 
 
 def compensate(raw, R_world_sensor, params: CompensationParams, g=GRAVITY_WORLD) -> np.ndarray:
@@ -201,8 +215,12 @@ def compensate(raw, R_world_sensor, params: CompensationParams, g=GRAVITY_WORLD)
     docstring), so during fast motion the result carries m·a.
     """
     w = _vector(raw, (6,), "raw")
-    return w - params.bias - gravity_wrench(R_world_sensor, params.mass_kg,
-                                            params.com_sensor_m, g)
+    R = _rotations(R_world_sensor)
+    if R.ndim != 2:
+        raise ValueError(f"R_world_sensor: expected shape (3, 3), got {R.shape}")
+    g = _G_WORLD if g is GRAVITY_WORLD else _vector(g, (3,), "g")
+    # params were checked when built (CompensationParams.__post_init__)
+    return w - params.bias - _gravity_wrench(R, params.mass_kg, params.com_sensor_m, g)
 
 
 # --------------------------------------------------------------------------- calibration

@@ -5,7 +5,11 @@ import pytest
 
 from spas_control.geometry import (
     aim_z_at,
+    as_rotation,
+    as_transform,
     axis_point_distance,
+    cross3,
+    det3,
     matrix_to_zyz,
     point_along_z,
     pose_mm_zyz_to_transform,
@@ -172,3 +176,31 @@ def test_rotation_about_the_fulcrum_keeps_the_shaft_through_it():
 def test_bad_input_raises_value_error_naming_the_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_cross3_gives_the_bits_of_np_cross_and_det3_the_determinant():
+    """cross3 replaces np.cross on the per-sample path (issue 7): the lockstep results stay
+    bit-identical only if every product and difference is the same, signed zeros included."""
+    rng = np.random.default_rng(7)
+    vectors = np.vstack([rng.normal(size=(500, 3)) * 10.0 ** rng.integers(-6, 4, (500, 1)),
+                         [[0.0, 0.0, 1.0], [-0.0, 0.0, -0.0], [0.0, -2.0, 0.0], [1e-300, 0, 1]]])
+    for a, b in zip(vectors, vectors[::-1]):
+        assert np.array_equal(np.signbit(cross3(a, b)), np.signbit(np.cross(a, b)))
+        assert cross3(a, b).tobytes() == np.cross(a, b).tobytes()
+    for angles in rng.uniform(-np.pi, np.pi, (50, 3)):
+        R = zyz_to_matrix(*angles)
+        assert det3(R) == pytest.approx(np.linalg.det(R), abs=1e-14)
+        assert det3(R @ np.diag([1.0, 1.0, -1.0])) == pytest.approx(-1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("R", [np.diag([1.0, 1.0, -1.0]), np.diag([1.0, 1.0, 1.0 + 2e-6]),
+                               rot_z(0.3) * (1.0 + 1e-5)])
+def test_a_reflection_or_a_non_orthonormal_matrix_is_not_a_rotation(R):
+    with pytest.raises(ValueError, match="not a proper rotation"):
+        as_rotation(R, "R")
+    with pytest.raises(ValueError, match="T"):
+        as_transform(transform(R, [0.0, 0.0, 0.0]), "T")
+    T = transform(rot_z(0.3), [0.0, 0.0, 0.0])
+    T[3, 0] = 1e-9
+    with pytest.raises(ValueError, match="last row"):
+        as_transform(T, "T")
