@@ -376,11 +376,35 @@ def _platform_defaults(arm_count: int, fulcrum_m, with_start: bool = True):
 
 
 class _Arm:
-    """PyBullet indices and per-step state of one arm (internal)."""
+    """PyBullet indices and per-step state of one arm (internal). The joint arrays q, qdot and
+    effort are built from the last `getJointStates` only when read (once a control cycle, by
+    `joint_state`), not every physics step; the step itself uses the plain floats `q_list`."""
 
     def __init__(self, n: int):
         self.n = n
         self.prefix = f"arm{n}"
+        self.js: tuple = ()
+        self.q_list: list = []
+        self._arrays: tuple | None = None
+
+    def _joint_arrays(self) -> tuple:
+        if self._arrays is None:
+            js = self.js[:-1]
+            self._arrays = (np.array([s[0] for s in js]), np.array([s[1] for s in js]),
+                            np.array([s[3] for s in js]))
+        return self._arrays
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._joint_arrays()[0]
+
+    @property
+    def qdot(self) -> np.ndarray:
+        return self._joint_arrays()[1]
+
+    @property
+    def effort(self) -> np.ndarray:
+        return self._joint_arrays()[2]
 
 
 class SpasScene:
@@ -577,9 +601,8 @@ class SpasScene:
         per-step models use them: numpy calls on 3-vectors cost more than the arithmetic)."""
         c = self._client
         js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
-        a.q = np.array([s[0] for s in js[:-1]])
-        a.qdot = np.array([s[1] for s in js[:-1]])
-        a.effort = np.array([s[3] for s in js[:-1]])
+        a.js, a._arrays = js, None
+        a.q_list = [s[0] for s in js[:-1]]
         a.wrench_true = a.wrench_map @ np.array(js[-1][2])
         ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
                                      computeLinkVelocity=1, computeForwardKinematics=1,
@@ -696,9 +719,10 @@ class SpasScene:
     def _step_once(self) -> None:
         c = self._client
         for a in self.arms:
-            qdot = a.servo.step(a.q[:ARM_DOF].tolist())
+            q = a.q_list
+            qdot = a.servo.step(q[:ARM_DOF])
             target = a.gripper_lower + a.gripper_command * (a.gripper_upper - a.gripper_lower)
-            error = target - a.q[ARM_DOF]
+            error = target - q[ARM_DOF]
             v_g = error * a.gripper_rate_per_s if a.gripper_rate_per_s else error / self.dt_s
             v_g = max(-a.gripper_vmax, min(a.gripper_vmax, v_g))
             motor = qdot.tolist() + [v_g]
