@@ -1,7 +1,8 @@
 """`sim_bridge`: puts the PyBullet platform on the graph as a robot driver would (issue 3 item 7).
 
 Out: `/clock`, per arm `joint_states` (arm joints + gripper, every array filled) and
-`ft_sensor/wrench_raw`, and the ground truth under `/sim/`; in: per arm `joint_command`
+`ft_sensor/wrench_raw`, and the ground truth under `/sim/` (after every arm's sample, and only
+while a subscriber is matched: nobody in the control stack reads it); in: per arm `joint_command`
 (JointState velocities, rad/s) and `gripper/command` (Float64, 0 open … 1 closed).
 Every output of a sample carries that sample's stamp (the simulated time).
 
@@ -323,8 +324,9 @@ class SimBridge(Node):
         if self.estop:
             qdot = np.zeros(len(qdot))
         self.scene.set_joint_velocity_command(i + 1, qdot)
-        if self.ground_truth:
-            self.pub_truth[i][3].publish(convert.joint_state_to_msg(
+        applied = self.pub_truth[i][3] if self.ground_truth else None
+        if applied is not None and applied.get_subscription_count():
+            applied.publish(convert.joint_state_to_msg(
                 self.joint_names[i][:6], velocity=qdot, stamp=self.scene.sim_time_ns))
 
     def _on_gripper(self, i: int, msg: Float64) -> None:
@@ -416,13 +418,21 @@ class SimBridge(Node):
             self.pub_joint[i].publish(convert.joint_state_to_msg(names, q, qd, effort, t))
             self.pub_wrench[i].publish(convert.wrench_to_msg(s.wrench_raw(arm),
                                                              frames.ft_sensor_frame(arm), t))
-            if self.ground_truth:
-                force, contact, tip, _applied = self.pub_truth[i]
-                force.publish(convert.vector_to_msg(s.abdominal_force(arm), frames.WORLD, t))
-                contact.publish(convert.contact_to_msg(s.tip_contact(arm), t))
-                tip.publish(convert.vector_to_msg(s.tip_force(arm), frames.WORLD, t))
+        # Ground truth after every arm's sample (the control stack waits for those, not for
+        # these), and only to matched subscribers: without a recorder nobody reads it, and its
+        # conversions and publishes were ~9 of the bridge's 14 messages a cycle.
         if self.ground_truth:
-            self.pub_fulcrum.publish(convert.point_to_msg(s.true_fulcrum(), frames.WORLD, t))
+            for i in range(self.n_arms):
+                force, contact, tip, _applied = self.pub_truth[i]
+                if force.get_subscription_count():
+                    force.publish(convert.vector_to_msg(s.abdominal_force(i + 1), frames.WORLD,
+                                                        t))
+                if contact.get_subscription_count():
+                    contact.publish(convert.contact_to_msg(s.tip_contact(i + 1), t))
+                if tip.get_subscription_count():
+                    tip.publish(convert.vector_to_msg(s.tip_force(i + 1), frames.WORLD, t))
+            if self.pub_fulcrum.get_subscription_count():
+                self.pub_fulcrum.publish(convert.point_to_msg(s.true_fulcrum(), frames.WORLD, t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
 
