@@ -318,6 +318,18 @@ def render_group(result: dict, headlines: bool = False) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def _load_line(groups: dict) -> str:
+    """What the recorded load averages say (not a claim made in advance)."""
+    before = [g["load_average_before"][0] for g in groups.values()
+              if g.get("load_average_before")]
+    span = (f"{min(before):g}–{max(before):g}" if before else "not recorded")
+    return ("- load: 1-min load average before each group " + span + " (the groups run one "
+            "after the other, so it includes the previous group's own work; the graph groups "
+            "also record each run's); the wall-clock figures of the graph (lockstep, realtime) "
+            "move most with load, so they are repeated and given as median and spread, with "
+            "CPU time beside them")
+
+
 def render_markdown(doc: dict) -> str:
     from bench import GROUPS
 
@@ -331,18 +343,14 @@ def render_markdown(doc: dict) -> str:
         f"- updated: {doc.get('updated', '?')}",
         f"- machine: {m.get('nproc')} CPUs available ({m.get('cpu_count')} online), "
         f"{m.get('cpu_model')}, {m.get('memory_gib')} GiB memory, Linux {m.get('kernel')} "
-        f"{m.get('machine')}; shared with other developers' jobs (see each group's load "
+        f"{m.get('machine')}; it may be shared with other jobs (see each group's load "
         "average)",
         f"- versions: Python {v.get('python')}, numpy {v.get('numpy')}, pybullet "
         f"{v.get('pybullet')}, pinocchio {v.get('pinocchio')}, filterpy {v.get('filterpy')}, "
         f"hmmlearn {v.get('hmmlearn')}, ROS 2 {v.get('ros_distribution')} from PyPI wheels "
         f"(ros-jazzy-rclpy {v.get('ros-jazzy-rclpy')}, rclpy {v.get('rclpy')}, "
         f"rmw_fastrtps_cpp {v.get('rmw_fastrtps_cpp')})",
-        "- **taken under load**: other developers were running simulations and tests on the "
-        "same 2 cores while these figures were taken (each group records the load average "
-        "before and after, the graph groups each run's); the wall-clock figures of the graph "
-        "(lockstep, realtime) move most with that load, so they are repeated and given as "
-        "median and spread, with CPU time beside them",
+        _load_line(doc.get("groups", {})),
         "- figures: the process's CPU time per call or step (wall time beside it), median over "
         "repeated, interleaved batches, spread as the interquartile range q1–q3 and min–max; "
         "ratios against baselines measured in the same run (bench/harness.py)",
