@@ -14,6 +14,12 @@
    node process, CPU ms and voluntary context switches per 15 ms cycle (all its threads, from
    /proc/PID/task/*/status and /proc/PID/stat), and the CPU per wake-up.
 
+4. A full garbage collection in a node process after its start-up (the fulcrum estimator's
+   node built, as `run_node` builds it, in a process of its own): CPU ms of `gc.collect()`
+   as the objects of the imports and the construction are (the first full collection of a run
+   traverses them all), and after `gc.freeze()` (what `run_node` and the composed launcher do
+   before they spin: `spas_control.nodes._common.freeze_start_up_objects`).
+
 Voluntary context switches count a thread going to sleep and so its next wake-up. The figures
 are CPU time (user + system) of the processes; a virtual machine's vCPU wake-up cost shows up in
 them as the gap of measurement 1.
@@ -42,8 +48,10 @@ SPACING_S = 0.005
 
 def _settings(quick: bool) -> dict:
     if quick:
-        return {"repeats": 1, "loop_iterations": 100, "messages": 100, "duration_s": 0.6}
-    return {"repeats": 3, "loop_iterations": 400, "messages": 600, "duration_s": 3.5}
+        return {"repeats": 1, "loop_iterations": 100, "messages": 100, "duration_s": 0.6,
+                "gc_repeats": 2}
+    return {"repeats": 3, "loop_iterations": 400, "messages": 600, "duration_s": 3.5,
+            "gc_repeats": 5}
 
 
 # ------------------------------------------------------------------- 1. a wake-up, no ROS
@@ -169,6 +177,51 @@ def one_message(messages: int) -> dict:
             "sub_us": float(s[1]), "sub_switches": float(s[2])}
 
 
+# -------------------------------------------------- 4. a full collection after start-up
+
+
+def _role_gc(repeats: int, domain: int) -> None:
+    import gc
+
+    import rclpy
+
+    from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
+
+    rclpy.init(domain_id=domain)
+    node = FulcrumEstimatorNode()
+    objects = len(gc.get_objects())
+
+    def collect_ms() -> float:
+        t = time.process_time()
+        gc.collect()
+        return 1e3 * (time.process_time() - t)
+
+    gc.collect()  # the garbage of the start-up; what follows traverses the live objects only
+    plain = [collect_ms() for _ in range(repeats)]
+    gc.freeze()
+    frozen = [collect_ms() for _ in range(repeats)]
+    print(f"GC {objects} {float(np.median(plain))} {float(np.median(frozen))}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def full_collection(repeats: int) -> dict:
+    """Measurement 4 in a fresh process on a free domain."""
+    import domain_coordinator
+
+    with domain_coordinator.domain_id() as domain:
+        env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+               "PYTHONPATH": str(graph.REPO)}
+        out = subprocess.run([sys.executable, "-m", "bench.wakeups", "--role", "gc",
+                              str(repeats), str(domain)], env=env, capture_output=True,
+                             text=True, timeout=120, cwd=graph.REPO)
+    line = next((x for x in out.stdout.splitlines() if x.startswith("GC")), None)
+    if line is None:
+        raise RuntimeError(f"bench.wakeups --role gc failed:\n{out.stderr[-2000:]}")
+    _, objects, plain, frozen = line.split()
+    return {"objects": int(objects), "plain_ms": float(plain), "frozen_ms": float(frozen)}
+
+
 # ------------------------------------------------------------ 3. per node, exp4 lockstep
 
 
@@ -229,10 +282,11 @@ def _worker(case: dict) -> dict:
 def run(quick: bool = False) -> dict:
     s = _settings(quick)
     grp = GroupRun("wakeups", quick, {**s, "spacing_s": SPACING_S, "scenario": "exp4"})
-    loops, msgs, graphs = [], [], []
+    loops, msgs, graphs, gcs = [], [], [], []
     for r in range(s["repeats"]):
         loops.append(wake_loop(s["loop_iterations"]))
         msgs.append(one_message(s["messages"]))
+        gcs.append(full_collection(s["gc_repeats"]))
         graphs.append(graph.spawn("bench.wakeups", {"duration": s["duration_s"]}))
         print(f"  wakeups round {r + 1}/{s['repeats']}: wake {fmt(loops[-1]['sleep'])} µs, "
               f"message {fmt(msgs[-1]['sub_us'])} µs", file=sys.stderr, flush=True)
@@ -305,6 +359,27 @@ def run(quick: bool = False) -> dict:
         f"of CPU ({fmt(1e3 * tot_cpu / tot_wake) if tot_wake else '—'} µs each), so the way to "
         "the 3× target is fewer cross-process messages and wake-ups per cycle, not faster node "
         "Python.")
+    gc_plain = summary([x["plain_ms"] for x in gcs])
+    gc_frozen = summary([x["frozen_ms"] for x in gcs])
+    grp.data["full_collection"] = {"objects": gcs[-1]["objects"], "plain_ms": gc_plain,
+                                   "frozen_ms": gc_frozen}
+    grp.table("4. A full garbage collection (`gc.collect()`) in a node process after its "
+              "start-up: the fulcrum estimator's node",
+              ["objects alive", "CPU ms median", "min–max"],
+              [[f"{gcs[-1]['objects']} (imports + construction), as they are",
+                fmt(gc_plain["median"]), f"{fmt(gc_plain['min'])}–{fmt(gc_plain['max'])}"],
+               ["the same after gc.freeze() (run_node, the composed launcher)",
+                fmt(gc_frozen["median"]), f"{fmt(gc_frozen['min'])}–{fmt(gc_frozen['max'])}"]],
+              f"{s['repeats']} processes, each the median of {s['gc_repeats']} collections per "
+              "row. Without the freeze, the first full collection of a realtime exp4 run came "
+              "within its first ~2 s in every node process (45-210 ms wall each, seen with "
+              "gc.callbacks), longer than the safety monitor's 165 ms liveness window.")
+    grp.headlines.append(
+        f"a full garbage collection in a node process after start-up costs "
+        f"{fmt(gc_plain['median'])} ms of CPU ({gcs[-1]['objects']} objects), "
+        f"{fmt(gc_frozen['median'])} ms after gc.freeze(), which run_node and the composed "
+        "launcher now call before they spin.")
+
     return grp.result()
 
 
@@ -312,7 +387,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--role"]:
         role, messages, domain = argv[1], int(argv[2]), int(argv[3])
-        (_role_pub if role == "pub" else _role_sub)(messages, domain)
+        {"pub": _role_pub, "sub": _role_sub, "gc": _role_gc}[role](messages, domain)
         return 0
     code = graph.worker_main(argv, _worker)
     if code is not None:

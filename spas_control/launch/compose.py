@@ -84,6 +84,7 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
+    from spas_control.nodes._common import freeze_start_up_objects
     from spas_control.params import ConfigurationError as ConfigError
 
     if executor not in EXECUTORS:
@@ -127,6 +128,7 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             except ConfigError as exc:
                 code, reason = EXIT_CONFIG, f"{inst.label}: configuration error: {exc}"
                 raise _Stop from None
+            freeze_start_up_objects()  # no full collection of the start-up objects mid-run
             if on_start is not None:
                 on_start(nodes, executor)
             startup = time.monotonic() - t0

@@ -9,6 +9,7 @@ cycle. A bad value raises `ConfigError` naming the parameter and the allowed ran
 
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import sys
@@ -145,6 +146,20 @@ class BurstRejects:
             self.burst = 0
 
 
+def freeze_start_up_objects() -> None:
+    """Collect once, then move every object alive now into the permanent generation
+    (`gc.freeze`), so the garbage collector never traverses them again. Called when a node
+    (or the composed graph) is built and before it spins: the imports (numpy, pinocchio,
+    rclpy, the message classes) and the construction leave ~10^5 long-lived objects, and the
+    first full collection of the run then stopped every node process for 45-210 ms within the
+    first ~2 s of a realtime exp4 run (measured with gc.callbacks: the estimator 208 ms, a
+    trajectory generator 129 ms, the bridge 24 ms) — longer than the safety monitor's 165 ms
+    liveness window, which it then tripped. After the freeze the run's collections only see
+    what the run allocates (none over 3 ms in the nodes of the same run)."""
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
              name: str = "spas") -> int:
     """Jazzy node main: init, spin, shut down cleanly; exit 2 on a configuration error.
@@ -159,6 +174,7 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
     node = None
     try:
         node = make_node()
+        freeze_start_up_objects()
         executor = _executor(node.context)
         executor.add_node(node)
         spin(executor, node.context, stop)
