@@ -35,6 +35,7 @@ ROS parameters with the same dotted names (`scenario.fulcrum`, `tissue.stiffness
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 
 import numpy as np
@@ -148,7 +149,10 @@ class SimBridge(Node):
         self.cycles = 0
         self.deadline_misses = 0
         self.stalls = 0  # realtime ticks more than STALL_S late
-        self._last_tick: tuple | None = None  # realtime: (start, apply, physics, publish, end)
+        # realtime: (start, apply, physics, publish, end, thread CPU) of the last tick, and the
+        # machine's steal time (s) at the last sample of it, taken at most once a second
+        self._last_tick: tuple | None = None
+        self._steal: tuple[float, float] | None = None
         self.finished = False
         self.estop = False
         self.estop_cycles = 0
@@ -365,25 +369,35 @@ class SimBridge(Node):
                 self._report_stall(late_s)
         self._next_tick += period_s
         now = self.scene.sim_time_ns
-        t0 = time.monotonic()
+        t0, cpu0 = time.monotonic(), time.thread_time()
         for i in range(self.n_arms):
             self._apply(i, self.gate.realtime_command(i, now))
         self.estop_cycles += self.estop
         t1 = time.monotonic()
         step_s = self._advance()
         t2 = time.monotonic()
-        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2)
+        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2, time.thread_time() - cpu0)
+        if self._steal is None or t2 - self._steal[0] > 1.0:
+            steal = machine_steal_s()
+            self._steal = None if steal is None else (t2, steal)
 
     def _report_stall(self, late_s: float) -> None:
+        """Log a late tick with where the previous one's time went: its phases, the CPU its
+        thread had in it (a phase much longer than that CPU: the thread waited, preempted or
+        blocked) and the machine's steal time since (the hypervisor ran another guest)."""
         self.stalls += 1
         last = self._last_tick
         where = "no earlier tick"
         if last is not None:
-            start, apply_s, step_s, publish_s, end = last
+            start, apply_s, step_s, publish_s, end, cpu_s = last
             where = (f"the previous tick took {1e3 * (end - start):.0f} ms (apply "
                      f"{1e3 * apply_s:.1f}, physics {1e3 * step_s:.1f}, publish "
-                     f"{1e3 * publish_s:.1f} ms) and ended {1e3 * (time.monotonic() - end):.0f} "
-                     "ms ago")
+                     f"{1e3 * publish_s:.1f} ms; its thread's CPU {1e3 * cpu_s:.1f} ms) and "
+                     f"ended {1e3 * (time.monotonic() - end):.0f} ms ago")
+        steal = machine_steal_s()
+        if steal is not None and self._steal is not None:
+            where += (f"; machine steal time {1e3 * (steal - self._steal[1]):.0f} ms (all CPUs) "
+                      f"in the last {time.monotonic() - self._steal[0]:.2f} s")
         self.get_logger().warning(
             f"realtime tick {1e3 * late_s:.0f} ms late at t = {self.scene.sim_time_s:.3f} s "
             f"(stall {self.stalls}): {where}", throttle_duration_sec=1.0)
@@ -469,6 +483,17 @@ class SimBridge(Node):
                 break
         self.scene.close()
         return super().destroy_node()
+
+
+def machine_steal_s() -> float | None:
+    """Steal time of all CPUs since boot (s): the time the hypervisor gave this VM's virtual
+    CPUs to other guests (/proc/stat, Linux); None where there is no /proc/stat."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def main(args=None) -> int:
