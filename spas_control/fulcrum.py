@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spas_control.geometry import as_scalar, as_transform, cross3, point_along_z
+from spas_control.geometry import along_z, as_scalar, as_transform, cross3, point_along_z
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -127,5 +127,4 @@ def measure_fulcrum(
             False, None, None, f_lat, residual,
             f"distance {d:.4g} m outside [0, {d_max:.4g}] m",
         )
-    # eq. (4) as fulcrum_point, T already checked: T·[0, 0, d, 1]ᵀ
-    return FulcrumMeasurement(True, d, T[:3, 3] + d * T[:3, 2], f_lat, residual)
+    return FulcrumMeasurement(True, d, along_z(T, d), f_lat, residual)  # eq. (4), T checked

@@ -156,9 +156,12 @@ def transform_to_pose_mm_zyz(T) -> np.ndarray:
 
 def point_along_z(T, distance_m: float) -> np.ndarray:
     """Eq. (4): the point at `distance_m` along the z axis of frame T, i.e. T·[0, 0, d, 1] (m)."""
-    T = as_transform(T, "T")
-    d = as_scalar(distance_m, "distance_m")
-    return T[:3, 3] + d * T[:3, 2]
+    return along_z(as_transform(T, "T"), as_scalar(distance_m, "distance_m"))
+
+
+def along_z(T: np.ndarray, distance_m: float) -> np.ndarray:
+    """`point_along_z` of a transform and a distance already checked (the per-sample path)."""
+    return T[:3, 3] + distance_m * T[:3, 2]
 
 
 def rotation_about_axis(axis, angle_rad: float) -> np.ndarray:
