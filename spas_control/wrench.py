@@ -96,6 +96,14 @@ def _rotations(R_world_sensor, field: str = "R_world_sensor") -> np.ndarray:
     return R
 
 
+def _rotation(R_world_sensor) -> np.ndarray:
+    """One (3, 3) proper rotation, checked (`_rotations`)."""
+    R = _rotations(R_world_sensor)
+    if R.ndim != 2:
+        raise ValueError(f"R_world_sensor: expected shape (3, 3), got {R.shape}")
+    return R
+
+
 def skew(v) -> np.ndarray:
     """[v]×, the 3x3 matrix with [v]× a = v × a."""
     x, y, z = v
@@ -193,9 +201,7 @@ def gravity_wrench(R_world_sensor, mass_kg: float, com_sensor_m, g=GRAVITY_WORLD
     centre of mass in the sensor frame (m); g: gravity in `world` (m/s²). Returns the 6-vector
     [Fx, Fy, Fz, Mx, My, Mz] in N, N·m (sensor frame, moment about the sensor origin).
     """
-    R = _rotations(R_world_sensor)
-    if R.ndim != 2:
-        raise ValueError(f"R_world_sensor: expected shape (3, 3), got {R.shape}")
+    R = _rotation(R_world_sensor)
     c = _vector(com_sensor_m, (3,), "com_sensor_m")
     m = float(_vector(mass_kg, (), "mass_kg"))
     return _gravity_wrench(R, m, c, _vector(g, (3,), "g"))
@@ -215,9 +221,7 @@ def compensate(raw, R_world_sensor, params: CompensationParams, g=GRAVITY_WORLD)
     docstring), so during fast motion the result carries m·a.
     """
     w = _vector(raw, (6,), "raw")
-    R = _rotations(R_world_sensor)
-    if R.ndim != 2:
-        raise ValueError(f"R_world_sensor: expected shape (3, 3), got {R.shape}")
+    R = _rotation(R_world_sensor)
     g = _G_WORLD if g is GRAVITY_WORLD else _vector(g, (3,), "g")
     # params were checked when built (CompensationParams.__post_init__)
     return w - params.bias - _gravity_wrench(R, params.mass_kg, params.com_sensor_m, g)
