@@ -328,9 +328,8 @@ class SimBridge(Node):
         if self.estop:
             qdot = np.zeros(len(qdot))
         self.scene.set_joint_velocity_command(i + 1, qdot)
-        applied = self.pub_truth[i][3] if self.ground_truth else None
-        if applied is not None and applied.get_subscription_count():
-            applied.publish(convert.joint_state_to_msg(
+        if self.ground_truth:
+            _to_subscribers(self.pub_truth[i][3], lambda: convert.joint_state_to_msg(
                 self.joint_names[i][:6], velocity=qdot, stamp=self.scene.sim_time_ns))
 
     def _on_gripper(self, i: int, msg: Float64) -> None:
@@ -438,15 +437,14 @@ class SimBridge(Node):
         if self.ground_truth:
             for i in range(self.n_arms):
                 force, contact, tip, _applied = self.pub_truth[i]
-                if force.get_subscription_count():
-                    force.publish(convert.vector_to_msg(s.abdominal_force(i + 1), frames.WORLD,
-                                                        t))
-                if contact.get_subscription_count():
-                    contact.publish(convert.contact_to_msg(s.tip_contact(i + 1), t))
-                if tip.get_subscription_count():
-                    tip.publish(convert.vector_to_msg(s.tip_force(i + 1), frames.WORLD, t))
-            if self.pub_fulcrum.get_subscription_count():
-                self.pub_fulcrum.publish(convert.point_to_msg(s.true_fulcrum(), frames.WORLD, t))
+                arm = i + 1
+                _to_subscribers(force, lambda a=arm: convert.vector_to_msg(
+                    s.abdominal_force(a), frames.WORLD, t))
+                _to_subscribers(contact, lambda a=arm: convert.contact_to_msg(s.tip_contact(a), t))
+                _to_subscribers(tip, lambda a=arm: convert.vector_to_msg(s.tip_force(a),
+                                                                         frames.WORLD, t))
+            _to_subscribers(self.pub_fulcrum, lambda: convert.point_to_msg(
+                s.true_fulcrum(), frames.WORLD, t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
 
@@ -483,6 +481,12 @@ class SimBridge(Node):
                 break
         self.scene.close()
         return super().destroy_node()
+
+
+def _to_subscribers(publisher, make_msg) -> None:
+    """Publish `make_msg()` only while a subscriber is matched (no conversion for nobody)."""
+    if publisher.get_subscription_count():
+        publisher.publish(make_msg())
 
 
 def machine_steal_s() -> float | None:
