@@ -387,6 +387,11 @@ class _Arm:
         self.q_list: list = []
         self._arrays: tuple | None = None
 
+    def set_joint_states(self, js) -> None:
+        """Take one `getJointStates` result (arm joints, then the sensor joint)."""
+        self.js, self._arrays = js, None
+        self.q_list = [s[0] for s in js[:-1]]
+
     def _joint_arrays(self) -> tuple:
         if self._arrays is None:
             js = self.js[:-1]
@@ -601,8 +606,7 @@ class SpasScene:
         per-step models use them: numpy calls on 3-vectors cost more than the arithmetic)."""
         c = self._client
         js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
-        a.js, a._arrays = js, None
-        a.q_list = [s[0] for s in js[:-1]]
+        a.set_joint_states(js)
         a.wrench_true = a.wrench_map @ np.array(js[-1][2])
         ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
                                      computeLinkVelocity=1, computeForwardKinematics=1,
