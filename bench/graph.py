@@ -247,12 +247,17 @@ WALL_CLOCK_TOPICS = ("/diagnostics",)
 """Topics whose content depends on wall time even in lockstep (the bridge's diagnostics are
 published on a steady-clock timer); the recorder's own latency channels (/recorder/...) too."""
 
+LAUNCH_TOPICS = ("/sim/start",)
+"""Topics that say how the graph was launched, not what it computed: the launcher publishes
+/sim/start to separate processes only (the composed graph starts without it)."""
+
 
 def bag_differences(path_a, path_b, until_ns: int) -> dict:
     """Decoded fields of two bags compared exactly (spas_control.analysis.bag.read_bag), the
     messages stamped up to `until_ns` (the scenario's end: the separate processes keep
     publishing until the launcher has stopped them, the composed graph stops at once): per
-    topic, "identical" or what differs; `WALL_CLOCK_TOPICS` and /recorder/ are skipped."""
+    topic, "identical" or what differs; `WALL_CLOCK_TOPICS`, `LAUNCH_TOPICS` and /recorder/
+    are skipped."""
     import numpy as np
 
     from spas_control.analysis.bag import read_bag
@@ -260,7 +265,7 @@ def bag_differences(path_a, path_b, until_ns: int) -> dict:
     a, b = read_bag(path_a), read_bag(path_b)
     out: dict = {}
     for name in sorted(set(a.topics) | set(b.topics)):
-        if name in WALL_CLOCK_TOPICS or name.startswith("/recorder/"):
+        if name in WALL_CLOCK_TOPICS + LAUNCH_TOPICS or name.startswith("/recorder/"):
             continue
         ta, tb = a.topics.get(name), b.topics.get(name)
         if ta is None or tb is None:

@@ -90,7 +90,7 @@ SIM_TIP_CONTACT = "tip_contact"
 SIM_TIP_FORCE = "tip_force"
 SIM_APPLIED_COMMAND = "applied_command"  # relative to /sim/armN
 SIM_FAULT_FULCRUM_OFFSET = "/sim/fault/fulcrum_offset"  # fault injection: the patient moves
-SIM_START = "/sim/start"  # realtime: the launcher says the graph has matched; the clock may run
+SIM_START = "/sim/start"  # the launcher says the graph has matched: sample 0 goes, the clock runs
 
 
 def joint_states(arm: "int | str") -> str:
@@ -232,8 +232,8 @@ _GLOBAL = (
     TopicSpec(SIM_FULCRUM, POINT_TYPE, ROLE_SENSOR, "ground truth: fulcrum point, m, world"),
     TopicSpec(SIM_FAULT_FULCRUM_OFFSET, POINT_TYPE, ROLE_COMMAND, "fault injection only: move "
               "the true fulcrum by this offset, m, world (the patient moves; fault_injector)"),
-    TopicSpec(SIM_START, BOOL_TYPE, ROLE_LATCHED, "realtime start: the launcher tells the bridge "
-              "that the graph has matched, so simulated time may start"),
+    TopicSpec(SIM_START, BOOL_TYPE, ROLE_LATCHED, "start: the launcher tells the bridge that "
+              "the graph has matched, so sample 0 may go and simulated time start"),
 )
 
 #: Services of the graph: (name, ROS type name, meaning).

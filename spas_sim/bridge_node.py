@@ -10,14 +10,17 @@ Modes (DESIGN.md "Time"):
 - lockstep: publish sample k, wait until every arm's command stamped with sample k has arrived,
   apply it for one control cycle (`control_period_s` of `sim.physics_dt_s` steps), publish
   sample k+1. An unanswered sample is re-sent every `republish_period_s` of wall time, so a
-  controller that joins late catches up. Deterministic for a given seed.
+  controller that joins late catches up. Deterministic for a given seed. With `wait_for_start`
+  (the launcher sets it for separate processes) sample 0 is not sent before the start (below):
+  DDS matches a recorder's readers one by one, and a sample sent in between reached only some
+  of them (a bag with a /clock without its joint states).
 - realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
   a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
-  With `wait_for_start` (the launcher sets it for separate processes) sample 0 is re-sent and
-  time starts only when `/sim/start` (latched Bool) says true — the launcher publishes it once
-  the graph is up — and every subscriber the bridge has discovered on its outputs is matched,
-  so no subscriber misses the start of the run (without it a realtime bag lost its first
-  1-2 s); or after `start_timeout_s` of wall time, with a warning.
+  With `wait_for_start` sample 0 is re-sent and time is held at 0 until the start.
+- The start (with `wait_for_start`, both modes): `/sim/start` (latched Bool) says true — the
+  launcher publishes it once the graph is up — and every subscriber the bridge has discovered on
+  its outputs is matched, so no subscriber misses the start of the run (without it a realtime
+  bag lost its first 1-2 s); or after `start_timeout_s` of wall time, with a warning.
 
 Commands that are non-finite, name other joints or have the wrong length are rejected (logged
 once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).
@@ -116,9 +119,10 @@ BRIDGE_PARAMETERS = [
     ParamSpec("republish_period_s", 0.2, "lockstep: re-send an unanswered sample after this "
               "wall time, s (realtime with wait_for_start: re-send sample 0 until the start)",
               min=0.01, max=10.0),
-    ParamSpec("wait_for_start", False, "realtime: hold time at 0 until /sim/start is true"),
-    ParamSpec("start_timeout_s", 60.0, "realtime with wait_for_start: start anyway after this "
-              "wall time, s", min=0.1, max=3600.0),
+    ParamSpec("wait_for_start", False, "hold sample 0 (lockstep: unsent; realtime: re-sent, "
+              "time at 0) until /sim/start is true and every discovered subscriber matched"),
+    ParamSpec("start_timeout_s", 60.0, "with wait_for_start: start anyway after this wall "
+              "time, s", min=0.1, max=3600.0),
     ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics, wall s", min=0.05, max=60.0),
     ParamSpec("stop_after_s", 0.0, "end the node after this simulated time, s (0: never)",
               min=0.0),
@@ -192,22 +196,23 @@ class SimBridge(Node):
                                               qos(topics.DIAGNOSTICS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics, clock=steady)
+        self._hold_timer = None
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
             self.create_timer(p["republish_period_s"], self._republish, clock=steady)
-        elif p["wait_for_start"]:
+        if p["wait_for_start"]:
             self._waiting_since = time.monotonic()
             self._start_requested = False
             self._hold_timer = self.create_timer(min(0.05, p["republish_period_s"]),
                                                  self._hold_zero, clock=steady)
             self.create_subscription(Bool, topics.SIM_START, self._on_start,
                                      qos(topics.SIM_START))
-        else:
+        elif self.mode == "realtime":
             self._start_realtime()
         self.get_logger().info(
             f"{self.mode} mode, {self.n_arms} arms, cycle {self.period_ns / 1e6:g} ms = "
             f"{self.steps_per_cycle} physics steps")
-        if self.mode == "lockstep":
+        if self.mode == "lockstep" and not p["wait_for_start"]:
             # Sample 0 goes out from the republish timer, not from here: published in the
             # constructor it goes before discovery has matched every subscriber, and a recorder
             # would get its /clock without its joint states.
@@ -222,10 +227,11 @@ class SimBridge(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _hold_zero(self) -> None:
-        """Realtime, waiting for /sim/start: re-send sample 0; start once it came and every
-        subscriber this node has discovered on its outputs is matched (the graph lists an
-        endpoint before DDS has matched it: seen as a recorder getting nothing for the first
-        2 s of a run); start anyway after the timeout."""
+        """Waiting for /sim/start: start once it came and every subscriber this node has
+        discovered on its outputs is matched (the graph lists an endpoint before DDS has matched
+        it: seen as a recorder getting nothing for the first 2 s of a run); start anyway after
+        the timeout. Until then realtime re-sends sample 0; lockstep sends nothing (a sample
+        sent while a recorder's readers match one by one reaches only some of them)."""
         if self._hold_timer is None:
             return
         if time.monotonic() - self._waiting_since > self.get_parameter("start_timeout_s").value:
@@ -237,7 +243,8 @@ class SimBridge(Node):
             return self._start()
         if self._start_requested and not self._unmatched():
             return self._start()
-        self._publish_sample()
+        if self.mode == "realtime":
+            self._publish_sample()
 
     def _unmatched(self) -> list[str]:
         """Output topics with a discovered subscriber that is not yet matched."""
@@ -259,7 +266,10 @@ class SimBridge(Node):
         self.get_logger().info(f"start: simulated time runs (waited "
                                f"{time.monotonic() - self._waiting_since:.2f} s)")
         self._publish_sample()
-        self._start_realtime()
+        if self.mode == "realtime":
+            self._start_realtime()
+        elif self.gate.answered(self.scene.sim_time_ns):
+            self._lockstep_cycle()  # every arm answered sample 0 before it was sent
 
     # -- configuration --------------------------------------------------------------------
     def _scene_config(self, p: dict) -> SceneConfig:
@@ -301,7 +311,8 @@ class SimBridge(Node):
             if self.mode == "lockstep" and stamp != self.scene.sim_time_ns:
                 return  # an answer to an older sample (re-sent): already handled
             self.gate.accept(i, cmd.velocity, stamp)
-        if self.mode == "lockstep" and self.gate.answered(self.scene.sim_time_ns):
+        if (self.mode == "lockstep" and self._hold_timer is None
+                and self.gate.answered(self.scene.sim_time_ns)):
             self._lockstep_cycle()
 
     def _on_estop(self, msg: Bool) -> None:
@@ -415,7 +426,7 @@ class SimBridge(Node):
         return step_s
 
     def _republish(self) -> None:
-        if (not self.finished and self.mode == "lockstep"
+        if (not self.finished and self.mode == "lockstep" and self._hold_timer is None
                 and time.monotonic() - self._last_publish_wall > 0.5 * self.get_parameter(
                     "republish_period_s").value):
             self._publish_sample()

@@ -169,6 +169,40 @@ def test_two_lockstep_runs_with_the_same_seed_are_identical(ros_context):
     assert noisy > 0.0
 
 
+def test_lockstep_with_wait_for_start_sends_nothing_until_sim_start_then_runs(ros_context):
+    """The launcher's start handshake in lockstep: no sample (so no partial one in a recorder
+    whose readers are still matching) until /sim/start says true; then sample 0, and the loop
+    runs from it."""
+    from std_msgs.msg import Bool
+
+    bridge = _bridge(ros_context, mode="lockstep", wait_for_start=True, republish_period_s=0.05)
+    ctrl = AnsweringController(ros_context, "lockstep", lambda arm, t_ns: [0.0] * 6)
+    starter = Node("test_starter", context=ros_context)
+    start = starter.create_publisher(Bool, topics.SIM_START, profile_for("latched", "lockstep"))
+    ex = _executor(ros_context)
+    for node in (bridge, ctrl, starter):
+        ex.add_node(node)
+    try:
+        _spin_until(ex, lambda: ctrl.count_publishers(topics.CLOCK) > 0
+                    and bridge.pub_clock.get_subscription_count() > 0)
+        held_until = time.monotonic() + 0.5  # 10 republish periods
+        while time.monotonic() < held_until:
+            ex.spin_once(timeout_sec=0.05)
+        held = (len(ctrl.clock), bridge.cycles)
+        start.publish(Bool(data=True))
+        _spin_until(ex, lambda: len(ctrl.states[1]) > 10 and len(ctrl.states[2]) > 10)
+    finally:
+        for node in (bridge, ctrl, starter):
+            ex.remove_node(node)
+            node.destroy_node()
+    stamps = sorted(set(ctrl.clock))
+    print(f"\nbefore /sim/start: {held[0]} samples, {held[1]} cycles in 0.5 s; after: "
+          f"clock {stamps[0]}..{stamps[-1] / 1e6:.0f} ms")
+    assert held == (0, 0)
+    assert stamps == [k * PERIOD_NS for k in range(len(stamps))]
+    assert ctrl.states[1][0].stamp_ns == 0 and bridge.cycles >= 10
+
+
 def test_realtime_stopped_command_stream_stops_the_arm_within_the_watchdog(ros_context):
     v, watchdog_s = 0.2, 0.045
     stop_ns = 30 * PERIOD_NS  # the controller falls silent after this sample

@@ -1067,7 +1067,7 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
         if name == "@gui":
             return bool(gui)
         if name == "@wait_for_start":
-            return scenario.mode == "realtime" and not composed
+            return not composed
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
         if name == "@fulcrum_prior_m":

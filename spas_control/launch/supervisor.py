@@ -8,8 +8,8 @@ children in order), with PYTHONUNBUFFERED=1, the run's ROS_DOMAIN_ID, localhost-
 its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/logs/<node>.log`.
 
 Start-up is ordered in stages (`scenario.start_stages`: in lockstep the bridge and the recorder
-first, then the stack, the controllers last, whose first answer starts the loop; in realtime the
-stack first, the bridge last, whose clock starts simulated time). Each stage's processes start
+first, then the stack, the controllers last; in realtime the stack first, the bridge last).
+Each stage's processes start
 together; the next stage starts once each of them is up (it appears on the graph and subscribes
 to its trigger input, the first of `NodeKind.inputs`) and every node started so far has its
 inputs matched (each input topic it subscribes, whose producer has started, has a publisher);
@@ -17,7 +17,10 @@ before the last stage the launcher also waits `SETTLE_S` for DDS endpoint matchi
 subscriber can see a publisher a second after the graph lists it: seen as a recorder with
 0 messages after 1 s of a realtime run). The launcher polls the graph with a small rclpy node of
 its own (`_spas_launch`, hidden; get_node_names_and_namespaces,
-get_subscriber_names_and_types_by_node, count_publishers) and follows /clock.
+get_subscriber_names_and_types_by_node, count_publishers) and follows /clock. Once the last
+stage has matched, and `START_SETTLE_S` later, it publishes `/sim/start`: the bridge (started
+with `wait_for_start`) sends sample 0 only then, once every subscriber it has discovered is
+matched, so each recorded sample is whole from the first; in realtime its clock starts there.
 
 End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
 of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
@@ -68,7 +71,7 @@ SIGINT_GRACE_S = 5.0
 RECORDER_DRAIN_S = 0.2  # after the graph stopped, before the recorder is told to
 SIGTERM_GRACE_S = 5.0
 SETTLE_S = 1.0
-START_SETTLE_S = 0.5  # realtime: after the bridge matched, before /sim/start
+START_SETTLE_S = 0.5  # after the last stage matched, before /sim/start
 DEATH_GRACE_S = 1.0  # a node died mid-run: wall time the stack gets to react before the stop
 """Wall time between the graph showing everything matched and the stage that starts the loop."""
 LAUNCHER_NODE = "_spas_launch"
@@ -320,7 +323,8 @@ class GraphProbe:
         self.executor.spin_once(timeout_sec=timeout_s)
 
     def start(self) -> None:
-        """Publish /sim/start = true (latched): a realtime bridge waiting for it starts time."""
+        """Publish /sim/start = true (latched): a bridge waiting for it sends sample 0 (and
+        in realtime starts its clock)."""
         from std_msgs.msg import Bool
 
         from spas_msgs_py import qos, topics
@@ -462,11 +466,11 @@ class Supervisor:
                 return failed
             self.printer.launch(f"up and matched at {time.monotonic() - t0:.2f} s: "
                                 f"{', '.join(n.label for n in batch)}")
-        if mode == "realtime" and any(n.kind == "sim_bridge" for n in plan.nodes):
+        if any(n.kind == "sim_bridge" for n in plan.nodes):
             failed = self._settle(START_SETTLE_S, t0)
             if failed is not None:
                 return failed
-            self.probe.start()  # /sim/start: the bridge's clock runs from here
+            self.probe.start()  # /sim/start: sample 0 goes out, the bridge's clock runs
         startup = time.monotonic() - t0
         self.sim_start_s = self.probe.sim_time_s or 0.0
         self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
