@@ -175,10 +175,10 @@ def start_stages(mode: str) -> dict[str, int]:
     settle time for DDS endpoint matching (the graph can list an endpoint a second before a
     given subscriber has matched it).
 
-    lockstep: (0) the bridge and the recorder: the bridge publishes sample 0 and waits, so the
-    recorder has the stack's start-up to match it; (1) compensators, trajectory generators,
-    detectors, estimator, experiment: answering re-sent sample 0 is idempotent; (2) the
-    controllers, whose first command starts the loop: nothing that nobody waits for (the
+    lockstep: (0) the bridge and the recorder, so the recorder has the stack's start-up to
+    match the bridge; (1) compensators, trajectory generators, detectors, estimator,
+    experiment; (2) the controllers, whose answers advance the loop. The bridge sends sample 0
+    at the launcher's /sim/start, after the last stage: nothing that nobody waits for (the
     experiment's goals, the recorder) can fall behind the first samples.
     realtime: (0) everything but the bridge, (1) the bridge: simulated time starts with the
     clock, so everything is there first.
@@ -1044,8 +1044,8 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
                     gui: bool = False, nodes: Sequence[str] | None = None,
                     composed: bool = False) -> list[NodeInstance]:
     """Every node of the run with its typed parameters (module docstring), in start-up order.
-    composed: all nodes in one process (the realtime bridge then starts its clock at once;
-    as separate processes it waits for the launcher's /sim/start)."""
+    composed: all nodes in one process (the bridge then starts at once; as separate processes
+    it waits for the launcher's /sim/start)."""
     kinds = selected_kinds(scenario, bag=bag_dir is not None, nodes=nodes)
     unavailable = [k for k in kinds if node_specs(k) is None]
     if unavailable:
