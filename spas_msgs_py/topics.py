@@ -191,6 +191,10 @@ DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 BOOL_TYPE = "std_msgs/msg/Bool"
 TRIGGER_TYPE = "std_srvs/srv/Trigger"
 
+RECEIPT_STAMP_TYPES = frozenset({TRAJECTORY_TYPE})
+"""Types whose zero header stamp means "on receipt" (a goal: "start on receipt", as in
+trajectory_msgs); every other stamped type's stamp is the sample's, zero included (sample 0)."""
+
 # Per-arm rows: (name function, type, role, description).
 _PER_ARM = (
     (joint_states, JOINT_STATE_TYPE, ROLE_SENSOR, "joint positions rad, velocities rad/s, "

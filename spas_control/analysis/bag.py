@@ -3,8 +3,9 @@ per-topic numpy arrays, decoded with rosbags' ROS2_JAZZY type store (no rclpy ne
 
 `read_bag(path)` returns a `Bag`: `bag.topics[name]` is a `TopicData` with
 - `stamp_ns` (int64, n): the sample stamp of each message (header stamp; `/clock` its value;
-  types without a header, or a zero header stamp: the bag timestamp, which the recorder sets to
-  the simulated time of receipt),
+  types without a header, or a goal's zero header stamp ("start on receipt",
+  `topics.RECEIPT_STAMP_TYPES`): the bag timestamp, which the recorder sets to the simulated
+  time of receipt),
 - `log_ns` (int64, n): the bag timestamps,
 - `values`: the decoded fields as arrays, by type (SI units, `world` unless the topic says
   otherwise; the per-type layout is `FIELDS` below),
@@ -210,7 +211,8 @@ def _topic_data(name: str, type_name: str, log_ns: list[int], msgs: list) -> Top
         stamps = np.array([_stamp(m.clock) for m in msgs], dtype=np.int64)
     elif has_header:
         stamps = np.array([_stamp(m.header.stamp) for m in msgs], dtype=np.int64)
-        stamps = np.where(stamps == 0, log, stamps)  # zero stamp: "now" (e.g. a goal)
+        if type_name in topics.RECEIPT_STAMP_TYPES:
+            stamps = np.where(stamps == 0, log, stamps)  # a goal's zero stamp: on receipt
     else:
         stamps = log.copy()
     event = type_name in EVENT_TYPES

@@ -10,9 +10,11 @@ subscriptions are `raw=True`, and the bytes go to the writer as they came.
 Timestamps are simulated time, integer ns: the message's own header stamp when its type starts
 with a `std_msgs/Header` (read from the CDR: the stamp is the first 8 bytes after the 4-byte
 encapsulation header), `/clock` by its own value (its first field is the Time), and otherwise
-(Float64, Bool, or a zero header stamp such as a goal meaning "start on receipt") the latest
-`/clock` the recorder has received. Re-sent lockstep samples (same stamp) are recorded as
-re-sent; the analysis keeps the first of each stamp.
+(Float64, Bool, or a goal's zero header stamp meaning "start on receipt":
+`topics.RECEIPT_STAMP_TYPES`) the latest `/clock` the recorder has received. Any other zero
+header stamp is sample 0's: in bag order it can come after /clock 15 ms (seen as the first
+`/sim/armN/applied_command` logged at 15 ms and so dropped as a duplicate). Re-sent lockstep
+samples (same stamp) are recorded as re-sent; the analysis keeps the first of each stamp.
 
 Besides the graph's topics, the bag holds a channel of the recorder's own per arm (never
 published on the graph): `/recorder/armN/command_latency`
@@ -211,7 +213,7 @@ class Recorder(Node):
             elif spec.name in commands:
                 callback = self._command_callback(conn, commands[spec.name])
             elif stamp_offset(store, spec.type):
-                callback = self._stamped_callback(conn)
+                callback = self._stamped_callback(conn, spec.type in topics.RECEIPT_STAMP_TYPES)
             else:
                 callback = self._unstamped_callback(conn)
             self.received[spec.name] = 0
@@ -249,13 +251,16 @@ class Recorder(Node):
 
         return on_clock
 
-    def _stamped_callback(self, conn):
+    def _stamped_callback(self, conn, zero_is_receipt: bool):
         write = self.writer.write
 
         def on_stamped(data: bytes) -> None:
+            write(conn, stamp_from_cdr(data), data)
+
+        def on_goal(data: bytes) -> None:
             write(conn, stamp_from_cdr(data) or self.sim_time_ns, data)
 
-        return on_stamped
+        return on_goal if zero_is_receipt else on_stamped
 
     def _unstamped_callback(self, conn):
         write = self.writer.write
@@ -269,7 +274,7 @@ class Recorder(Node):
         write = self.writer.write
 
         def on_command(data: bytes) -> None:
-            stamp = stamp_from_cdr(data) or self.sim_time_ns
+            stamp = stamp_from_cdr(data)  # the answered sample's, 0 for sample 0
             write(conn, stamp, data)
             sent = self.clock_wall_ns.get(stamp)
             if sent is not None and arm in self.latency_conns \
