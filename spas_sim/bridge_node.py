@@ -18,7 +18,8 @@ Modes (DESIGN.md "Time"):
   a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
   With `wait_for_start` sample 0 is re-sent and time is held at 0 until the start.
 - The start (with `wait_for_start`, both modes): `/sim/start` (latched Bool) says true — the
-  launcher publishes it once the graph is up — and every subscriber the bridge has discovered on
+  launcher publishes it once the graph is up; the composed launcher calls `request_start()` —
+  and every subscriber the bridge has discovered on
   its outputs is matched, so no subscriber misses the start of the run (without it a realtime
   bag lost its first 1-2 s); or after `start_timeout_s` of wall time, with a warning.
 
@@ -255,7 +256,12 @@ class SimBridge(Node):
 
     def _on_start(self, msg: Bool) -> None:
         if msg.data:
-            self._start_requested = True
+            self.request_start()
+
+    def request_start(self) -> None:
+        """What /sim/start = true does, for a launcher in this process (the composed run): the
+        start follows once every discovered subscriber is matched (`_hold_zero`)."""
+        self._start_requested = True
 
     def _start(self) -> None:
         if self._hold_timer is None:

@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ScenarioError("--bag needs the recorder node (spas_control/nodes/recorder.py), "
                                 "which is not installed", source="--bag")
         plan = prepare_run(scenario, run_dir=args.run_dir, bag=args.bag, gui=args.gui,
-                           nodes=args.nodes, composed=args.composed)
+                           nodes=args.nodes)
     except ScenarioError as exc:
         print(f"spas-launch: {exc}", file=sys.stderr)
         return EXIT_CONFIG

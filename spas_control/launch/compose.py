@@ -131,6 +131,9 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             freeze_start_up_objects()  # no full collection of the start-up objects mid-run
             if on_start is not None:
                 on_start(nodes, executor)
+            bridge = nodes.get("sim_bridge")
+            if bridge is not None and bridge.get_parameter("wait_for_start").value:
+                bridge.request_start()  # sample 0 once its subscribers are matched
             startup = time.monotonic() - t0
             say(f"all {len(nodes)} nodes constructed in {startup:.2f} s")
             t_run = time.monotonic()
@@ -229,8 +232,7 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
         scn = scenario
     else:
         scn = load_scenario(scenario, extra, nodes=node_list)
-    plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list,
-                       composed=composed)
+    plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list)
     stream = open(os.devnull, "w") if quiet else (out or sys.stdout)  # noqa: SIM115
     try:
         printer = Printer(stream)

@@ -1041,11 +1041,10 @@ def start_pivots(scenario: Scenario):
 
 
 def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None = None,
-                    gui: bool = False, nodes: Sequence[str] | None = None,
-                    composed: bool = False) -> list[NodeInstance]:
+                    gui: bool = False, nodes: Sequence[str] | None = None) -> list[NodeInstance]:
     """Every node of the run with its typed parameters (module docstring), in start-up order.
-    composed: all nodes in one process (the bridge then starts at once; as separate processes
-    it waits for the launcher's /sim/start)."""
+    The bridge waits for the launcher's start (`@wait_for_start`: /sim/start from the process
+    launcher, `SimBridge.request_start()` from the composed one)."""
     kinds = selected_kinds(scenario, bag=bag_dir is not None, nodes=nodes)
     unavailable = [k for k in kinds if node_specs(k) is None]
     if unavailable:
@@ -1067,7 +1066,7 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
         if name == "@gui":
             return bool(gui)
         if name == "@wait_for_start":
-            return not composed
+            return True
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
         if name == "@fulcrum_prior_m":

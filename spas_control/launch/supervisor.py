@@ -160,15 +160,14 @@ def resolve_bag_dir(bag: str | Path | None, run_dir: Path) -> Path | None:
 
 def prepare_run(scenario: Scenario, *, run_dir: Path | str | None = None,
                 bag: str | Path | None = None, gui: bool = False,
-                nodes: Sequence[str] | None = None, composed: bool = False) -> RunPlan:
+                nodes: Sequence[str] | None = None) -> RunPlan:
     """Per-node parameters and the run directory: `scenario.yaml` (the effective scenario, the
     experiment node's plan file) and `params/<fqn>.yaml`. Raises ScenarioError before anything
     is started."""
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(scenario)
     run_dir = run_dir.expanduser().resolve()
     bag_dir = resolve_bag_dir(bag, run_dir)
-    instances = node_parameters(scenario, run_dir=run_dir, bag_dir=bag_dir, gui=gui, nodes=nodes,
-                                composed=composed)
+    instances = node_parameters(scenario, run_dir=run_dir, bag_dir=bag_dir, gui=gui, nodes=nodes)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "scenario.yaml").write_text(scenario.to_yaml())
     files = write_params_files(instances, run_dir)
