@@ -45,7 +45,7 @@ class Source(Node):
 
     TOPICS = (topics.CLOCK, topics.joint_states(1), topics.wrench(1), topics.FULCRUM_ESTIMATE,
               topics.tissue_state(1), topics.gripper_command(1), topics.trajectory_goal(1),
-              topics.DIAGNOSTICS, topics.joint_command(1))
+              topics.DIAGNOSTICS, topics.joint_command(1), topics.sim_applied_command(1))
 
     def __init__(self, mode="lockstep", **kwargs):
         super().__init__("source", **kwargs)
@@ -103,6 +103,12 @@ def test_bag_reads_the_same_in_rosbags_and_mcap_as_was_published(ros_context, tm
                 "sim_bridge: loop", 0, "lockstep", {"deadline_misses": "0"})], 3 * PERIOD_NS)
             source.pubs[topics.DIAGNOSTICS].publish(diag)
             sent[topics.DIAGNOSTICS].append(diag)
+            # Sample 0's message taken after /clock 3 (as a cycle's applied command can be):
+            # its zero stamp is sample 0's, not "on receipt".
+            late = convert.joint_state_to_msg(frames.arm_joint_names(1), velocity=np.ones(6),
+                                              stamp=0)
+            source.pubs[topics.sim_applied_command(1)].publish(late)
+            sent[topics.sim_applied_command(1)].append(late)
         if k == GRIPPER_AT:
             assert spin_until(executor, lambda: recorder.sim_time_ns == GRIPPER_AT * PERIOD_NS)
             msg = convert.gripper_command_to_msg(1.0)
@@ -167,13 +173,16 @@ def test_bag_reads_the_same_in_rosbags_and_mcap_as_was_published(ros_context, tm
                                  range(N_SAMPLES)):
         assert list(m.effort) == list(msg.effort) == state.values["effort"][k].tolist()
         assert int(np.argmax(state.values["velocity"][k])) == k % 4
-    # Unstamped and zero-stamped messages: the latest /clock at receipt (simulated time).
+    # Unstamped messages and a goal's zero stamp: the latest /clock at receipt (simulated
+    # time).
     [(gripper_log, gripper)] = mcap_msgs[topics.gripper_command(1)]
     assert gripper.data == 1.0 and gripper_log == GRIPPER_AT * PERIOD_NS
     [(goal_log, goal)] = mcap_msgs[topics.trajectory_goal(1)]
     assert goal_log == 3 * PERIOD_NS and goal.header.stamp.sec == 0
     assert bag.topics[topics.trajectory_goal(1)].values["end_ns"].tolist() == \
         [3 * PERIOD_NS + 500_000_000]
+    [(late_log, late)] = mcap_msgs[topics.sim_applied_command(1)]
+    assert late_log == 0 and bag.topics[topics.sim_applied_command(1)].stamp_ns.tolist() == [0]
     [(_log, diag)] = mcap_msgs[topics.DIAGNOSTICS]
     assert diag.status[0].name == "sim_bridge: loop"
     assert diag.status[0].values[0].value == "0"
