@@ -136,6 +136,18 @@ class StreamWatch:
             self.clock_wall_s = float(wall_s)
         self.newest_ns = max(self.newest_ns, int(stamp_ns))
 
+    def sim_time_at(self, wall_s: float, period_ns: int) -> int:
+        """The simulated time of a decision taken at `wall_s` (monotonic s) between samples:
+        the newest /clock plus the wall time since it advanced, at most one cycle (`period_ns`;
+        without a newer /clock nothing says simulated time went further), ns. A decision on a
+        wall-clock timer comes after the newest sample this process has, and the bridge may
+        already have published the next one: stamped with the newest sample itself it read a
+        cycle early (a fault-matrix row judged 'applies zero 30 ms after its detection')."""
+        if self.clock_wall_s is None or self.clock_ns < 0:
+            return max(self.newest_ns, 0)
+        ahead = round(max(0.0, wall_s - self.clock_wall_s) * 1e9)
+        return max(self.newest_ns, self.clock_ns + min(ahead, int(period_ns)))
+
     def silent(self, wall_s: float) -> list[tuple[str, str]]:
         """[(stream, why)] of the streams that are silent now."""
         out = []

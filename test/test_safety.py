@@ -69,6 +69,25 @@ def test_a_stream_behind_the_newest_sample_and_a_stopped_clock_are_silent():
     assert "not advanced for 305 ms wall (stuck at 0.165 s)" in w.silent(wall_s=0.47)[0][1]
 
 
+def test_a_wall_clock_decision_is_stamped_after_the_newest_sample_by_at_most_a_cycle():
+    """The 2160 ms case of a fault matrix: the liveness timer decides 4 ms after /clock 2160
+    arrived; the bridge had already published 2175 and applied zero from 2190."""
+    from spas_control.analysis.faults import applies_within_one_cycle
+
+    ms = 1_000_000
+    w = StreamWatch(timeout_ns=150 * ms, clock_timeout_s=0.3)
+    assert w.sim_time_at(1.0, 15 * ms) == 0  # no /clock yet
+    w.clock(2160 * ms, wall_s=10.0)
+    decided = w.sim_time_at(10.004, 15 * ms)
+    assert decided == 2164 * ms
+    # stamped with the sample itself it read one cycle early; as decided, it is within one
+    assert not applies_within_one_cycle(2160 * ms, 2190 * ms, 15 * ms)
+    assert applies_within_one_cycle(decided, 2190 * ms, 15 * ms)
+    # a stuck /clock: nothing says simulated time went further than one cycle
+    assert w.sim_time_at(10.4, 15 * ms) == 2175 * ms
+    assert w.sim_time_at(9.0, 15 * ms) == 2160 * ms  # never before the newest sample
+
+
 def test_the_stop_latches_and_a_reset_is_refused_while_the_cause_is_present():
     stop = ProtectiveStop()
     cause = Cause("force_limit", "/arm1/ft_sensor/wrench", "|F| = 12.00 N above the limit 10 N")

@@ -8,7 +8,10 @@ Everything is measured from what the graph published, as recorded:
   entries after the fault;
 - per arm, safe: the first sample from which `/sim/armN/applied_command` (what the physics
   applies) is exactly zero to the end of the bag (a bag whose bridge was killed: its last
-  sample, no physics runs any more); detection: the earliest of the stop's stamp, that arm's
+  sample, no physics runs any more); detection: the earliest of the stop's decision (its
+  `decided_ns`: the tripping sample's stamp, or for a liveness stop taken on the monitor's
+  wall-clock timer the simulated time of that decision, after the newest sample it had), that
+  arm's
   controller's "zero command" entries after the fault (their `decided_ns` when given: a
   controller stopping on a signal says the simulated time of its decision, which can be cycles
   after the newest sample it had), the latest at or before safe (else safe
@@ -45,6 +48,7 @@ class FaultRow:
     cause_kind: str = ""
     cause_where: str = ""
     stop_ns: int | None = None  # the protective stop's tripping sample
+    stop_decided_ns: int | None = None  # when it decided (the tripping sample, or between two)
     detect_ns: int | None = None
     safe_ns: int | None = None
     period_ns: int = 15_000_000
@@ -152,6 +156,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
              if name == "safety_monitor" and m.startswith("protective stop")]
     if stops:
         row.stop_ns, message, values = stops[0]
+        row.stop_decided_ns = int(values.get("decided_ns") or row.stop_ns)
         row.cause_kind, row.cause_where = values.get("cause_kind", ""), values.get("cause_where",
                                                                                     "")
         row.reaction = message
@@ -173,7 +178,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
         row.reaction = f"{zeros[0][1]}: {zeros[0][2]}"
     row.moving_at_fault_rad_s = _speed_before(bag, arms, row.fault_ns, row.period_ns)
     bridge_killed = row.kind == "kill" and "sim_bridge" in row.fault
-    stop = row.stop_ns if row.stop_ns is not None and (
+    stop = row.stop_decided_ns if row.stop_ns is not None and (
         row.fault_ns is None or row.stop_ns >= row.fault_ns) else None
     safe, detect = [], []
     for a in arms:

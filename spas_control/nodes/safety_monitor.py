@@ -250,15 +250,19 @@ class SafetyMonitor(Node):
             cause = Cause("silent", stream, why)
             self.present[f"silent:{stream}"] = cause
             self.counts["silent"] += 1
-            self.trip(cause, self.watch.newest_ns)
+            self.trip(cause, self.watch.newest_ns, self.watch.sim_time_at(now, self.period_ns))
 
     # -- the stop ----------------------------------------------------------------------------
-    def trip(self, cause: Cause, stamp: int | None) -> None:
+    def trip(self, cause: Cause, stamp: int | None, decided_ns: int | None = None) -> None:
+        """Latch the stop for `cause`, found in the sample stamped `stamp` (None: the newest);
+        `decided_ns`: the simulated time of a decision taken on the wall clock between samples
+        (liveness), reported beside the tripping sample's stamp."""
         stamp = self.newest_ns if stamp is None else stamp
         if self.stop.trip(cause, stamp):
             self.estop_pub.publish(convert.estop_to_msg(True))
             self.get_logger().error(f"PROTECTIVE STOP at {stamp / 1e9:.3f} s: {cause}")
-            self.report(DiagnosticLevel.ERROR, f"protective stop: {cause}", stamp)
+            self.report(DiagnosticLevel.ERROR, f"protective stop: {cause}", stamp,
+                        {"decided_ns": str(decided_ns if decided_ns is not None else stamp)})
 
     def on_reset(self, request, response):
         if self.mode == qos.REALTIME_MODE:
@@ -274,8 +278,10 @@ class SafetyMonitor(Node):
             self.report(DiagnosticLevel.ERROR, f"reset {message}", self.newest_ns)
         return response
 
-    def report(self, level: DiagnosticLevel, message: str, stamp: int) -> None:
+    def report(self, level: DiagnosticLevel, message: str, stamp: int,
+               extra: dict[str, str] | None = None) -> None:
         values = {k: str(v) for k, v in self.counts.items()}
+        values.update(extra or {})
         values.update(active=str(self.stop.active), trips=str(self.stop.trips),
                       resets=str(self.stop.resets),
                       cause_kind=self.stop.cause.kind if self.stop.cause else "",
