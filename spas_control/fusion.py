@@ -20,6 +20,7 @@ measurement's lateral force.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,6 +110,16 @@ class FulcrumFusion:
             self.kf.R[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = r
         self._H_by_count = {k: np.tile(np.eye(3), (k, 1)) for k in range(1, n + 1)}
 
+    def _R(self, arms: list[int], scales: list[float] | None) -> np.ndarray:
+        """blockdiag(R_i · scale_i) of the used arms (eq. 7), from the R_i of now (the estimator
+        sets them per step)."""
+        k = len(arms)
+        R = np.zeros((3 * k, 3 * k))
+        for j, i in enumerate(arms):
+            R[3 * j : 3 * j + 3, 3 * j : 3 * j + 3] = self.R_arms[i] * (
+                1.0 if scales is None else scales[i])
+        return R
+
     @property
     def mean_m(self) -> np.ndarray:
         return self.kf.x[:, 0].copy()
@@ -132,7 +143,7 @@ class FulcrumFusion:
         if len(touching) != n:
             raise ValueError(f"touching: expected {n} entries (one per arm), got {len(touching)}")
         if r_scale is None:
-            scales = [1.0] * n
+            scales = None
         else:
             scales = [float(s) for s in r_scale]
             if len(scales) != n or not all(np.isfinite(s) and s > 0.0 for s in scales):
@@ -146,7 +157,7 @@ class FulcrumFusion:
                 if z_i.shape != (3,):
                     raise ValueError(f"measurements[{i}]: expected a 3-vector (m) or None, "
                                      f"got shape {z_i.shape}")
-                if not np.all(np.isfinite(z_i)):
+                if not all(map(math.isfinite, z_i.tolist())):
                     rejected.append(True)
                 else:
                     rejected.append(False)
@@ -169,9 +180,6 @@ class FulcrumFusion:
                 case = f"single:{arms[0] + 1}"
             else:
                 case = "subset:" + ",".join(str(i + 1) for i in arms)
-            R = np.zeros((3 * k, 3 * k))
-            for j, i in enumerate(arms):
-                R[3 * j : 3 * j + 3, 3 * j : 3 * j + 3] = self.R_arms[i] * scales[i]
             z = np.concatenate(points).reshape(3 * k, 1)
-            self.kf.update(z, R=R, H=self._H_by_count[k])
+            self.kf.update(z, R=self._R(arms, scales), H=self._H_by_count[k])
         return FusionResult(self.mean_m, self.covariance, case, tuple(used), tuple(rejected))
