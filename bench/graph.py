@@ -86,6 +86,8 @@ def proc_label(pid: int) -> str:
             args = f.read().decode(errors="replace").split("\0")
     except OSError:
         return str(pid)
+    if "spas_control.launch.container" in args:
+        return "stack"  # --stack-composed: the composed stack's process
     node = next((a.split(":=", 1)[1] for a in args if a.startswith("__node:=")), None)
     ns = next((a.split(":=", 1)[1] for a in args if a.startswith("__ns:=")), "/")
     if node is None:
@@ -185,8 +187,9 @@ class LaunchWatch:
 def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
     """One scenario run of the launcher in this process (the worker side; module docstring).
 
-    case: scenario, composed (bool), executor ("events"/"single"), mode, duration (s or None),
-    overrides ([[key, value], ...]). on_start(nodes, executor): the composed launcher's hook;
+    case: scenario, composed (bool), stack (bool: separate processes with the stack composed,
+    `--stack-composed`), executor ("events"/"single"), mode, duration (s or None), overrides
+    ([[key, value], ...]). on_start(nodes, executor): the composed launcher's hook;
     on_run_start(): called at the start of the run phase (the launcher's line).
     """
     from spas_control.launch.compose import run_scenario
@@ -211,7 +214,8 @@ def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
                               duration=case.get("duration"), run_dir=Path(tmp) / "run",
                               out=watch, on_start=on_start if composed else None,
                               executor=case.get("executor", "events"),
-                              timeout_s=case.get("timeout_s"), bag=case.get("bag"))
+                              timeout_s=case.get("timeout_s"), bag=case.get("bag"),
+                              stack=bool(case.get("stack")))
     cpu_self = time.process_time() - mark.get("cpu_self", 0.0)
     rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out = {

@@ -5,8 +5,9 @@ on the launcher's own runs.
 Cases, each run of `spas-launch exp4 --lockstep` in a fresh worker process (bench.graph):
 - composed on rclpy.experimental.EventsExecutor (`--composed`, the default executor);
 - composed on rclpy's SingleThreadedExecutor (`--composed --executor single`);
-- one process per node (`spas-launch exp4 --lockstep`, the launcher's supervisor).
-The cases are interleaved round by round (events, single, processes, events, ...), so the
+- one process per node (`spas-launch exp4 --lockstep`, the launcher's supervisor);
+- the bridge in its own process and every other node composed in one (`--stack-composed`).
+The cases are interleaved round by round (events, single, processes, stack, events, ...), so the
 machine's load drifts over all of them alike; figures are the median and spread over the
 rounds. Per run: real-time factor = simulated s of the run phase / wall s of the run phase (the
 launcher's figure: from "all nodes up" to the end of the scenario; start-up is reported apart),
@@ -47,6 +48,8 @@ CASES = (
     ("events", "composed, EventsExecutor", {"composed": True, "executor": "events"}),
     ("single", "composed, SingleThreadedExecutor", {"composed": True, "executor": "single"}),
     ("processes", "one process per node", {"composed": False}),
+    ("stack", "2 processes: bridge + composed stack (--stack-composed)",
+     {"composed": False, "stack": True}),
 )
 
 
@@ -342,7 +345,7 @@ def _identical(grp: GroupRun, s: dict) -> None:
                                  f"complete: {rec['reason']}")
                 return
         rows, summary_ = [], {}
-        for key in ("single", "processes"):
+        for key in ("single", "processes", "stack"):
             diff = graph.bag_differences(bags["events"], bags[key],
                                          int(round((s["duration_s"] - PERIOD_S) * 1e9)))
             same = [t for t, v in diff.items() if v == "identical"]
@@ -352,7 +355,7 @@ def _identical(grp: GroupRun, s: dict) -> None:
                          str(len(diff)), str(len(same)),
                          "; ".join(f"{t}: {v}" for t, v in other.items()) or "none"])
     grp.data["bit_identical"] = summary_
-    grp.table("Same seed, same results? exp4 lockstep bags of the three cases, every decoded "
+    grp.table("Same seed, same results? exp4 lockstep bags of the four cases, every decoded "
               "field compared exactly (item 6: the lockstep results stay bit-identical)",
               ["comparison", "topics compared", "identical", "differing topics"], rows,
               "spas_control.analysis.bag.read_bag of each bag (recorder on, "
@@ -363,8 +366,8 @@ def _identical(grp: GroupRun, s: dict) -> None:
               "wall-clock timer) and the recorder's own latency channels are not compared.")
     ok = all(not v["differ"] for v in summary_.values())
     grp.headlines.append(
-        "lockstep determinism: the exp4 bags of the composed Events, composed SingleThreaded "
-        "and separate-process runs are "
+        "lockstep determinism: the exp4 bags of the composed Events, composed SingleThreaded, "
+        "separate-process and --stack-composed runs are "
         + ("bit-identical in every decoded field of every compared topic"
            if ok else "NOT identical (see the table)")
         + f" ({summary_['single']['topics']} topics).")

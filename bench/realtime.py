@@ -1,7 +1,8 @@
 """Realtime mode (issue 7 item 3): the control experiment (exp4: the π/6 motion about the fulcrum,
 then the hold) paced to the wall clock at the paper's 15 ms cycle and at 2 ms
-(`sim.control_period_s`), with one process per node and composed (EventsExecutor): deadline
-misses, cycle jitter and sensor-to-command latency.
+(`sim.control_period_s`), with one process per node and composed (EventsExecutor), and at
+15 ms also with `--stack-composed` (the bridge in its own process, every other node in one):
+deadline misses, cycle jitter and sensor-to-command latency.
 
 Each case is one run of `spas-launch exp4 --realtime` in a fresh worker process (bench.graph)
 with a probe node of this benchmark on the same graph: composed, in the launcher's executor
@@ -50,9 +51,14 @@ from bench.harness import GroupRun, finish, fmt, group_parser
 
 TARGET_LATENCY_P99_MS = 1.0
 CASES = (
-    ("p15_processes", 0.015, False), ("p15_composed", 0.015, True),
-    ("p2_processes", 0.002, False), ("p2_composed", 0.002, True),
+    ("p15_processes", 0.015, "processes"), ("p15_stack", 0.015, "stack"),
+    ("p15_composed", 0.015, "composed"),
+    ("p2_processes", 0.002, "processes"), ("p2_composed", 0.002, "composed"),
 )
+LAYOUTS = {"processes": "processes", "stack": "2 processes: bridge + composed stack",
+           "composed": "composed (Events)"}
+"""Graph layouts of the cases: one process per node; `--stack-composed` (the bridge in its own
+process, every other node in one; no recorder here); every node in one process."""
 _STAMP = struct.Struct("<iI")
 _STAMP_BE = struct.Struct(">iI")
 
@@ -213,9 +219,11 @@ def _worker(case: dict) -> dict:
 # ------------------------------------------------------------------------------- the group
 
 
-def _case(key: str, period_s: float, composed: bool, s: dict) -> dict:
+def _case(key: str, period_s: float, layout: str, s: dict) -> dict:
+    composed = layout == "composed"
     lead = s["lead_composed_s"] if composed else s["lead_processes_s"]
     return {"key": key, "scenario": "exp4", "mode": "realtime", "composed": composed,
+            "stack": layout == "stack",
             "executor": "events", "period_s": period_s, "duration": lead + s["window_s"],
             "timeout_s": s["window_s"] + lead + 10.0,
             "overrides": [["sim.control_period_s", period_s],
@@ -226,8 +234,8 @@ def run(quick: bool = False, window_s: float | None = None) -> dict:
     s = _settings(quick, window_s)
     grp = GroupRun("realtime", quick, {**s, "scenario": "exp4", "cases": [c[0] for c in CASES]})
     rows = []
-    for key, period, composed in CASES:
-        rec = graph.spawn("bench.realtime", _case(key, period, composed, s),
+    for key, period, layout in CASES:
+        rec = graph.spawn("bench.realtime", _case(key, period, layout, s),
                           timeout_s=4 * (s["window_s"] + 60.0))
         grp.data[key] = rec
         p = rec["probe"]
@@ -241,7 +249,7 @@ def run(quick: bool = False, window_s: float | None = None) -> dict:
             verdict = "met" if misses == 0 else "missed"
         elif key == "p2_composed":
             verdict = ("met" if lat and lat["p99"] <= TARGET_LATENCY_P99_MS else "missed")
-        rows.append([f"{period * 1e3:g} ms", "composed (Events)" if composed else "processes",
+        rows.append([f"{period * 1e3:g} ms", LAYOUTS[layout],
                      fmt(p.get("window_wall_s", 0.0)), fmt(p.get("rtf", 0.0)),
                      str(p.get("samples", 0)), "n/a" if misses is None else str(misses),
                      str(p.get("sample_gaps", "")),
@@ -253,7 +261,7 @@ def run(quick: bool = False, window_s: float | None = None) -> dict:
         target = ("0 deadline misses" if key == "p15_processes" else
                   f"p99 latency ≤ {TARGET_LATENCY_P99_MS:g} ms" if key == "p2_composed" else "")
         grp.headlines.append(
-            f"realtime {period * 1e3:g} ms {'composed' if composed else 'processes'}: "
+            f"realtime {period * 1e3:g} ms {LAYOUTS[layout]}: "
             f"{'n/a' if misses is None else misses} deadline misses in "
             f"{fmt(p.get('window_wall_s', 0.0))} s wall ({fmt(p.get('rtf', 0.0))}× real time), "
             f"jitter p99 {fmt(jit.get('p99', float('nan')))} ms, sample -> command latency "

@@ -121,6 +121,32 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
     assert (run_dir / "scenario.yaml").is_file()
 
 
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+def test_stack_composed_runs_the_bridge_apart_and_every_other_node_in_one_process(
+        launcher, tmp_path):
+    run_dir = tmp_path / "run"
+    run = launcher("exp4", "--stack-composed", "--duration", "1.0", "--run-dir", str(run_dir))
+    code = run.wait(limit_s=120.0)
+    print("\n".join(line for line in run.lines if line.startswith("[launch]")))
+    assert code == 0, run.text
+    assert set(run.pids()) == {"sim_bridge", "stack"}
+    assert "[launch] scenario complete: stack exited 0 at the end of the scenario" in run.text
+    assert re.search(r"\[stack\] .*\[experiment\]: .*scenario complete at t = 1\.0\d\d s",
+                     run.text)
+    assert run.alive() == []
+    for label in ("sim_bridge", "stack"):
+        assert (run_dir / "logs" / f"{label}.log").is_file()
+    assert len(list((run_dir / "params").rglob("*.yaml"))) == 10  # every node's parameters
+
+
+def test_stack_composed_refuses_kill_faults(launcher, tmp_path):
+    run = launcher("exp4", "--stack-composed", "--set",
+                   "faults=[{time: 1.0, kind: kill, node: arm1/force_position_controller}]",
+                   "--run-dir", str(tmp_path / "run"))
+    assert run.wait(limit_s=60.0) == 2
+    assert "kill and signal faults need one process per node" in run.text
+
+
 def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_path):
     from rosbags.highlevel import AnyReader
 

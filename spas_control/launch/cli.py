@@ -60,8 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
                       "(deterministic, faster than real time)")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
                       help="override scenario.mode: paced to the wall clock")
-    p.add_argument("--composed", action="store_true",
-                   help="all nodes in one process on the EventsExecutor (faster start-up)")
+    layout = p.add_mutually_exclusive_group()
+    layout.add_argument("--composed", action="store_true",
+                        help="all nodes in one process on the EventsExecutor (faster start-up)")
+    layout.add_argument("--stack-composed", action="store_true",
+                        help="three processes: sim_bridge, the recorder (with --bag), and every "
+                        "other node composed in one process, 'stack' (on 2 cores the physics "
+                        "and the stack each get a core; no kill/signal faults)")
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="with --composed: rclpy's EventsExecutor (default) or "
                    "SingleThreadedExecutor")
@@ -91,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from spas_control.launch.supervisor import Printer, prepare_run, run_processes
+    from spas_control.launch.supervisor import Printer, compose_stack, prepare_run, run_processes
 
     printer = Printer()
     try:
@@ -108,13 +113,16 @@ def main(argv: list[str] | None = None) -> int:
                                 "which is not installed", source="--bag")
         plan = prepare_run(scenario, run_dir=args.run_dir, bag=args.bag, gui=args.gui,
                            nodes=args.nodes)
+        if args.stack_composed:
+            plan = compose_stack(plan)
     except ScenarioError as exc:
         print(f"spas-launch: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     if args.check:
         printer.launch(f"scenario {scenario.name!r} is valid; run dir {plan.run_dir}")
         for node in plan.nodes:
-            printer.launch(f"  {node.fqn}: {plan.params_files[node.fqn]}")
+            printer.launch(f"  {node.fqn}: {plan.params_files[node.fqn]}"
+                           + (" (in the composed stack)" if node.fqn in plan.stack else ""))
         return 0
     if args.composed:
         from spas_control.launch.compose import run_composed

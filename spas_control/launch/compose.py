@@ -38,6 +38,7 @@ from spas_control.launch.supervisor import (
     Printer,
     RunPlan,
     RunResult,
+    compose_stack,
     prepare_run,
     ros_domain,
     run_processes,
@@ -209,7 +210,7 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
                  nodes: Iterable[str] | None = None, network: bool = False,
                  timeout_s: float | None = None, quiet: bool = False, out=None,
                  on_start: Callable[[dict, Any], None] | None = None,
-                 executor: str = "events") -> RunResult:
+                 executor: str = "events", stack: bool = False) -> RunResult:
     """Validate and run a scenario; returns when it completes (or fails) with a RunResult.
 
     scenario: a name (config/experiments/NAME.yaml), a path, a dict or a loaded Scenario;
@@ -217,7 +218,9 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
     this process (True) or each in its own process (False); mode/duration: as --lockstep /
     --realtime / --duration; bag: record to this bag directory (`--bag`); run_dir: default
     runs/<name>-<time>; nodes: a subset of the node kinds; quiet: no output (out: a stream);
-    executor: the composed run's executor, "events" or "single" (`run_composed`).
+    executor: the composed run's executor, "events" or "single" (`run_composed`); stack: with
+    composed False, every node but the bridge and the recorder in one process
+    (`supervisor.compose_stack`, `--stack-composed`).
     Raises ScenarioError (nothing started) when the scenario does not validate.
     """
     extra = list(overrides)
@@ -233,6 +236,8 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
     else:
         scn = load_scenario(scenario, extra, nodes=node_list)
     plan = prepare_run(scn, run_dir=run_dir, bag=bag, gui=gui, nodes=node_list)
+    if stack and not composed:
+        plan = compose_stack(plan)
     stream = open(os.devnull, "w") if quiet else (out or sys.stdout)  # noqa: SIM115
     try:
         printer = Printer(stream)

@@ -92,10 +92,36 @@ class RunPlan:
     bag_dir: Path | None = None
     params_files: dict[str, Path] = field(default_factory=dict)
     gui: bool = False
+    stack: tuple[str, ...] = ()
+    """fqns of the nodes composed into one process, `stack` (`compose_stack`); the others run
+    one process each."""
 
     @property
     def has_experiment(self) -> bool:
         return any(n.kind == "experiment" for n in self.nodes)
+
+
+STACK_LABEL = "stack"
+STACK_APART = ("sim_bridge", "recorder")
+"""Kinds that keep their own process in `compose_stack`: the physics (its pace is the loop's) and
+the bag (it must outlive the graph it records)."""
+
+
+def compose_stack(plan: RunPlan) -> RunPlan:
+    """The plan with every node but `STACK_APART` composed into one process (`spas-launch
+    --stack-composed`): on 2 cores the physics and the stack then each have a core, at the cost
+    of one cross-process hop each way per cycle. Kill and signal faults need a process per node
+    (ScenarioError)."""
+    import dataclasses
+
+    from spas_control.faults import PROCESS_KINDS
+
+    needs = [f.describe() for f in plan.scenario.faults if f.kind in PROCESS_KINDS]
+    if needs:
+        raise ScenarioError(f"{'; '.join(needs)}: kill and signal faults need one process per "
+                            "node (run without --stack-composed)", "faults", plan.scenario.source)
+    return dataclasses.replace(plan, stack=tuple(n.fqn for n in plan.nodes
+                                                 if n.kind not in STACK_APART))
 
 
 @dataclass
@@ -207,6 +233,17 @@ def ros_environment(domain: int, run_dir: Path, network: bool, colour: bool) -> 
     return env
 
 
+def container_command(nodes: Sequence[NodeInstance], params_files: dict[str, Path]) -> list[str]:
+    """The command line of one process running `nodes` (spas_control.launch.container)."""
+    from spas_control.launch.container import node_spec
+
+    cmd = [sys.executable, "-m", "spas_control.launch.container"]
+    for n in nodes:
+        cmd += ["--node", node_spec(n.module, n.kind, n.namespace, params_files[n.fqn],
+                                    n.remaps)]
+    return cmd
+
+
 def command_for(node: NodeInstance, params_file: Path) -> list[str]:
     """The node's command line: its console script (venv first, then PATH) or `python -m`."""
     bindir = str(Path(sys.executable).parent)
@@ -257,11 +294,13 @@ class Printer:
 
 
 class Child:
-    """One node process, its output pump and its log file."""
+    """One process (a node, or the composed stack: `nodes`), its output pump and its log
+    file."""
 
-    def __init__(self, node: NodeInstance, cmd: list[str], env: dict, log_path: Path,
-                 printer: Printer):
-        self.node, self.cmd = node, cmd
+    def __init__(self, label: str, nodes: list[NodeInstance], cmd: list[str], env: dict,
+                 log_path: Path, printer: Printer):
+        self.label, self.nodes, self.cmd = label, nodes, cmd
+        self.kinds = {n.kind for n in nodes}
         log_path.parent.mkdir(parents=True, exist_ok=True)
         self.log = open(log_path, "w", buffering=1)  # noqa: SIM115 - closed by the pump
         self.log.write("$ " + " ".join(cmd) + "\n")
@@ -269,14 +308,14 @@ class Child:
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      start_new_session=True)
         self.pump = threading.Thread(target=self._pump, args=(printer,), daemon=True,
-                                     name=f"out:{node.label}")
+                                     name=f"out:{label}")
         self.pump.start()
 
     def _pump(self, printer: Printer) -> None:
         try:
             for raw in iter(self.proc.stdout.readline, b""):
                 text = raw.decode("utf-8", errors="replace").rstrip("\n")
-                printer.line(self.node.label, text)
+                printer.line(self.label, text)
                 with contextlib.suppress(ValueError):
                     self.log.write(text + "\n")
         finally:
@@ -424,7 +463,7 @@ class Supervisor:
                 self.probe.close()
         for c in self.children:
             c.pump.join(timeout=2.0)
-        result.exit_codes = {c.node.label: c.poll() for c in self.children}
+        result.exit_codes = {c.label: c.poll() for c in self.children}
         if result.sim_time_s is None:
             result.sim_time_s = self.probe.sim_time_s
         result.total_s = time.monotonic() - t0
@@ -443,20 +482,32 @@ class Supervisor:
     def _run(self, env: dict, t0: float) -> RunResult:
         plan = self.plan
         mode = plan.scenario.mode
-        stages = sorted({n.stage(mode) for n in plan.nodes})
+        stacked = [n for n in plan.nodes if n.fqn in plan.stack]
+        stack_stage = min((n.stage(mode) for n in stacked), default=None)
+
+        def stage_of(n: NodeInstance) -> int:  # the stack starts with its first member
+            return stack_stage if n.fqn in plan.stack else n.stage(mode)
+
+        stages = sorted({stage_of(n) for n in plan.nodes})
         started: list[NodeInstance] = []
         for stage in stages:
             if stage == stages[-1] and len(stages) > 1:
                 failed = self._settle(SETTLE_S, t0)
                 if failed is not None:
                     return failed
-            batch = [n for n in plan.nodes if n.stage(mode) == stage]
-            for node in batch:
-                cmd = command_for(node, plan.params_files[node.fqn])
-                child = Child(node, cmd, env, plan.run_dir / "logs" / f"{node.label}.log",
+            batch = [n for n in plan.nodes if stage_of(n) == stage]
+            processes = [(n.label, [n], command_for(n, plan.params_files[n.fqn]))
+                         for n in batch if n.fqn not in plan.stack]
+            if stage == stack_stage:
+                processes.append((STACK_LABEL, stacked,
+                                  container_command(stacked, plan.params_files)))
+            for label, nodes, cmd in processes:
+                child = Child(label, nodes, cmd, env, plan.run_dir / "logs" / f"{label}.log",
                               self.printer)
                 self.children.append(child)
-                self.printer.launch(f"started {node.label} (pid {child.pid})")
+                self.printer.launch(f"started {label} (pid {child.pid})"
+                                    + (f": {', '.join(n.label for n in nodes)}"
+                                       if label == STACK_LABEL else ""))
             started += batch
             failed = self._wait(lambda b=batch, s=tuple(started): all(self._up(n) for n in b)
                                 and self._matched(s),
@@ -516,19 +567,19 @@ class Supervisor:
             code = child.poll()
             if code is None:
                 continue
-            node = child.node
-            end = node.kind == "experiment" or (node.kind == "sim_bridge"
-                                                and not self.plan.has_experiment)
+            label = child.label
+            end = "experiment" in child.kinds or ("sim_bridge" in child.kinds
+                                                  and not self.plan.has_experiment)
             times = {"startup_s": startup if startup is not None else 0.0, "run_s": run_s}
             if end and code == 0:
-                return self._result(EXIT_OK, True, f"{node.label} exited 0 at the end of the "
+                return self._result(EXIT_OK, True, f"{label} exited 0 at the end of the "
                                     "scenario", sim_time_s=self.probe.sim_time_s, **times)
             during = " during start-up" if startup is None else ""
             if code == EXIT_CONFIG and startup is None:
-                return self._result(EXIT_CONFIG, False, f"required node {node.label} exited "
+                return self._result(EXIT_CONFIG, False, f"required node {label} exited "
                                     f"with code 2 during start-up (configuration refused)",
                                     **times)
-            return self._result(EXIT_FAILED, False, f"required node {node.label} exited with "
+            return self._result(EXIT_FAILED, False, f"required node {label} exited with "
                                 f"code {_signal_name(code)}{during}", **times)
         return None
 
@@ -568,11 +619,13 @@ class Supervisor:
         acknowledged), the rest of the stack, the bridge (which applies those zeros), then the
         recorder: so the bag holds everything the graph published (stopped together, the
         recorder could quit between a sample's /clock and its joint states). Each group:
-        SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C skips ahead)."""
-        recorders = [c for c in self.children if c.node.kind == "recorder"]
-        bridges = [c for c in self.children if c.node.kind == "sim_bridge"]
-        controllers = [c for c in self.children if c.node.kind == "force_position_controller"]
-        monitors = [c for c in self.children if c.node.kind == "safety_monitor"]
+        SIGINT; SIGTERM after 5 s; SIGKILL after 5 more (a new Ctrl-C skips ahead). The
+        composed stack stops first, as the monitor's group; inside it the nodes are destroyed
+        in reverse start-up order, the controllers first."""
+        recorders = [c for c in self.children if "recorder" in c.kinds]
+        bridges = [c for c in self.children if "sim_bridge" in c.kinds]
+        controllers = [c for c in self.children if "force_position_controller" in c.kinds]
+        monitors = [c for c in self.children if "safety_monitor" in c.kinds]
         self._stop(monitors)  # else the controllers' exit reads as "silent" and latches a stop
         self._stop(controllers)  # their last zero commands go out while the rest still runs
         self._stop([c for c in self.children if c not in recorders + bridges + controllers
@@ -590,7 +643,7 @@ class Supervisor:
             if not alive:
                 return
             if sig != signal.SIGINT:
-                self.printer.launch(f"{sig.name} to {', '.join(c.node.label for c in alive)}")
+                self.printer.launch(f"{sig.name} to {', '.join(c.label for c in alive)}")
             for c in alive:
                 c.signal(sig)
             seen = self.interrupts
@@ -608,6 +661,7 @@ def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | No
                       startup_timeout_s=startup_timeout_s, timeout_s=timeout_s).run()
 
 
-__all__ = ["RunPlan", "RunResult", "prepare_run", "resolve_bag_dir", "default_run_dir",
-           "ros_domain", "ros_environment", "command_for", "Printer", "Supervisor",
+__all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "container_command",
+           "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
+           "Printer", "Supervisor",
            "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]

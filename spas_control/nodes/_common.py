@@ -167,26 +167,38 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
     SIGINT/SIGTERM only set a flag that ends the spin loop between callbacks (rclpy's own
     handlers would shut the context down in the middle of one: a bridge sample half
     published, "publisher's context is invalid" tracebacks, a recorder closed mid-write)."""
+    return run_nodes([make_node], args, name)
+
+
+def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None,
+              name: str = "spas") -> int:
+    """`run_node` for several nodes in one process, on one executor (a container: the
+    launcher's `--stack-composed`): constructed in order, destroyed in reverse order, the
+    process's end when any of them shuts the context down (the experiment at the end of the
+    scenario) or on SIGINT/SIGTERM."""
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    nodes: list[Any] = []
     try:
-        node = make_node()
+        for make_node in makers:
+            nodes.append(make_node())
         freeze_start_up_objects()
-        executor = _executor(node.context)
-        executor.add_node(node)
-        spin(executor, node.context, stop)
-        if stop and hasattr(node, "messages_taken"):
-            drain(executor, node)
+        executor = _executor(nodes[0].context)
+        for node in nodes:
+            executor.add_node(node)
+        spin(executor, nodes[0].context, stop)
+        for node in nodes:
+            if stop and hasattr(node, "messages_taken"):
+                drain(executor, node)
     except ConfigurationError as exc:  # ConfigError, or a platform/model file's own error
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
