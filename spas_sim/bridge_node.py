@@ -11,17 +11,17 @@ Modes (DESIGN.md "Time"):
   apply it for one control cycle (`control_period_s` of `sim.physics_dt_s` steps), publish
   sample k+1. An unanswered sample is re-sent every `republish_period_s` of wall time, so a
   controller that joins late catches up. Deterministic for a given seed. With `wait_for_start`
-  (the launcher sets it for separate processes) sample 0 is not sent before the start (below):
-  DDS matches a recorder's readers one by one, and a sample sent in between reached only some
-  of them (a bag with a /clock without its joint states).
+  (the launcher sets it) sample 0 is not sent before the start (below): DDS matches a
+  recorder's readers one by one, and a sample sent in between reached only some of them (a bag
+  with a /clock without its joint states).
 - realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
   a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
   With `wait_for_start` sample 0 is re-sent and time is held at 0 until the start.
-- The start (with `wait_for_start`, both modes): `/sim/start` (latched Bool) says true — the
-  launcher publishes it once the graph is up; the composed launcher calls `request_start()` —
-  and every subscriber the bridge has discovered on
-  its outputs is matched, so no subscriber misses the start of the run (without it a realtime
-  bag lost its first 1-2 s); or after `start_timeout_s` of wall time, with a warning.
+- The start (with `wait_for_start`, both modes): `/sim/start` (latched Bool) says true (the
+  process launcher publishes it once the graph is up; the composed launcher calls
+  `request_start()`) and every subscriber the bridge has discovered on its outputs is matched,
+  so no subscriber misses the start of the run (without it a realtime bag lost its first
+  1-2 s); or after `start_timeout_s` of wall time, with a warning.
 
 Commands that are non-finite, name other joints or have the wrong length are rejected (logged
 once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).

@@ -6,6 +6,8 @@ console script of the venv, or `python -m module` when it is not on PATH), in it
 children in order), with PYTHONUNBUFFERED=1, the run's ROS_DOMAIN_ID, localhost-only discovery
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless `network`), ROS_LOG_DIR under the run dir, and
 its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/logs/<node>.log`.
+With `RunPlan.stack` (`--stack-composed`, `compose_stack`) the nodes it names run composed in one
+process, `stack` (spas_control.launch.container), started at its first member's stage.
 
 Start-up is ordered in stages (`scenario.start_stages`: in lockstep the bridge and the recorder
 first, then the stack, the controllers last; in realtime the stack first, the bridge last).
