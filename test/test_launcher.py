@@ -225,14 +225,15 @@ def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigk
     for name, ignores in (("polite", []), ("deaf_to_sigint", ["SIGINT"]),
                           ("deaf", ["SIGINT", "SIGTERM"])):
         node = NodeInstance(name, "", None, {})
-        sup.children.append(supervisor.Child(node, [sys.executable, "-c", stubborn, *ignores],
+        sup.children.append(supervisor.Child(node.label, [node],
+                                             [sys.executable, "-c", stubborn, *ignores],
                                              dict(os.environ), tmp_path / f"{name}.log",
                                              printer))
     end = time.monotonic() + 30.0  # a guard
     while out.getvalue().count("ready") < 3 and time.monotonic() < end:
         time.sleep(0.02)
     sup._stop_all()
-    codes = {c.node.label: c.poll() for c in sup.children}
+    codes = {c.label: c.poll() for c in sup.children}
     print(out.getvalue(), codes)
     assert codes == {"polite": -signal.SIGINT, "deaf_to_sigint": -signal.SIGTERM,
                      "deaf": -signal.SIGKILL}
