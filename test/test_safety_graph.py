@@ -26,9 +26,10 @@ PERIOD_NS = 15_000_000
 
 
 class MonitorRig:
-    def __init__(self, context):
+    def __init__(self, context, **params):
         self.monitor = SafetyMonitor(context=context, parameter_overrides=[
-            Parameter("mode", value="lockstep"), Parameter("watch_estimate", value=False)])
+            Parameter("mode", value="lockstep"), Parameter("watch_estimate", value=False),
+            *(Parameter(k, value=v) for k, v in params.items())])
         self.peer = Node("peer", context=context)
         sensor = qos.profile_for(topics.ROLE_SENSOR, "lockstep")
         self.wrench = self.peer.create_publisher(message_class(topics.WRENCH_TYPE),
@@ -101,6 +102,40 @@ def test_force_over_the_limit_latches_the_stop_and_reset_waits_for_the_cause_to_
         granted = rig.call_reset()
         assert granted.success and granted.message.startswith("protective stop cleared")
         assert rig.spin_until(lambda: rig.estop == [False, True, False])
+    finally:
+        rig.close()
+
+
+def test_an_active_stop_repeats_its_cause_and_spas_estop_status_started_later_names_it(
+        ros_context):
+    """ROS diagnostics are periodic: while the stop is latched the monitor repeats its cause,
+    so a `spas-estop status` started after the trip can say why (it used to print only
+    "ACTIVE"); after the reset the repeats stop."""
+    import subprocess
+    import sys
+
+    rig = MonitorRig(ros_context, status_period_s=0.2)
+    try:
+        rig.send(rig.wrench, 2 * PERIOD_NS, (6.0, 0.0, 8.1))  # |F| = 10.08 N
+        assert rig.spin_until(lambda: rig.estop == [False, True])
+        status = subprocess.Popen([sys.executable, "-m", "spas_control.tools.estop", "status",
+                                   "--timeout", "20"], stdout=subprocess.PIPE, text=True)
+        assert rig.spin_until(lambda: status.poll() is not None, 60.0)
+        out = status.stdout.read()
+        print(out)
+        assert status.returncode == 1
+        assert out.startswith("/estop: ACTIVE (protective stop active since 0.030 s: "
+                              "force_limit (/arm1/ft_sensor/wrench): |F| = 10.08 N")
+        repeats = [e for e in rig.diagnostics if e.name == "safety_monitor"
+                   and e.message.startswith("protective stop active since")]
+        assert repeats and all(e.values["cause_kind"] == "force_limit" for e in repeats)
+        rig.send(rig.wrench, 3 * PERIOD_NS, (1.0, 0.0, 0.0))
+        rig.spin_until(lambda: rig.monitor.present == {}, 2.0)
+        assert rig.call_reset().success
+        rig.spin_until(lambda: False, 0.3)
+        n = len(rig.diagnostics)
+        rig.spin_until(lambda: False, 0.6)  # 3 status periods: no repeat once cleared
+        assert not [e for e in rig.diagnostics[n:] if e.message.startswith("protective stop")]
     finally:
         rig.close()
 

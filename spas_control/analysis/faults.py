@@ -153,7 +153,7 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
         row.fault = next(m for s, name, m, v in diag if name == "fault_injector"
                          and m.startswith("injected"))[len("injected "):]
     stops = [(int(v.get("since_ns") or s), m, v) for s, name, m, v in diag
-             if name == "safety_monitor" and m.startswith("protective stop")]
+             if name == "safety_monitor" and m.startswith("protective stop:")]
     if stops:
         row.stop_ns, message, values = stops[0]
         row.stop_decided_ns = int(values.get("decided_ns") or row.stop_ns)

@@ -69,6 +69,10 @@ PARAMS = (
               "stalls of 0.3 s were seen on 2 loaded cores), s", min=0.0, max=3600.0),
     ParamSpec("watch_tissue_state", False, "watch each arm's tissue/state (the detector runs)"),
     ParamSpec("watch_estimate", True, "watch /fulcrum/estimate (the estimator runs)"),
+    ParamSpec("status_period_s", 1.0, "while a stop is active, repeat its cause on /diagnostics "
+              "every this many wall s (ROS diagnostics are periodic: a `spas-estop status` or "
+              "`ros2 topic echo` started later still learns why), s; 0: only when it trips",
+              min=0.0, max=60.0),
 )
 
 
@@ -126,6 +130,9 @@ class SafetyMonitor(Node):
                             self.on_reset)
         if self.mode == qos.REALTIME_MODE:
             self.create_timer(p["control_period_s"], self.check_liveness,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if p["status_period_s"] > 0.0:
+            self.create_timer(p["status_period_s"], self.report_active,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.estop_pub.publish(convert.estop_to_msg(False))
         self.get_logger().info(
@@ -263,6 +270,14 @@ class SafetyMonitor(Node):
             self.get_logger().error(f"PROTECTIVE STOP at {stamp / 1e9:.3f} s: {cause}")
             self.report(DiagnosticLevel.ERROR, f"protective stop: {cause}", stamp,
                         {"decided_ns": str(decided_ns if decided_ns is not None else stamp)})
+
+    def report_active(self) -> None:
+        """While the stop is latched: its cause again, "protective stop active since T s: …"
+        (the trip itself is the one "protective stop: …" entry)."""
+        if self.stop.active and self.stop.cause is not None:
+            since = self.stop.since_ns if self.stop.since_ns is not None else self.newest_ns
+            self.report(DiagnosticLevel.ERROR, f"protective stop active since {since / 1e9:.3f} s: "
+                        f"{self.stop.cause}", self.newest_ns)
 
     def on_reset(self, request, response):
         if self.mode == qos.REALTIME_MODE:

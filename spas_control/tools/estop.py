@@ -3,7 +3,8 @@ without ros2cli. On a ROS 2 install the same is `ros2 topic echo /estop` and
 `ros2 service call /estop/reset std_srvs/srv/Trigger`.
 
   spas-estop status   the latched /estop value and, if a stop is active, its cause
-                      (the safety_monitor's last /diagnostics entry)
+                      (the safety_monitor repeats it on /diagnostics every status_period_s,
+                      1 s, while the stop is active: status waits up to 1.5 s for it)
   spas-estop reset    call /estop/reset; prints the monitor's reply. Refused while the cause is
                       still present (force over the limit, a joint outside its limits, a burst
                       of invalid input going on, a silent stream); exit code 1 then.
@@ -18,6 +19,7 @@ import argparse
 import sys
 import time
 
+CAUSE_WAIT_S = 1.5  # the safety monitor repeats an active stop's cause every 1 s
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="spas-estop", description=__doc__,
@@ -56,8 +58,15 @@ def main(argv=None) -> int:
                 print(f"spas-estop: no /estop within {args.timeout:g} s (is the graph running, "
                       "with this ROS_DOMAIN_ID?)", file=sys.stderr)
                 return 2
-            print(f"/estop: {'ACTIVE' if seen['estop'] else 'clear'}"
-                  + (f" ({seen['cause']})" if seen.get("cause") else ""))
+            if seen["estop"]:
+                until = time.monotonic() + min(args.timeout, CAUSE_WAIT_S)
+                while "cause" not in seen and time.monotonic() < until:
+                    executor.spin_once(timeout_sec=0.05)
+                print("/estop: ACTIVE (" + seen.get(
+                    "cause", f"cause unknown: no safety_monitor entry within {CAUSE_WAIT_S:g} s")
+                    + ")")
+            else:
+                print("/estop: clear")
             return 1 if seen["estop"] else 0
         client = node.create_client(message_class(topics.TRIGGER_TYPE), topics.ESTOP_RESET)
         if not client.wait_for_service(timeout_sec=args.timeout):
