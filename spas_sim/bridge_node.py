@@ -157,6 +157,7 @@ class SimBridge(Node):
         # realtime: (start, apply, physics, publish, end, thread CPU) of the last tick, and the
         # machine's steal time (s) at the last sample of it, taken at most once a second
         self._last_tick: tuple | None = None
+        self._slowest_publish = (0.0, "")  # (wall s, topic) of this tick's slowest publish
         self._steal: tuple[float, float] | None = None
         self.finished = False
         self.estop = False
@@ -346,7 +347,7 @@ class SimBridge(Node):
             qdot = np.zeros(len(qdot))
         self.scene.set_joint_velocity_command(i + 1, qdot)
         if self.ground_truth:
-            _to_subscribers(self.pub_truth[i][3], lambda: convert.joint_state_to_msg(
+            self._to_subscribers(self.pub_truth[i][3], lambda: convert.joint_state_to_msg(
                 self.joint_names[i][:6], velocity=qdot, stamp=self.scene.sim_time_ns))
 
     def _on_gripper(self, i: int, msg: Float64) -> None:
@@ -386,13 +387,15 @@ class SimBridge(Node):
         self._next_tick += period_s
         now = self.scene.sim_time_ns
         t0, cpu0 = time.monotonic(), time.thread_time()
+        self._slowest_publish = (0.0, "")
         for i in range(self.n_arms):
             self._apply(i, self.gate.realtime_command(i, now))
         self.estop_cycles += self.estop
         t1 = time.monotonic()
         step_s = self._advance()
         t2 = time.monotonic()
-        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2, time.thread_time() - cpu0)
+        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2, time.thread_time() - cpu0,
+                           self._slowest_publish)
         if self._steal is None or t2 - self._steal[0] > 1.0:
             steal = machine_steal_s()
             self._steal = None if steal is None else (t2, steal)
@@ -405,10 +408,11 @@ class SimBridge(Node):
         last = self._last_tick
         where = "no earlier tick"
         if last is not None:
-            start, apply_s, step_s, publish_s, end, cpu_s = last
+            start, apply_s, step_s, publish_s, end, cpu_s, (slow_s, slow_topic) = last
             where = (f"the previous tick took {1e3 * (end - start):.0f} ms (apply "
                      f"{1e3 * apply_s:.1f}, physics {1e3 * step_s:.1f}, publish "
-                     f"{1e3 * publish_s:.1f} ms; its thread's CPU {1e3 * cpu_s:.1f} ms) and "
+                     f"{1e3 * publish_s:.1f} ms; its thread's CPU {1e3 * cpu_s:.1f} ms; slowest "
+                     f"single publish {1e3 * slow_s:.1f} ms, {slow_topic or 'none'}) and "
                      f"ended {1e3 * (time.monotonic() - end):.0f} ms ago")
         steal = machine_steal_s()
         if steal is not None and self._steal is not None:
@@ -441,29 +445,43 @@ class SimBridge(Node):
     def _publish_sample(self) -> None:
         s = self.scene
         t = s.sim_time_ns
-        self.pub_clock.publish(convert.clock_to_msg(t))
+        self._publish(self.pub_clock, convert.clock_to_msg(t))
         for i in range(self.n_arms):
             arm = i + 1
             names, q, qd, effort = s.joint_state(arm)
-            self.pub_joint[i].publish(convert.joint_state_to_msg(names, q, qd, effort, t))
-            self.pub_wrench[i].publish(convert.wrench_to_msg(s.wrench_raw(arm),
+            self._publish(self.pub_joint[i], convert.joint_state_to_msg(names, q, qd, effort, t))
+            self._publish(self.pub_wrench[i], convert.wrench_to_msg(s.wrench_raw(arm),
                                                              frames.ft_sensor_frame(arm), t))
         # Ground truth after every arm's sample (the control stack waits for those, not for
         # these), and only to matched subscribers: without a recorder nobody reads it, and its
         # conversions and publishes were ~9 of the bridge's 14 messages a cycle.
         if self.ground_truth:
+            send = self._to_subscribers
             for i in range(self.n_arms):
                 force, contact, tip, _applied = self.pub_truth[i]
                 arm = i + 1
-                _to_subscribers(force, lambda a=arm: convert.vector_to_msg(
-                    s.abdominal_force(a), frames.WORLD, t))
-                _to_subscribers(contact, lambda a=arm: convert.contact_to_msg(s.tip_contact(a), t))
-                _to_subscribers(tip, lambda a=arm: convert.vector_to_msg(s.tip_force(a),
-                                                                         frames.WORLD, t))
-            _to_subscribers(self.pub_fulcrum, lambda: convert.point_to_msg(
-                s.true_fulcrum(), frames.WORLD, t))
+                send(force, lambda a=arm: convert.vector_to_msg(s.abdominal_force(a),
+                                                                frames.WORLD, t))
+                send(contact, lambda a=arm: convert.contact_to_msg(s.tip_contact(a), t))
+                send(tip, lambda a=arm: convert.vector_to_msg(s.tip_force(a), frames.WORLD, t))
+            send(self.pub_fulcrum, lambda: convert.point_to_msg(s.true_fulcrum(), frames.WORLD,
+                                                                t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
+
+    def _publish(self, publisher, msg) -> None:
+        """publisher.publish(msg), its wall time kept if it is this tick's slowest (a late tick's
+        log names it: a stall with little thread CPU was seen inside the publishing phases)."""
+        t = time.monotonic()
+        publisher.publish(msg)
+        took = time.monotonic() - t
+        if took > self._slowest_publish[0]:
+            self._slowest_publish = (took, publisher.topic_name)
+
+    def _to_subscribers(self, publisher, make_msg) -> None:
+        """Publish `make_msg()` only while a subscriber is matched (no conversion for nobody)."""
+        if publisher.get_subscription_count():
+            self._publish(publisher, make_msg())
 
     def _publish_diagnostics(self) -> None:
         entries = []
@@ -500,10 +518,6 @@ class SimBridge(Node):
         return super().destroy_node()
 
 
-def _to_subscribers(publisher, make_msg) -> None:
-    """Publish `make_msg()` only while a subscriber is matched (no conversion for nobody)."""
-    if publisher.get_subscription_count():
-        publisher.publish(make_msg())
 
 
 def machine_steal_s() -> float | None:
