@@ -386,7 +386,7 @@ class SimBridge(Node):
                 self._report_stall(late_s)
         self._next_tick += period_s
         now = self.scene.sim_time_ns
-        t0, cpu0 = time.monotonic(), time.thread_time()
+        t0, cpu0, proc0 = time.monotonic(), time.thread_time(), time.process_time()
         self._slowest_publish = (0.0, "")
         for i in range(self.n_arms):
             self._apply(i, self.gate.realtime_command(i, now))
@@ -395,7 +395,7 @@ class SimBridge(Node):
         step_s = self._advance()
         t2 = time.monotonic()
         self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2, time.thread_time() - cpu0,
-                           self._slowest_publish)
+                           time.process_time() - proc0, self._slowest_publish)
         if self._steal is None or t2 - self._steal[0] > 1.0:
             steal = machine_steal_s()
             self._steal = None if steal is None else (t2, steal)
@@ -408,12 +408,13 @@ class SimBridge(Node):
         last = self._last_tick
         where = "no earlier tick"
         if last is not None:
-            start, apply_s, step_s, publish_s, end, cpu_s, (slow_s, slow_topic) = last
+            start, apply_s, step_s, publish_s, end, cpu_s, proc_s, (slow_s, slow_topic) = last
             where = (f"the previous tick took {1e3 * (end - start):.0f} ms (apply "
                      f"{1e3 * apply_s:.1f}, physics {1e3 * step_s:.1f}, publish "
-                     f"{1e3 * publish_s:.1f} ms; its thread's CPU {1e3 * cpu_s:.1f} ms; slowest "
-                     f"single publish {1e3 * slow_s:.1f} ms, {slow_topic or 'none'}) and "
-                     f"ended {1e3 * (time.monotonic() - end):.0f} ms ago")
+                     f"{1e3 * publish_s:.1f} ms; CPU of its thread {1e3 * cpu_s:.1f} ms, of the "
+                     f"whole process {1e3 * proc_s:.1f} ms; slowest single publish "
+                     f"{1e3 * slow_s:.1f} ms, {slow_topic or 'none'}) and ended "
+                     f"{1e3 * (time.monotonic() - end):.0f} ms ago")
         steal = machine_steal_s()
         if steal is not None and self._steal is not None:
             where += (f"; machine steal time {1e3 * (steal - self._steal[1]):.0f} ms (all CPUs) "
