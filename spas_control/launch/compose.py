@@ -40,6 +40,7 @@ from spas_control.launch.supervisor import (
     RunResult,
     compose_stack,
     prepare_run,
+    refuse_process_faults,
     ros_domain,
     run_processes,
 )
@@ -93,12 +94,7 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     printer = printer or Printer()
     say = printer.launch
     scn = plan.scenario
-    from spas_control.faults import PROCESS_KINDS
-
-    needs_processes = [f.describe() for f in scn.faults if f.kind in PROCESS_KINDS]
-    if needs_processes:
-        raise ScenarioError(f"{'; '.join(needs_processes)}: kill and signal faults need separate "
-                            "processes (run without --composed)", "faults", scn.source)
+    refuse_process_faults(scn, "--composed")
     timeout_s = timeout_s if timeout_s is not None else 60.0 + 30.0 * scn.duration_s
     t0 = time.monotonic()
     nodes: dict[str, Any] = {}
@@ -132,9 +128,8 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             freeze_start_up_objects()  # no full collection of the start-up objects mid-run
             if on_start is not None:
                 on_start(nodes, executor)
-            bridge = nodes.get("sim_bridge")
-            if bridge is not None and bridge.get_parameter("wait_for_start").value:
-                bridge.request_start()  # sample 0 once its subscribers are matched
+            if "sim_bridge" in nodes:
+                nodes["sim_bridge"].request_start()  # sample 0 once its subscribers matched
             startup = time.monotonic() - t0
             say(f"all {len(nodes)} nodes constructed in {startup:.2f} s")
             t_run = time.monotonic()

@@ -109,6 +109,17 @@ STACK_APART = ("sim_bridge", "recorder")
 the bag (it must outlive the graph it records)."""
 
 
+def refuse_process_faults(scenario: Scenario, layout_flag: str) -> None:
+    """ScenarioError if the scenario has kill or signal faults, which act on a node's own
+    process: a layout that composes nodes (`layout_flag`) cannot run them."""
+    from spas_control.faults import PROCESS_KINDS
+
+    needs = [f.describe() for f in scenario.faults if f.kind in PROCESS_KINDS]
+    if needs:
+        raise ScenarioError(f"{'; '.join(needs)}: kill and signal faults need one process per "
+                            f"node (run without {layout_flag})", "faults", scenario.source)
+
+
 def compose_stack(plan: RunPlan) -> RunPlan:
     """The plan with every node but `STACK_APART` composed into one process (`spas-launch
     --stack-composed`): on 2 cores the physics and the stack then each have a core, at the cost
@@ -116,12 +127,7 @@ def compose_stack(plan: RunPlan) -> RunPlan:
     (ScenarioError)."""
     import dataclasses
 
-    from spas_control.faults import PROCESS_KINDS
-
-    needs = [f.describe() for f in plan.scenario.faults if f.kind in PROCESS_KINDS]
-    if needs:
-        raise ScenarioError(f"{'; '.join(needs)}: kill and signal faults need one process per "
-                            "node (run without --stack-composed)", "faults", plan.scenario.source)
+    refuse_process_faults(plan.scenario, "--stack-composed")
     return dataclasses.replace(plan, stack=tuple(n.fqn for n in plan.nodes
                                                  if n.kind not in STACK_APART))
 
@@ -663,7 +669,8 @@ def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | No
                       startup_timeout_s=startup_timeout_s, timeout_s=timeout_s).run()
 
 
-__all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "container_command",
+__all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_process_faults",
+           "container_command",
            "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
            "Printer", "Supervisor",
            "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]

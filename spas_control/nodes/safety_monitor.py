@@ -274,10 +274,9 @@ class SafetyMonitor(Node):
     def report_active(self) -> None:
         """While the stop is latched: its cause again, "protective stop active since T s: …"
         (the trip itself is the one "protective stop: …" entry)."""
-        if self.stop.active and self.stop.cause is not None:
-            since = self.stop.since_ns if self.stop.since_ns is not None else self.newest_ns
-            self.report(DiagnosticLevel.ERROR, f"protective stop active since {since / 1e9:.3f} s: "
-                        f"{self.stop.cause}", self.newest_ns)
+        if self.stop.active:  # trip() set the cause and since_ns
+            self.report(DiagnosticLevel.ERROR, f"protective stop active since "
+                        f"{self.stop.since_ns / 1e9:.3f} s: {self.stop.cause}", self.newest_ns)
 
     def on_reset(self, request, response):
         if self.mode == qos.REALTIME_MODE:
