@@ -139,12 +139,15 @@ def test_stack_composed_runs_the_bridge_apart_and_every_other_node_in_one_proces
     assert len(list((run_dir / "params").rglob("*.yaml"))) == 10  # every node's parameters
 
 
-def test_stack_composed_refuses_kill_faults(launcher, tmp_path):
-    run = launcher("exp4", "--stack-composed", "--set",
+@pytest.mark.parametrize("layout", ["--stack-composed", "--composed"])
+def test_composing_layouts_refuse_kill_faults_with_exit_2(launcher, tmp_path, layout):
+    run = launcher("exp4", layout, "--set",
                    "faults=[{time: 1.0, kind: kill, node: arm1/force_position_controller}]",
                    "--run-dir", str(tmp_path / "run"))
     assert run.wait(limit_s=60.0) == 2
-    assert "kill and signal faults need one process per node" in run.text
+    assert f"kill and signal faults need one process per node (run without {layout})" \
+        in run.text
+    assert "Traceback" not in run.text
 
 
 def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_path):

@@ -96,7 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from spas_control.launch.supervisor import Printer, compose_stack, prepare_run, run_processes
+    from spas_control.launch.supervisor import (
+        Printer,
+        compose_stack,
+        prepare_run,
+        refuse_process_faults,
+        run_processes,
+    )
 
     printer = Printer()
     try:
@@ -115,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                            nodes=args.nodes)
         if args.stack_composed:
             plan = compose_stack(plan)
+        if args.composed:
+            refuse_process_faults(scenario, "--composed")  # before anything starts: exit 2
     except ScenarioError as exc:
         print(f"spas-launch: {exc}", file=sys.stderr)
         return EXIT_CONFIG
