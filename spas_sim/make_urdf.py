@@ -154,10 +154,12 @@ def _joint(name, kind, parent, child, z_m, axis=None, limit=None) -> str:
     return text + "  </joint>\n"
 
 
-def arm_urdf(n: int) -> str:
-    """URDF text of arm `n` (1-based)."""
+def arm_urdf(n: int, like: int | None = None) -> str:
+    """URDF text of arm `n` (1-based), with the instrument and colour of arm `like` (default:
+    n itself; another arm's lets a study build more arms than the shipped two)."""
     a = f"arm{n}"
-    tool = INSTRUMENTS[n]
+    like = n if like is None else like
+    tool = INSTRUMENTS[like]
     m_tool, com_tool = tool.nominal_mass_com()
     out = [
         '<?xml version="1.0"?>\n',
@@ -170,7 +172,7 @@ def arm_urdf(n: int) -> str:
         f'<robot name="{a}">\n',
         '  <material name="module"><color rgba="0.55 0.57 0.60 1"/></material>\n',
         '  <material name="tube"><color rgba="0.85 0.85 0.87 1"/></material>\n',
-        f'  <material name="{a}_color"><color rgba="{COLORS[n]}"/></material>\n',
+        f'  <material name="{a}_color"><color rgba="{COLORS[like]}"/></material>\n',
         '  <material name="sensor"><color rgba="0.15 0.15 0.15 1"/></material>\n',
         '  <material name="steel"><color rgba="0.70 0.72 0.75 1"/></material>\n',
     ]

@@ -1,7 +1,9 @@
 """The two-arm platform of the paper's experiment (section V, Fig. 7): arm models, base
 placement {B1}, {B2} in `world` = {B0}, instruments, and the start configuration.
 
-`config/platform.yaml` is the source of the numbers; `load_platform()` turns it into one
+`config/platform.yaml` is the source of the numbers (or the file named by the environment
+variable `SPAS_PLATFORM`: a platform of one's own, read by every node and tool of the run, since
+they inherit the launcher's environment; `platform_file()`); `load_platform()` turns it into one
 `ArmSetup` per arm (pinocchio `ArmModel` placed at its base, start joint angles, instrument's
 nominal values). `paper_start_flange_poses()` gives the paper's start poses H1, H2 (eq. (1)
 tuples), with H2 re-aimed at the fulcrum: the paper's H2 shaft misses F by 21 mm (6.4°), so the
@@ -19,7 +21,9 @@ speed as a fraction of the velocity limit, and the clearance between the arms.
 from __future__ import annotations
 
 import argparse
+import copy
 import math
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -32,12 +36,15 @@ from spas_control.geometry import (
     pose_mm_zyz_to_transform,
     rotate_about_axis_through_point,
     transform,
+    transform_to_pose_mm_zyz,
 )
 from spas_control.kinematics import ArmModel, manipulability
 from spas_control.params import ConfigurationError
 from spas_msgs_py.paths import config_path, urdf_path
 
 CONFIG_NAME = "platform.yaml"
+PLATFORM_ENV = "SPAS_PLATFORM"
+"""Environment variable: path of a platform file to use instead of config/platform.yaml."""
 #: The control experiment's motion (section V): π/6 about the fulcrum in 1.5 s.
 MOTION_ANGLE_RAD = math.pi / 6
 MOTION_DURATION_S = 1.5
@@ -86,6 +93,24 @@ class ArmSetup:
 class Platform:
     fulcrum_m: np.ndarray  # the paper's F in world
     arms: dict  # name -> ArmSetup, in arm order
+    source: Path  # the platform file it was read from
+
+    def arm(self, arm, what: str, error=ConfigurationError) -> ArmSetup:
+        """The setup of `arm` (number 1… or name "armN"). If the platform has no such arm:
+        `error` (a ConfigurationError class) whose message starts with `what` (e.g.
+        "parameter 'arm' = 3") and names the platform file."""
+        return self._named([arm if isinstance(arm, str) else f"arm{arm}"], what, error)[0]
+
+    def arms_up_to(self, count: int, what: str, error=ConfigurationError) -> list:
+        """The setups of arms 1 … count (`error` as in `arm` if one is missing)."""
+        return self._named([f"arm{n}" for n in range(1, int(count) + 1)], what, error)
+
+    def _named(self, names, what: str, error) -> list:
+        missing = [n for n in names if n not in self.arms]
+        if missing:
+            raise error(f"{what}: {self.source} has no {missing} (its arms: "
+                        f"{list(self.arms)})")
+        return [self.arms[n] for n in names]
 
 
 def _finite(value, shape, name: str) -> np.ndarray:
@@ -113,14 +138,41 @@ def _read_config(path: str) -> dict:
         return yaml.safe_load(f)
 
 
+def platform_file() -> Path:
+    """The platform file in use: $SPAS_PLATFORM when set, else the package's
+    config/platform.yaml."""
+    env = os.environ.get(PLATFORM_ENV, "")
+    return Path(env).expanduser().resolve() if env else config_path(CONFIG_NAME)
+
+
 def _config(path=None) -> dict:
-    return _read_config(str(path if path is not None else config_path(CONFIG_NAME)))
+    source = Path(path) if path is not None else platform_file()
+    if not source.is_file():
+        origin = f" ({PLATFORM_ENV})" if path is None and os.environ.get(PLATFORM_ENV) else ""
+        raise ConfigurationError(f"platform file {source}{origin}: no such file")
+    return _read_config(str(source))
+
+
+def _urdf_of(source: Path, name: str) -> Path:
+    """An arm's `urdf` entry: beside the platform file when it is there (a platform of one's
+    own brings its models), else a model shipped with the package."""
+    beside = source.parent / name
+    return beside if beside.is_file() else urdf_path(name)
+
+
+def arm_urdf_file(n: int, path=None) -> Path | None:
+    """The URDF of arm `n` named by the platform file in use (None if it has no arm n);
+    reads the YAML only (no kinematic models are built)."""
+    source = Path(path) if path is not None else platform_file()
+    entry = (_config(path).get("arms") or {}).get(f"arm{n}")
+    return _urdf_of(source, entry["urdf"]) if entry else None
 
 
 def load_platform(path=None) -> Platform:
-    """The platform of `config/platform.yaml` (or `path`): each arm's model placed at its base,
-    its instrument and its start joint angles."""
+    """The platform of the platform file in use (`platform_file()`, or `path`): each arm's
+    model placed at its base, its instrument and its start joint angles."""
     cfg = _config(path)
+    source = Path(path) if path is not None else platform_file()
     fulcrum = _finite(cfg.get("fulcrum_m"), (3,), "fulcrum_m")
     arms = {}
     for name, a in cfg["arms"].items():
@@ -138,9 +190,9 @@ def load_platform(path=None) -> Platform:
             sensor_offset_m=float(inst["sensor_offset_m"]),
             gripper_closed_rad=float(inst["gripper_closed_rad"]),
         )
-        path_urdf = urdf_path(a["urdf"])
+        path_urdf = _urdf_of(source, a["urdf"])
         if not path_urdf.is_file():
-            raise ConfigurationError(f"{path or config_path(CONFIG_NAME)}: arms.{name}.urdf: "
+            raise ConfigurationError(f"{source}: arms.{name}.urdf: "
                                      f"{a['urdf']!r} not found ({path_urdf})")
         start = a["start"]
         arms[name] = ArmSetup(
@@ -156,7 +208,58 @@ def load_platform(path=None) -> Platform:
             aim_at_fulcrum=bool(start["aim_at_fulcrum"]),
             q_start=_finite(start["q_rad"], (6,), f"arms.{name}.start.q_rad"),
         )
-    return Platform(fulcrum_m=fulcrum, arms=arms)
+    return Platform(fulcrum_m=fulcrum, arms=arms, source=source)
+
+
+def write_turned_copies(out_dir, path=None) -> Path:
+    """A platform of twice the arms, for studies of how the stack grows with the arm count
+    (issue 7 item 5): arms 1 … N of the platform (`path`, or the one in use) unchanged, and arm
+    N + i a copy of arm i with its base turned by π about the vertical through the fulcrum F, at
+    the same start joints. Each copy's instrument therefore passes through F as its original's
+    does (mirrored about F's vertical), with the same instrument; there are no collision
+    shapes, so overlapping arms do not interact. The copies' URDFs (`spas_sim.make_urdf`) and
+    the file `platform.yaml` are written into `out_dir`; returns the file's path, to be used as
+    `SPAS_PLATFORM` (or `load_platform(path)`)."""
+    from spas_sim import make_urdf
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg = _config(path)
+    source = Path(path) if path is not None else platform_file()
+    F = _finite(cfg["fulcrum_m"], (3,), "fulcrum_m")
+    starts = paper_start_flange_poses(path=source)
+    arms = {name: {**copy.deepcopy(a), "urdf": str(_urdf_of(source, a["urdf"]))}
+            for name, a in cfg["arms"].items()}
+    count = len(arms)
+    for i, (name, a) in enumerate(cfg["arms"].items(), start=1):
+        n = count + i
+        urdf = out_dir / f"arm{n}.urdf"
+        urdf.write_text(make_urdf.arm_urdf(n, like=int(name.removeprefix("arm"))))
+        T_wb = rotate_about_axis_through_point(
+            transform(quaternion_xyzw_to_matrix(a["base"]["orientation_xyzw"]),
+                      a["base"]["position_m"]), [0.0, 0.0, 1.0], math.pi, F)
+        H = rotate_about_axis_through_point(starts[name], [0.0, 0.0, 1.0], math.pi, F)
+        arms[f"arm{n}"] = {
+            "urdf": urdf.name,
+            "base": {"position_m": T_wb[:3, 3].tolist(),
+                     "orientation_xyzw": _matrix_to_xyzw(T_wb[:3, :3])},
+            "instrument": copy.deepcopy(a["instrument"]),
+            "start": {"paper_pose_mm_zyz": transform_to_pose_mm_zyz(H).tolist(),
+                      "aim_at_fulcrum": False, "q_rad": list(a["start"]["q_rad"])}}
+    out = out_dir / CONFIG_NAME
+    out.write_text(f"# {2 * count} arms: {source}'s {count} and their copies turned by pi "
+                   "about the\n# vertical through fulcrum_m (spas_sim.platform."
+                   "write_turned_copies).\n"
+                   + yaml.safe_dump({"fulcrum_m": F.tolist(), "arms": arms}, sort_keys=False,
+                                    default_flow_style=None))
+    return out
+
+
+def _matrix_to_xyzw(R) -> list:
+    import pinocchio as pin
+
+    q = pin.Quaternion(np.asarray(R, dtype=float))
+    return [float(q.x), float(q.y), float(q.z), float(q.w)]
 
 
 def paper_start_flange_poses(fulcrum_m=None, path=None) -> dict:

@@ -353,16 +353,12 @@ def _platform_defaults(arm_count: int, fulcrum_m, with_start: bool = True):
     from spas_sim.platform import load_platform, paper_start_flange_poses
 
     plat = load_platform()
-    names = [f"arm{n}" for n in range(1, arm_count + 1)]
-    missing = [n for n in names if n not in plat.arms]
-    if missing:
-        raise ValueError(f"sim.arm_count: platform.yaml has no {missing} "
-                         f"(arms: {list(plat.arms)})")
+    setups = plat.arms_up_to(arm_count, "sim.arm_count")
     moved = with_start and not np.allclose(fulcrum_m, plat.fulcrum_m, rtol=0.0, atol=1e-12)
     targets = paper_start_flange_poses(fulcrum_m) if moved else None
     bases, starts = [], []
-    for name in names:
-        arm = plat.arms[name]
+    for arm in setups:
+        name = arm.name
         bases.append(arm.T_world_base)
         q = arm.q_start
         if moved:
@@ -477,8 +473,10 @@ class SpasScene:
     # -- construction --------------------------------------------------------------------
     def _load_arm(self, n, T_world_base, q_start, seed_bias, seed_noise) -> _Arm:
         cfg, c = self.config, self._client
+        from spas_sim.platform import arm_urdf_file  # the platform's model, else the shipped
+
         a = _Arm(n)
-        urdf = URDF_DIR / f"arm{n}.urdf"
+        urdf = arm_urdf_file(n) or URDF_DIR / f"arm{n}.urdf"
         if not urdf.is_file():
             raise ValueError(f"sim.arm_count: no robot model {urdf} for arm {n}")
         a.body = p.loadURDF(str(urdf), basePosition=T_world_base[:3, 3].tolist(),

@@ -245,7 +245,8 @@ def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning
 
 
 @pytest.mark.parametrize("overrides, match", [
-    ([Parameter("arm_count", value=3)], "parameter 'arm_count' = 3: config/platform.yaml has"),
+    ([Parameter("arm_count", value=3)],
+     r"parameter 'arm_count' = 3: \S*config/platform.yaml has no \['arm3'\]"),
     ([Parameter("Q_m2", value=-1.0)], "parameter 'Q_m2'"),
     ([Parameter("fulcrum_true_m", value=[0.4, 0.0])], "parameter 'fulcrum_true_m'"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),

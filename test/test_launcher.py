@@ -207,6 +207,34 @@ def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
     assert (tmp_path / "run" / "params" / "arm2" / "force_position_controller.yaml").is_file()
 
 
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+def test_four_arms_of_a_platform_file_of_ones_own_run_the_whole_graph(tmp_path, monkeypatch):
+    """The nodes take the arm count as a parameter (DESIGN.md): with SPAS_PLATFORM naming a
+    platform of four arms (spas_sim.platform.write_turned_copies) and sim.arm_count 4, exp4
+    starts every per-arm node four times and each arm follows its goal to the end."""
+    from spas_control.analysis.bag import read_bag
+    from spas_control.launch import run_scenario
+    from spas_sim.platform import PLATFORM_ENV, write_turned_copies
+
+    monkeypatch.setenv(PLATFORM_ENV, str(write_turned_copies(tmp_path / "platform")))
+    bag = tmp_path / "bag"
+    result = run_scenario("exp4", ["sim.arm_count=4", "scenario.motion.start=0.1",
+                                   "scenario.motion.angle=0.2",
+                                   "scenario.motion.duration=0.6"], duration=1.0, bag=bag,
+                          run_dir=tmp_path / "run", quiet=True)
+    print(f"4 arms (1 s): exit {result.exit_code}, {result.reason}; {result.timings()}")
+    assert (result.exit_code, result.completed) == (0, True)
+    assert {f"arm{a}/{k}" for a in (1, 2, 3, 4) for k in (
+        "wrench_compensator", "trajectory_generator", "force_position_controller")} \
+        <= set(result.nodes)
+    recorded = read_bag(bag)
+    for arm in (1, 2, 3, 4):  # every arm turned about F: its joints moved
+        q = recorded.get(f"/arm{arm}/joint_states").values["position"]
+        print(f"arm{arm}: {len(q)} joint states, largest joint travel "
+              f"{abs(q[-1] - q[0]).max():.3f} rad")
+        assert abs(q[-1] - q[0]).max() > 0.05, arm
+
+
 def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigkill(
         monkeypatch, tmp_path):
     """The launch escalation SIGINT -> (grace) SIGTERM -> (grace) SIGKILL, with the 5 s graces

@@ -181,3 +181,40 @@ def test_the_shaft_reaches_through_the_fulcrum_to_tissue(platform):
         beyond_m = arm.instrument.tip_distance_m - along_m
         print(f"\n{name}: sensor to fulcrum {along_m:.4f} m, tip {beyond_m:.4f} m beyond F")
         assert beyond_m > 0.12
+
+
+def test_turned_copies_double_the_platform_and_spas_platform_selects_it(tmp_path, monkeypatch):
+    """write_turned_copies: arms 3 and 4 are arms 1 and 2 with their bases turned by π about the
+    vertical through F, at the same joints, so their start flanges are the originals' turned
+    the same way and their shafts pass as close to F; SPAS_PLATFORM makes it the platform of
+    every load_platform() call (the nodes inherit it from the launcher)."""
+    from spas_control.geometry import rotate_about_axis_through_point
+    from spas_sim.platform import PLATFORM_ENV, platform_file, write_turned_copies
+
+    path = write_turned_copies(tmp_path)
+    monkeypatch.setenv(PLATFORM_ENV, str(path))
+    assert platform_file() == path
+    four = load_platform()
+    assert list(four.arms) == ["arm1", "arm2", "arm3", "arm4"] and four.source == path
+    assert [a.urdf_path for a in four.arms.values()][2:] == [tmp_path / "arm3.urdf",
+                                                              tmp_path / "arm4.urdf"]
+    starts = paper_start_flange_poses()
+    for original, copy in (("arm1", "arm3"), ("arm2", "arm4")):
+        a, b = four.arms[original], four.arms[copy]
+        np.testing.assert_array_equal(b.q_start, a.q_start)
+        turned = rotate_about_axis_through_point(a.model.flange_pose(a.q_start), [0, 0, 1],
+                                                 np.pi, F_PAPER_M)
+        np.testing.assert_allclose(b.model.flange_pose(b.q_start), turned, atol=1e-9)
+        np.testing.assert_allclose(starts[copy], turned, atol=1e-9)
+        assert axis_point_distance(b.model.sensor_pose(b.q_start), F_PAPER_M)[0] == \
+            pytest.approx(axis_point_distance(a.model.sensor_pose(a.q_start), F_PAPER_M)[0],
+                          abs=1e-9)
+        assert repr(b.instrument) == repr(a.instrument)
+    with pytest.raises(ValueError, match=r"parameter 'arm' = 5: \S+platform.yaml has no "
+                                         r"\['arm5'\] \(its arms: \['arm1', 'arm2', 'arm3', "
+                                         r"'arm4'\]\)"):
+        four.arm(5, "parameter 'arm' = 5")
+    monkeypatch.setenv(PLATFORM_ENV, str(tmp_path / "missing.yaml"))
+    with pytest.raises(ValueError, match=r"platform file \S+missing.yaml \(SPAS_PLATFORM\): "
+                                         "no such file"):
+        load_platform()

@@ -5,6 +5,7 @@ refused naming the key and where it came from, and the CLI exits 2 before starti
 `--set` values are YAML; the parameter files carry floats as floats, as rcl reads them."""
 
 import math
+import re
 import subprocess
 import sys
 
@@ -155,8 +156,10 @@ def test_a_wrong_key_a_wrong_type_or_a_value_out_of_range_is_refused_naming_it(t
     assert "F_small_n < F_medium_n < F_large_n" in refused(["controller.F_small_n=2.0"])
     assert "0.0155 s is not a whole number of physics steps" in refused(
         ["sim.control_period_s=0.0155"])
-    assert "arm1's start pose moved with the fulcrum" in refused(
-        ["scenario.fulcrum=[0.9, 0.07, -0.4]"])
+    assert refused(["scenario.fulcrum=[0.9, 0.07, -0.4]"]).startswith(
+        "--set: scenario.fulcrum: arm1's start pose moved with the fulcrum")
+    assert re.match(r"--set: sim.arm_count: \S*config/platform.yaml has no \['arm3'\] \(its "
+                    r"arms: \['arm1', 'arm2'\]\)", refused(["sim.arm_count=3"]))
     assert refused(["scenario.motion={duration: 0.2}"]).startswith(
         "--set: scenario.motion: 0.2 s is too short for a rotation of 0.523599 rad")
     path.write_text(yaml.safe_dump({"scenario": {"duration": 1.0, "motion": {
@@ -244,3 +247,10 @@ def test_set_reads_an_exponent_without_a_dot_as_a_float():
 
     assert parse_set("estimator.Q_m2=1e-6") == ("estimator.Q_m2", 1e-6)
     assert parse_set("a=[1e3, 2]") == ("a", [1000.0, 2])
+
+
+def test_a_platform_file_that_is_not_there_is_refused_naming_it(tmp_path, monkeypatch):
+    from spas_sim.platform import PLATFORM_ENV
+
+    monkeypatch.setenv(PLATFORM_ENV, str(tmp_path / "mine.yaml"))
+    assert refused() == f"platform file {tmp_path / 'mine.yaml'} (SPAS_PLATFORM): no such file"

@@ -217,7 +217,8 @@ def write(path, data):
      r"'provenance.features.tip_velocity' = 'jacobian'"),
     ([Parameter("window", value=0)], r"parameter 'window'"),
     ([Parameter("prior", value="uniform")], r"parameter 'prior' = 'uniform' is not one of"),
-    ([Parameter("arm", value=7)], r"parameter 'arm' = 7: config/platform.yaml has only"),
+    ([Parameter("arm", value=7)],
+     r"parameter 'arm' = 7: \S*config/platform.yaml has no \['arm7'\]"),
 ])
 def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):
     with pytest.raises(ConfigError, match=match):

@@ -172,7 +172,8 @@ def test_a_calibration_file_replaces_the_nominal_values(ros_context, arm1, tmp_p
 
 @pytest.mark.parametrize("overrides, match", [
     ([Parameter("arm", value=0)], "parameter 'arm'.*out of range. Min: 1"),
-    ([Parameter("arm", value=7)], "parameter 'arm' = 7: config/platform.yaml has only"),
+    ([Parameter("arm", value=7)],
+     r"parameter 'arm' = 7: \S*config/platform.yaml has no \['arm7'\]"),
     ([Parameter("calibration_file", value="/nonexistent/arm1.yaml")],
      "parameter 'calibration_file': calibration file /nonexistent/arm1.yaml: cannot read"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),

@@ -1021,9 +1021,11 @@ def start_configuration(scenario: Scenario) -> list:
     try:
         _bases, starts = scene_module._platform_defaults(scenario.arm_count,
                                                          tuple(scenario.scene.fulcrum_m))
-    except ValueError as exc:
-        raise ScenarioError(str(exc).split(": ", 1)[-1], "scenario.fulcrum",
-                            scenario.source_of("scenario.fulcrum")) from None
+    except ValueError as exc:  # names sim.arm_count or scenario.fulcrum, or the platform file
+        key, _, text = str(exc).partition(": ")
+        if key not in ("sim.arm_count", "scenario.fulcrum"):
+            raise ScenarioError(str(exc)) from None
+        raise ScenarioError(text, key, scenario.source_of(key)) from None
     return [list(map(float, q)) for q in starts]
 
 

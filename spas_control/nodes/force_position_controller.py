@@ -136,11 +136,7 @@ class ForcePositionControllerNode(Node):
 
         platform = load_platform()
         self.arm = p["arm"]
-        name = topics.arm_name(self.arm)
-        if name not in platform.arms:
-            raise ConfigError(f"parameter 'arm' = {self.arm}: config/platform.yaml has only "
-                              f"{list(platform.arms)}")
-        setup = platform.arms[name]
+        setup = platform.arm(self.arm, f"parameter 'arm' = {self.arm}", ConfigError)
         self.model, self.L_tip_m = setup.model, setup.instrument.tip_distance_m
         self.law = ForcePositionController(law, self.model.qdot_max)
         self.mode, self.kalman = p["mode"], p["kalman"]

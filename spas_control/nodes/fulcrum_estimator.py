@@ -102,16 +102,12 @@ class FulcrumEstimatorNode(Node):
 
         platform = load_platform()
         n = p["arm_count"]
-        names = [topics.arm_name(i) for i in range(1, n + 1)]
-        missing = [a for a in names if a not in platform.arms]
-        if missing:
-            raise ConfigError(f"parameter 'arm_count' = {n}: config/platform.yaml has no "
-                              f"{missing}")
+        setups = platform.arms_up_to(n, f"parameter 'arm_count' = {n}", ConfigError)
         if len(p["fulcrum_true_m"]) != 3:
             raise ConfigError(f"parameter 'fulcrum_true_m': expected [x, y, z] in m, got "
                               f"{p['fulcrum_true_m']}")
-        self.estimator = FulcrumEstimator([EstimatorArm.from_setup(platform.arms[a])
-                                           for a in names], params, p["fulcrum_true_m"])
+        self.estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups],
+                                           params, p["fulcrum_true_m"])
         self.n = n
         self.use_tissue = p["use_tissue_state"]
         self.kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if self.use_tissue else ())

@@ -86,11 +86,8 @@ class SafetyMonitor(Node):
         self.n_arms, self.mode = p["arm_count"], p["mode"]
         self.p = p
         self.limits = []
-        for a in range(1, self.n_arms + 1):
-            setup = platform.arms.get(topics.arm_name(a))
-            if setup is None:
-                raise ConfigError(f"parameter 'arm_count' = {self.n_arms}: config/platform.yaml "
-                                  f"has only {list(platform.arms)}")
+        what = f"parameter 'arm_count' = {self.n_arms}"
+        for setup in platform.arms_up_to(self.n_arms, what, ConfigError):
             self.limits.append((setup.model.q_lower, setup.model.q_upper))
         self.period_ns = int(round(p["control_period_s"] * 1e9))
         self.stop = ProtectiveStop()

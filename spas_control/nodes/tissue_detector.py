@@ -126,12 +126,8 @@ class TissueDetector(BurstRejects, Node):
         p = declare_all(self, PARAMS)
         self.model = load_model(p)
         self.path = resolve_model_file(p["model_file"])
-        arms = load_platform().arms
-        if topics.arm_name(p["arm"]) not in arms:
-            raise ConfigError(f"parameter 'arm' = {p['arm']}: config/platform.yaml has only "
-                              f"{list(arms)}")
-        self.features = OnlineTableIIInputs(arms[topics.arm_name(p["arm"])].model,
-                                            p["tip_velocity"])
+        setup = load_platform().arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
+        self.features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
         self.decoder = WindowedViterbi(self.model, p["window"], p["prior"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])

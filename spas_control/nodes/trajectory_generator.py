@@ -195,11 +195,7 @@ class TrajectoryGenerator(Node):
         from spas_sim.platform import load_platform
 
         platform = load_platform()
-        name = topics.arm_name(p["arm"])
-        if name not in platform.arms:
-            raise ConfigError(f"parameter 'arm' = {p['arm']}: config/platform.yaml has only "
-                              f"{list(platform.arms)}")
-        self.setup = platform.arms[name]
+        self.setup = platform.arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
         self.p, self.prior = p, prior
         self.limits = MotionLimits(p["angular_velocity_rad_s"], p["angular_acceleration_rad_s2"],
                                    p["insertion_velocity_m_s"], p["insertion_acceleration_m_s2"])

@@ -74,11 +74,7 @@ def load_arm(arm: int, calibration_file: str):
     from spas_sim.platform import load_platform
 
     platform = load_platform()
-    name = topics.arm_name(arm)
-    if name not in platform.arms:
-        raise ConfigError(f"parameter 'arm' = {arm}: config/platform.yaml has only "
-                          f"{list(platform.arms)}")
-    setup = platform.arms[name]
+    setup = platform.arm(arm, f"parameter 'arm' = {arm}", ConfigError)
     if calibration_file:
         path = resolve_calibration_file(calibration_file)
         try:
@@ -87,7 +83,7 @@ def load_arm(arm: int, calibration_file: str):
             raise ConfigError(f"parameter 'calibration_file': {exc}") from exc
         return setup.model, params, str(path)
     params = CompensationParams.nominal(setup.instrument.mass_kg, setup.instrument.com_m)
-    return setup.model, params, "nominal (config/platform.yaml)"
+    return setup.model, params, f"nominal ({platform.source})"
 
 
 class WrenchCompensator(BurstRejects, Node):

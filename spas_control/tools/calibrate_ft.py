@@ -335,11 +335,11 @@ def main(argv=None) -> int:
 
     platform = load_platform()
     name = f"arm{args.arm}"
-    if name not in platform.arms:
-        print(f"spas-calibrate-ft: --arm {args.arm}: config/platform.yaml has only "
-              f"{list(platform.arms)}", file=sys.stderr)
+    try:
+        setup = platform.arm(args.arm, f"--arm {args.arm}")
+    except ValueError as exc:
+        print(f"spas-calibrate-ft: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    setup = platform.arms[name]
     truth = arm = None
     try:
         if args.from_samples is not None:

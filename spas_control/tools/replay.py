@@ -133,7 +133,7 @@ def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
 
     p = parameters
     model = load_model(p)  # ConfigError is a ValueError naming the parameter
-    setup = load_platform().arms[topics.arm_name(arm)]
+    setup = load_platform().arm(arm, f"arm {arm}")
     features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
     decoder = WindowedViterbi(model, p["window"], p["prior"])
     js, wr = bag.get(topics.joint_states(arm)), bag.get(topics.wrench(arm))
@@ -214,12 +214,9 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
     params = EstimatorParams.from_mapping({s.name: p[s.name] for s in parameter_spec()})
     n = int(p["arm_count"])
     platform = load_platform()
-    names = [topics.arm_name(i) for i in range(1, n + 1)]
-    missing = [a for a in names if a not in platform.arms]
-    if missing:
-        raise ValueError(f"arm_count = {n}: config/platform.yaml has no {missing}")
-    estimator = FulcrumEstimator([EstimatorArm.from_setup(platform.arms[a]) for a in names],
-                                 params, p["fulcrum_true_m"])
+    setups = platform.arms_up_to(n, f"arm_count = {n}")
+    estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups], params,
+                                 p["fulcrum_true_m"])
     use_tissue = bool(p["use_tissue_state"])
     kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
     realtime = p["mode"] == qos.REALTIME_MODE

@@ -315,7 +315,7 @@ def run(args, argv: list) -> int:
                                             args.still_force)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
-    platform_arms = load_platform().arms
+    platform = load_platform()
     runs, bags = [], []
     bar = ProgressBar(len(args.bags), "reading bags")
     for i, path in enumerate(args.bags):
@@ -324,10 +324,11 @@ def run(args, argv: list) -> int:
                  "seed": recording.seed, "arms": {}}
         for arm, rec in recording.arms.items():
             name = topics.arm_name(arm)
-            if name not in platform_arms:
-                raise BadInput(f"bag {path}: arm {arm}: config/platform.yaml has only "
-                               f"{list(platform_arms)}")
-            symbols = observation_symbols(platform_arms[name].model, rec.q, rec.qd, rec.wrench,
+            try:
+                setup = platform.arm(arm, f"bag {path}: arm {arm}")
+            except ValueError as exc:
+                raise BadInput(str(exc)) from None
+            symbols = observation_symbols(setup.model, rec.q, rec.qd, rec.wrench,
                                           rec.closure, rec.stamps_ns, method=args.tip_velocity,
                                           thresholds=thresholds)
             runs.append((f"{path.name}:{name}", rec, symbols))
