@@ -189,8 +189,9 @@ def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
 
     case: scenario, composed (bool), stack (bool: separate processes with the stack composed,
     `--stack-composed`), executor ("events"/"single"), mode, duration (s or None), overrides
-    ([[key, value], ...]). on_start(nodes, executor): the composed launcher's hook;
-    on_run_start(): called at the start of the run phase (the launcher's line).
+    ([[key, value], ...]), env (set by `spawn`, not read here). on_start(nodes, executor): the
+    composed launcher's hook; on_run_start(): called at the start of the run phase (the
+    launcher's line).
     """
     from spas_control.launch.compose import run_scenario
 
@@ -290,13 +291,14 @@ def bag_differences(path_a, path_b, until_ns: int) -> dict:
 
 
 def spawn(module: str, case: dict, timeout_s: float = 900.0) -> dict:
-    """Run one case in a fresh worker process (`python -m <module> --case ...`), its record."""
+    """Run one case in a fresh worker process (`python -m <module> --case ...`), its record.
+    `case["env"]` (optional): environment variables set for the worker and its launcher."""
     with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
         path = Path(f.name)
     try:
         cmd = [sys.executable, "-m", module, "--case", json.dumps(case), "--case-output",
                str(path)]
-        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        env = {**os.environ, **case.get("env", {}), "PYTHONPATH": str(REPO)}
         env.pop("ROS_DOMAIN_ID", None)  # the launcher reserves a free domain per run
         proc = subprocess.run(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               text=True, env=env, timeout=timeout_s)

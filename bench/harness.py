@@ -331,7 +331,7 @@ def _load_line(groups: dict) -> str:
 
 
 def render_markdown(doc: dict) -> str:
-    from bench import GROUPS
+    from bench import GROUPS, targets
 
     m, v = doc.get("machine", {}), doc.get("versions", {})
     lines = [
@@ -361,6 +361,15 @@ def render_markdown(doc: dict) -> str:
              for h in groups[g.name].get("headlines", [])]
     if heads:
         lines += ["## Summary", ""] + [f"- {name}: {h}" for name, h in heads] + [""]
+    target_rows = targets.rows(groups)
+    if target_rows:
+        lines += ["## Targets", ""]
+        lines += _md_table({"title": "Issue 7's targets against the figures below "
+                            "(bench/targets.py)", "columns": targets.COLUMNS,
+                            "rows": target_rows,
+                            "notes": "From each group's last full run; the groups may have "
+                                     "been run at different commits (see each group's "
+                                     "source line)."})
     for g in GROUPS:
         if g.name in groups:
             lines += [render_group(groups[g.name])]

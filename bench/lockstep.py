@@ -18,10 +18,12 @@ arms, 15 steps per cycle, no ROS), one repeat of ~1 s simulated between rounds, 
 on the wall clock like the lockstep figures; each case is given as a fraction of it. The
 targets are 10× real time composed and 3× with separate processes.
 
-Growth with the arms: the same exp4 with `sim.arm_count` 1 (arm 1 alone) and 2 (the
-paper's two arms), composed (EventsExecutor) and as processes. 4 arms: the launcher
-refuses them (config/platform.yaml defines arm1 and arm2 only; the per-arm nodes read their arm
-from it); the refusal is reported, and bench.growth measures the 4-arm scene alone.
+Growth with the arms: the same exp4 with `sim.arm_count` 1 (arm 1 alone), 2 (the paper's two
+arms) and 4, composed (EventsExecutor) and as processes. config/platform.yaml has two arms, so
+the 4-arm runs use a platform of four (`spas_sim.platform.write_turned_copies`: arms 3 and 4 are
+arms 1 and 2 with their bases turned by π about the vertical through F, as in bench.growth),
+written into a temporary directory and given to the run as `SPAS_PLATFORM`; every arm follows
+exp4's π/6 rotation about F.
 
 Where the time goes: one more composed EventsExecutor run under cProfile (CPU clock), top
 functions by own time and own time grouped by package (rclpy, the nodes, the scene, ...).
@@ -40,6 +42,7 @@ import time
 from bench import graph
 from bench.harness import GroupRun, finish, fmt, group_parser, summary
 from bench.physics import TARGET_RTF_COMPOSED, TARGET_RTF_PROCESSES
+from spas_sim.platform import PLATFORM_ENV
 
 RSS_BUDGET_PROCESSES_MIB = 1.5 * 1000**3 / 2**20  # 1.5 GB
 RSS_BUDGET_COMPOSED_MIB = 400 * 1000**2 / 2**20  # 400 MB
@@ -59,10 +62,12 @@ def _settings(quick: bool) -> dict:
     return {"rounds": 4, "duration_s": 3.5, "growth_rounds": 1, "profile": True}
 
 
-def _case(kind: dict, duration: float, arms: int = 2) -> dict:
+def _case(kind: dict, duration: float, arms: int = 2, platform: str | None = None) -> dict:
+    """One exp4 run; `platform`: a platform file of at least `arms` arms (SPAS_PLATFORM)."""
     overrides = [] if arms == 2 else [["sim.arm_count", arms]]
+    env = {} if platform is None else {PLATFORM_ENV: platform}
     return {"scenario": "exp4", "mode": "lockstep", "duration": duration,
-            "overrides": overrides, **kind}
+            "overrides": overrides, "env": env, **kind}
 
 
 # ------------------------------------------------------------------------------ the worker
@@ -281,15 +286,20 @@ def _budget(grp: GroupRun) -> None:
 
 
 def _growth(grp: GroupRun, s: dict) -> None:
-    arms = (1, 2)
+    import tempfile
+
+    from spas_sim.platform import write_turned_copies
+
+    arms = (1, 2, 4)
     kinds = (CASES[0], CASES[2])
     recs: dict = {(n, k[0]): [] for n in arms for k in kinds}
-    for _ in range(s["growth_rounds"]):
-        for n in arms:
-            for key, _, kind in kinds:
-                recs[(n, key)].append(graph.spawn("bench.lockstep",
-                                                  _case(kind, s["duration_s"], n)))
-    refusal = _four_arm_refusal(s)
+    with tempfile.TemporaryDirectory(prefix="spas-bench-platform-") as tmp:
+        four = str(write_turned_copies(tmp))
+        for _ in range(s["growth_rounds"]):
+            for n in arms:
+                for key, _, kind in kinds:
+                    case = _case(kind, s["duration_s"], n, four if n > 2 else None)
+                    recs[(n, key)].append(graph.spawn("bench.lockstep", case))
     rows = []
     grp.data["growth_arms"] = {}
     for n in arms:
@@ -308,25 +318,30 @@ def _growth(grp: GroupRun, s: dict) -> None:
             row += [f"{fmt(rtf['median'])} ({fmt(rtf['min'])}–{fmt(rtf['max'])})",
                     fmt(cpu["median"]), fmt(rss["median"])]
         rows.append(row)
-    rows.append(["4", "—", f"refused by the launcher: {refusal}", "", "", "", "", ""])
-    grp.data["growth_arms"]["4_refusal"] = refusal
     grp.table("Growth with the number of arms: exp4 lockstep with sim.arm_count (item 5)",
               ["arms", "nodes", "composed (Events) real-time factor median (min–max)",
                "composed CPU s per simulated s", "composed peak RSS MiB",
                "processes real-time factor median (min–max)", "processes CPU s per simulated s",
                "processes peak RSS MiB (sum)"], rows,
               f"{s['growth_rounds']} runs per cell, interleaved, {s['duration_s']:g} s "
-              "simulated each. 4 arms: config/platform.yaml has arm1 and arm2 only; the scene "
-              "alone with 4 arms is in the growth group.")
+              "simulated each. 4 arms: config/platform.yaml has two, so arms 3 and 4 are "
+              "arms 1 and 2 with their bases turned by π about F's vertical "
+              "(spas_sim.platform.write_turned_copies, SPAS_PLATFORM; module docstring).")
     g = grp.data["growth_arms"]
-    if "1_events" in g and "2_events" in g:
-        c1, c2 = g["1_events"]["cpu_s_per_sim_s"]["median"], \
-            g["2_events"]["cpu_s_per_sim_s"]["median"]
-        grp.headlines.append(
-            f"arms (composed, Events): 1 arm {fmt(g['1_events']['rtf']['median'])}×, 2 arms "
-            f"{fmt(g['2_events']['rtf']['median'])}× real time; CPU per simulated s "
-            f"{fmt(c1)} → {fmt(c2)} s ({fmt(c2 / c1)}× for 2 arms); 4 arms refused by the "
-            "platform config (arm1, arm2 only).")
+    parts = []
+    for key, label, _ in kinds:
+        got = [n for n in arms if f"{n}_{key}" in g]
+        if len(got) < 2:
+            continue
+        cpu = [g[f"{n}_{key}"]["cpu_s_per_sim_s"]["median"] for n in got]
+        slope = (cpu[-1] - cpu[0]) / (got[-1] - got[0])
+        parts.append(
+            f"{label}: {'/'.join(map(str, got))} arms "
+            f"{'/'.join(fmt(g[f'{n}_{key}']['rtf']['median']) for n in got)}× real time, "
+            f"{'/'.join(fmt(c) for c in cpu)} CPU s per simulated s "
+            f"({fmt(slope)} more per added arm)")
+    if parts:
+        grp.headlines.append("growth with the arms (exp4 lockstep): " + "; ".join(parts) + ".")
 
 
 def _identical(grp: GroupRun, s: dict) -> None:
@@ -371,16 +386,6 @@ def _identical(grp: GroupRun, s: dict) -> None:
         + ("bit-identical in every decoded field of every compared topic"
            if ok else "NOT identical (see the table)")
         + f" ({summary_['single']['topics']} topics).")
-
-
-def _four_arm_refusal(s: dict) -> str:
-    from spas_control.launch.scenario import ScenarioError, load_scenario
-
-    try:
-        load_scenario("exp4", [("sim.arm_count", 4), ("scenario.duration", s["duration_s"])])
-    except ScenarioError as exc:
-        return " ".join(str(exc).split())[:300]
-    return "accepted (not refused)"
 
 
 def _profile(grp: GroupRun, s: dict) -> None:
