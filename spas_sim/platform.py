@@ -145,8 +145,13 @@ def platform_file() -> Path:
     return Path(env).expanduser().resolve() if env else config_path(CONFIG_NAME)
 
 
+def _source(path=None) -> Path:
+    """`path`, or the platform file in use."""
+    return Path(path) if path is not None else platform_file()
+
+
 def _config(path=None) -> dict:
-    source = Path(path) if path is not None else platform_file()
+    source = _source(path)
     if not source.is_file():
         origin = f" ({PLATFORM_ENV})" if path is None and os.environ.get(PLATFORM_ENV) else ""
         raise ConfigurationError(f"platform file {source}{origin}: no such file")
@@ -163,7 +168,7 @@ def _urdf_of(source: Path, name: str) -> Path:
 def arm_urdf_file(n: int, path=None) -> Path | None:
     """The URDF of arm `n` named by the platform file in use (None if it has no arm n);
     reads the YAML only (no kinematic models are built)."""
-    source = Path(path) if path is not None else platform_file()
+    source = _source(path)
     entry = (_config(path).get("arms") or {}).get(f"arm{n}")
     return _urdf_of(source, entry["urdf"]) if entry else None
 
@@ -171,8 +176,7 @@ def arm_urdf_file(n: int, path=None) -> Path | None:
 def load_platform(path=None) -> Platform:
     """The platform of the platform file in use (`platform_file()`, or `path`): each arm's
     model placed at its base, its instrument and its start joint angles."""
-    cfg = _config(path)
-    source = Path(path) if path is not None else platform_file()
+    cfg, source = _config(path), _source(path)
     fulcrum = _finite(cfg.get("fulcrum_m"), (3,), "fulcrum_m")
     arms = {}
     for name, a in cfg["arms"].items():
@@ -224,8 +228,7 @@ def write_turned_copies(out_dir, path=None) -> Path:
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cfg = _config(path)
-    source = Path(path) if path is not None else platform_file()
+    cfg, source = _config(path), _source(path)
     F = _finite(cfg["fulcrum_m"], (3,), "fulcrum_m")
     starts = paper_start_flange_poses(path=source)
     arms = {name: {**copy.deepcopy(a), "urdf": str(_urdf_of(source, a["urdf"]))}
