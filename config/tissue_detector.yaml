@@ -8,6 +8,9 @@
 # window: n of eq. (5), the previous observations of the Viterbi window (10 = 150 ms).
 # prior: pi (eq. 5 literally: every window starts in S1) or filtered (the window's first state
 #   forward-filtered from the observations that left it).
+# decoder: redecode (the window decoded anew at each sample; cost linear in window) or
+#   incremental (amortised cost independent of window, for long windows; equal up to rounding,
+#   so not bit-identical to redecode).
 # F_min_n, F_max_n, v_min_m_s: the Table II thresholds (the shipped model's: F_min 0.5 N, lowered
 #   from the paper's 1 N for a shorter onset latency, docs/tissue_detection.md; F_max 2 N). They must
 #   equal the model file's `quantizer` (the node refuses to start otherwise): a model is
@@ -24,6 +27,7 @@
     model_file: tissue_hmm.yaml
     window: 10
     prior: pi
+    decoder: redecode
     F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005
@@ -37,6 +41,7 @@
     model_file: tissue_hmm.yaml
     window: 10
     prior: pi
+    decoder: redecode
     F_min_n: 0.5
     F_max_n: 2.0
     v_min_m_s: 0.005

@@ -1059,6 +1059,12 @@ class IncrementalWindowedViterbi(WindowedViterbi):
                         dtype=np.int64)
 
 
+DECODERS = {"redecode": WindowedViterbi, "incremental": IncrementalWindowedViterbi}
+"""The windowed Viterbi of eq. (5) by name (the tissue detector's `decoder` parameter):
+`redecode` decodes the window anew at each push, O(n·S²); `incremental` keeps its products,
+amortised O(S³) whatever n, equal up to rounding."""
+
+
 def decode_windowed(model: DiscreteHMM, symbols, n: int, prior: str = "pi", *,
                     incremental: bool = False):
     """Offline replay of `WindowedViterbi` over a symbol array → (states (T,), posteriors (T, S)),

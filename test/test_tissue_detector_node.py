@@ -100,21 +100,23 @@ class Rig:
         self.peer.destroy_node()
 
 
-def offline(run, n=10):
+def offline(run, n=10, incremental=False):
     model = th.CircularHMM.load(config_path("tissue_hmm.yaml"))
     kin = load_platform().arms["arm1"].model
     symbols = observation_symbols(kin, run["q"], run["qd"], run["wrench"], run["closure"],
                                   run["stamps_ns"], thresholds=model.thresholds)
-    states, posteriors = th.decode_windowed(model, symbols, n)
+    states, posteriors = th.decode_windowed(model, symbols, n, incremental=incremental)
     return symbols, states, posteriors
 
 
-@pytest.mark.parametrize("action, seed", [("push", 1000), ("grasp", 1001)])
+@pytest.mark.parametrize("action, seed, decoder", [
+    ("push", 1000, "redecode"), ("grasp", 1001, "redecode"), ("push", 1000, "incremental")])
 def test_a_push_and_a_grasp_raise_the_contact_flag_with_every_output_stamped(
-        ros_context, action, seed):
+        ros_context, action, seed, decoder):
+    """Online as offline (tissue_hmm.decode_windowed), with either windowed Viterbi."""
     run = synthetic_run(seed, action, ARM)
-    symbols, states, posteriors = offline(run)
-    rig = Rig(ros_context)
+    symbols, states, posteriors = offline(run, incremental=decoder == "incremental")
+    rig = Rig(ros_context, [Parameter("decoder", value=decoder)])
     try:
         rig.play(run)
     finally:
@@ -217,6 +219,7 @@ def write(path, data):
      r"'provenance.features.tip_velocity' = 'jacobian'"),
     ([Parameter("window", value=0)], r"parameter 'window'"),
     ([Parameter("prior", value="uniform")], r"parameter 'prior' = 'uniform' is not one of"),
+    ([Parameter("decoder", value="fast")], r"parameter 'decoder' = 'fast' is not one of"),
     ([Parameter("arm", value=7)],
      r"parameter 'arm' = 7: \S*config/platform.yaml has no \['arm7'\]"),
 ])

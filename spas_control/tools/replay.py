@@ -126,7 +126,7 @@ def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
     sample's wrench. ValueError naming the parameter for a model/threshold mismatch."""
     from spas_control.nodes.tissue_detector import load_model
     from spas_control.tissue_features import OnlineTableIIInputs
-    from spas_control.tissue_hmm import WindowedViterbi
+    from spas_control.tissue_hmm import DECODERS
     from spas_msgs_py import frames, topics
     from spas_msgs_py.enums import TissueState
     from spas_sim.platform import load_platform
@@ -135,7 +135,7 @@ def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
     model = load_model(p)  # ConfigError is a ValueError naming the parameter
     setup = load_platform().arm(arm, f"arm {arm}")
     features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
-    decoder = WindowedViterbi(model, p["window"], p["prior"])
+    decoder = DECODERS[p["decoder"]](model, p["window"], p["prior"])
     js, wr = bag.get(topics.joint_states(arm)), bag.get(topics.wrench(arm))
     if js is None or wr is None:
         raise ValueError(f"bag {bag.path}: arm {arm} needs /armN/joint_states and "
