@@ -4,7 +4,7 @@
 |------------|-------------|-----------------|----------------|-----------------------------------|
 | `SENSOR`   | best effort | volatile        | keep last 1    | sensor streams, realtime mode     |
 | `COMMAND`  | reliable    | volatile        | keep last 100  | commands, goals, status, realtime |
-| `LOCKSTEP` | reliable    | volatile        | keep last 100  | every stream in lockstep mode     |
+| `LOCKSTEP` | reliable    | transient local | keep last 100  | every stream in lockstep mode     |
 | `LATCHED`  | reliable    | transient local | keep last 1    | `/estop`, both modes              |
 
 In realtime mode a late sample is worth less than the next one, so sensor streams drop rather than
@@ -15,7 +15,14 @@ on a loaded machine: one realtime bridge tick's publishes of /sim/armN/applied_c
 331 ms, and the clock stopped for as long (a "silent /clock" protective stop).
 
 In lockstep mode the bridge waits for every answer, so nothing may be dropped: everything is
-reliable, and the depth leaves room for a subscriber (the recorder) that falls behind.
+reliable, and the depth leaves room for a subscriber (the recorder) that falls behind. It is
+also transient local, because a reliable volatile writer never sends what it published before
+it matched a reader: under load, a controller's writer matched the recorder's reader only after
+its first 7–13 commands of a run with one process per node (2 runs in 6, a bag missing them),
+though the launcher's graph showed both endpoints before the start. A transient-local writer
+sends a late-matched transient-local reader its last (up to 100) samples; volatile readers
+(`ros2 topic echo` by default) get none. Nothing in lockstep is published before the start,
+so there is no older history to replay.
 
 Publishers and subscribers must take their profile from `profile_for(role, mode)` with the same
 mode: a reliable subscriber does not match a best-effort publisher. (A best-effort subscriber
@@ -45,7 +52,7 @@ COMMAND = QoSProfile(
 )
 LOCKSTEP = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
 )
