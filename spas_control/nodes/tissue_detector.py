@@ -19,6 +19,10 @@ Parameters (validated before the first sample; a bad value or model file exits w
   shape → one message naming the file and the field, exit 2.
 - `window` (int, n of eq. (5)): previous observations in the Viterbi window.
 - `prior` ("pi" | "filtered"): the window's first-state prior (see WindowedViterbi).
+- `decoder` ("redecode" | "incremental"): `tissue_hmm.WindowedViterbi` (default; the window
+  decoded anew at each sample, its cost linear in the window: bench.components) or
+  `IncrementalWindowedViterbi` (amortised cost independent of the window: for large windows;
+  equal up to rounding, so a lockstep run is no longer bit-identical to one with `redecode`).
 - `F_min_n`, `F_max_n`, `v_min_m_s`: the Table II thresholds. They must equal the ones stored
   in the model file (within 1e-9), else the node REFUSES to start: B = P(symbol | state) was
   estimated with the stored quantizer, and other thresholds would feed it symbols of another
@@ -45,10 +49,10 @@ from spas_control.nodes._common import (
 )
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import (
+    DECODERS,
     DETECTOR_THRESHOLDS,
     STILL_FORCES,
     CircularHMM,
-    WindowedViterbi,
 )
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
@@ -71,6 +75,10 @@ PARAMS = (
     ParamSpec("prior", "pi", "first state of each window: pi (eq. 5 literally) or filtered "
               "(forward-filtered from the observations that left the window)",
               choices=("pi", "filtered")),
+    ParamSpec("decoder", "redecode", "windowed Viterbi of eq. (5): redecode (the window "
+              "decoded anew at each sample, cost linear in window) or incremental (amortised "
+              "cost independent of window; equal up to rounding, so not bit-identical)",
+              choices=tuple(DECODERS)),
     ParamSpec("F_min_n", DETECTOR_THRESHOLDS.F_min_n, "Table II F_min, N; must equal the "
               "model's", min=0.0),
     ParamSpec("F_max_n", DETECTOR_THRESHOLDS.F_max_n, "Table II F_max, N; must equal the "
@@ -128,7 +136,7 @@ class TissueDetector(BurstRejects, Node):
         self.path = resolve_model_file(p["model_file"])
         setup = load_platform().arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
         self.features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
-        self.decoder = WindowedViterbi(self.model, p["window"], p["prior"])
+        self.decoder = DECODERS[p["decoder"]](self.model, p["window"], p["prior"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joints: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (q, qd)
