@@ -97,8 +97,9 @@ def _realtime(groups: dict) -> list[list[str]]:
             f"one process per node needs {fmt(cpu_ms)} ms of CPU per 15 ms cycle on "
             f"{CORES} cores ({fmt(cpu_ms / (PERIOD_S * 1e3 * CORES))} of both): a late tick "
             "whenever the processes' wake-ups pile up on one core",
-            "run it as bridge + composed stack (`spas-launch --stack-composed`, 0 misses "
-            "measured), or a cheaper graph per cycle (as above)"])
+            "group the processes: bridge + composed stack (`spas-launch --stack-composed`"
+            + (f": {m_stack} misses in the same run" if m_stack is not None else "")
+            + "), or a cheaper graph per cycle (as above)"])
     rec = d.get("p2_composed")
     p99 = _get(rec, "probe", "latency_ms", "p99")
     if p99 is not None:
