@@ -195,6 +195,29 @@ def test_bag_reads_the_same_in_rosbags_and_mcap_as_was_published(ros_context, tm
     assert len(bag.topics[command_latency_topic(2)]) == 0  # arm 2 sent no command
 
 
+def test_a_recorder_matched_after_the_first_lockstep_messages_still_records_them(
+        ros_context, tmp_path):
+    """Lockstep QoS is transient local (spas_msgs_py.qos): a writer whose match with the
+    recorder comes late (seen under load: a controller's first 7-13 commands) sends it the
+    samples it published before, so the bag is whole from sample 0."""
+    source = Source(context=ros_context)
+    early = [source.sample(k) for k in range(5)]
+    for msgs in early:  # no recorder yet: nobody matched
+        source.pubs[topics.joint_command(1)].publish(msgs[topics.joint_command(1)])
+    out = tmp_path / "bag"
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter("output_dir", value=str(out)),
+        Parameter("topics", value=[topics.joint_command(1)])])
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    assert spin_until(executor, lambda: recorder.received[topics.joint_command(1)] >= 5)
+    recorder.destroy_node()
+    source.destroy_node()
+    stamps = read_bag(out).get(topics.joint_command(1)).stamp_ns
+    assert stamps.tolist() == [k * PERIOD_NS for k in range(5)]
+
+
 def test_refuses_an_existing_bag_and_unknown_topics(ros_context, tmp_path):
     (tmp_path / "old").mkdir()
     with pytest.raises(ConfigError, match="output_dir.*exists already"):
