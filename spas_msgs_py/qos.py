@@ -20,9 +20,11 @@ also transient local, because a reliable volatile writer never sends what it pub
 it matched a reader: under load, a controller's writer matched the recorder's reader only after
 its first 7–13 commands of a run with one process per node (2 runs in 6, a bag missing them),
 though the launcher's graph showed both endpoints before the start. A transient-local writer
-sends a late-matched transient-local reader its last (up to 100) samples; volatile readers
-(`ros2 topic echo` by default) get none. Nothing in lockstep is published before the start,
-so there is no older history to replay.
+sends a late-matched transient-local reader its last (up to 100) samples; volatile readers get
+none. Nothing in lockstep is published before the start, so a node of the run has no older
+history to replay; a tool that adapts its QoS to the publishers' (`spas-topic echo`,
+`ros2 topic echo`) asks for transient local too, so mid-run it first prints up to the last 100
+messages (`--qos-durability volatile`: only new ones).
 
 Publishers and subscribers must take their profile from `profile_for(role, mode)` with the same
 mode: a reliable subscriber does not match a best-effort publisher. (A best-effort subscriber
