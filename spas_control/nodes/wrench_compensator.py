@@ -3,10 +3,11 @@ instrument's weight, i.e. the external wrench on the instrument (spas_control.wr
 paper's gravity filter, section V.A, ref. [21]).
 
 Subscribes `ft_sensor/wrench_raw` and `joint_states`; publishes `ft_sensor/wrench` with the raw
-sample's stamp and frame. The sensor orientation comes from FK of the joint state with the SAME
-stamp (the bridge publishes joint_states before wrench_raw for each sample; the last
-`joint_state_buffer` joint states are kept by stamp, and a wrench that overtakes its joint state
-waits for it in a buffer of the same size). A wrench whose joint state is missing,
+sample's stamp and frame (all three as raw CDR bytes, spas_msgs_py.cdr). The sensor
+orientation comes from FK of the joint state with the SAME stamp (the bridge publishes
+joint_states before wrench_raw for each sample; the last `joint_state_buffer` joint states are
+kept by stamp, and a wrench that overtakes its joint state waits for it in a buffer of the same
+size). A wrench whose joint state is missing,
 non-finite input, a reading beyond the sensor's rated range (`rated_force_n`, `rated_torque_nm`:
 a saturated or broken sensor, spas_control.safety.wrench_fault), a wrong frame and a non-finite
 result are rejected and counted, never
@@ -42,7 +43,7 @@ from spas_control.nodes._common import (
 )
 from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
 from spas_control.wrench import CompensationParams, compensate
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
 
@@ -96,7 +97,7 @@ class WrenchCompensator(BurstRejects, Node):
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
-        self.waiting: OrderedDict[int, object] = OrderedDict()  # stamp ns -> raw wrench msg
+        self.waiting: OrderedDict[int, bytes] = OrderedDict()  # stamp ns -> raw wrench CDR
         self.buffer = p["joint_state_buffer"]
         self.rated = (p["rated_force_n"], p["rated_torque_nm"])
         self.init_rejects()
@@ -107,16 +108,17 @@ class WrenchCompensator(BurstRejects, Node):
         self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
                                               topics.DIAGNOSTICS, status)
         self.create_subscription(message_class(topics.JOINT_STATE_TYPE), topics.JOINT_STATES,
-                                 self.on_joint_state, sensor)
-        self.create_subscription(wrench_type, topics.WRENCH_RAW, self.on_wrench_raw, sensor)
+                                 self.on_joint_state, sensor, raw=True)
+        self.create_subscription(wrench_type, topics.WRENCH_RAW, self.on_wrench_raw, sensor,
+                                 raw=True)
         self.get_logger().info(
             f"arm {p['arm']}: mass {self.params.mass_kg:.4f} kg, COM "
             f"{[round(float(c), 5) for c in self.params.com_sensor_m]} m, bias "
             f"{[round(float(b), 4) for b in self.params.bias]} from {source}")
 
-    def on_joint_state(self, msg) -> None:
+    def on_joint_state(self, data: bytes) -> None:
         try:
-            js = convert.joint_state_from_msg(msg)
+            js = cdr.joint_state_from_cdr(data)
             q = js.position[[js.names.index(n) for n in self.joint_names]]
         except ValueError as exc:
             return self.reject("joint_state", exc)
@@ -127,9 +129,9 @@ class WrenchCompensator(BurstRejects, Node):
         if waiting is not None:
             self.on_wrench_raw(waiting)
 
-    def on_wrench_raw(self, msg) -> None:
+    def on_wrench_raw(self, data: bytes) -> None:
         try:
-            raw = convert.wrench_from_msg(msg)
+            raw = cdr.wrench_from_cdr(data)
         except ValueError as exc:
             return self.reject("wrench_raw", exc)
         out_of_range = wrench_fault(raw.wrench, *self.rated)
@@ -142,21 +144,21 @@ class WrenchCompensator(BurstRejects, Node):
             if self.q_by_stamp and raw.stamp_ns < next(reversed(self.q_by_stamp)):
                 return self.reject("no_joint_state",
                                    f"no joint state with stamp {raw.stamp_ns} ns")
-            self.waiting[raw.stamp_ns] = msg  # its joint state has not arrived yet
+            self.waiting[raw.stamp_ns] = data  # its joint state has not arrived yet
             while len(self.waiting) > self.buffer:
                 stamp_ns, _ = self.waiting.popitem(last=False)
                 self.reject("no_joint_state", f"no joint state with stamp {stamp_ns} ns")
             return None
         R_world_sensor = self.model.sensor_pose(q)[:3, :3]
         try:
-            out = convert.wrench_to_msg(compensate(raw.wrench, R_world_sensor, self.params),
-                                        raw.frame_id, msg.header.stamp)
+            out = cdr.wrench_to_cdr(compensate(raw.wrench, R_world_sensor, self.params),
+                                    raw.frame_id, raw.stamp_ns)
         except ValueError as exc:
             return self.reject("output", exc)
         self.pub.publish(out)
         while self.q_by_stamp and next(iter(self.q_by_stamp)) < raw.stamp_ns:
             self.q_by_stamp.popitem(last=False)  # older samples will not be asked for
-        self.end_burst(msg.header.stamp)
+        self.end_burst(raw.stamp_ns)
 
     def report(self, level, message: str, stamp) -> None:
         values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
