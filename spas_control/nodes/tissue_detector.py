@@ -4,7 +4,8 @@ HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_hmm.WindowedViterb
 
 Subscribes `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`; publishes
 `tissue/observation` and `tissue/state` (posteriors, decoded state, contact flag ⇔ S3), both
-stamped with the sample's t_k, once it has wrench(t_k) and joint_states(t_k) (docs/CONVENTIONS.md,
+stamped with the sample's t_k (wrench, joint_states and both outputs as raw CDR bytes,
+spas_msgs_py.cdr), once it has wrench(t_k) and joint_states(t_k) (docs/CONVENTIONS.md,
 "The cycle protocol"). Samples are decoded in stamp order: a sample whose pair completes after a
 newer one was decoded is dropped; a repeated stamp is answered again with the same two messages
 (re-published when its wrench comes again) and never pushed twice. The gripper state of a sample
@@ -54,7 +55,7 @@ from spas_control.tissue_hmm import (
     STILL_FORCES,
     CircularHMM,
 )
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
 from spas_sim.platform import load_platform
@@ -140,10 +141,10 @@ class TissueDetector(BurstRejects, Node):
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joints: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (q, qd)
-        self.wrenches: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (w, header stamp)
+        self.wrenches: OrderedDict[int, object] = OrderedDict()  # stamp ns -> wrench (6,)
         self.closure = 0.0  # latest gripper command, 0 open … 1 closed
         self.last_stamp_ns = -1
-        self.last_out = None  # (observation msg, state msg) of last_stamp_ns
+        self.last_out = None  # (observation, state) CDR bytes of last_stamp_ns
         self.decoded = 0
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
@@ -154,9 +155,10 @@ class TissueDetector(BurstRejects, Node):
         self.state_pub = self.create_publisher(js_type, topics.TISSUE_STATE, sensor)
         self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
                                               topics.DIAGNOSTICS, status)
-        self.create_subscription(js_type, topics.JOINT_STATES, self.on_joint_state, sensor)
+        self.create_subscription(js_type, topics.JOINT_STATES, self.on_joint_state, sensor,
+                                 raw=True)
         self.create_subscription(message_class(topics.WRENCH_TYPE), topics.WRENCH,
-                                 self.on_wrench, sensor)
+                                 self.on_wrench, sensor, raw=True)
         self.create_subscription(message_class(topics.FLOAT64_TYPE), topics.GRIPPER_COMMAND,
                                  self.on_gripper, command)
         t = self.model.thresholds
@@ -171,24 +173,24 @@ class TissueDetector(BurstRejects, Node):
         except ValueError as exc:
             self.reject("gripper_command", exc)
 
-    def on_joint_state(self, msg) -> None:
+    def on_joint_state(self, data: bytes) -> None:
         try:
-            js = convert.joint_state_from_msg(msg)
+            js = cdr.joint_state_from_cdr(data)
             index = [js.names.index(n) for n in self.joint_names]
         except ValueError as exc:
             return self.reject("joint_state", exc)
         self.store(self.joints, js.stamp_ns, (js.position[index], js.velocity[index]))
 
-    def on_wrench(self, msg) -> None:
+    def on_wrench(self, data: bytes) -> None:
         try:
-            w = convert.wrench_from_msg(msg)
+            w = cdr.wrench_from_cdr(data)
         except ValueError as exc:
             return self.reject("wrench", exc)
         if w.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {w.frame_id!r}, expected {self.frame_id!r}")
         if w.stamp_ns == self.last_stamp_ns and self.last_out is not None:
             return self.publish(*self.last_out)  # the re-sent sample: answer again
-        self.store(self.wrenches, w.stamp_ns, (w.wrench, msg.header.stamp))
+        self.store(self.wrenches, w.stamp_ns, w.wrench)
 
     def store(self, buffer: OrderedDict, stamp_ns: int, value) -> None:
         if stamp_ns <= self.last_stamp_ns:
@@ -201,7 +203,7 @@ class TissueDetector(BurstRejects, Node):
 
     def decode(self, stamp_ns: int) -> None:
         q, qd = self.joints[stamp_ns]
-        wrench, stamp = self.wrenches[stamp_ns]
+        wrench = self.wrenches[stamp_ns]
         for buffer in (self.joints, self.wrenches):
             while buffer and next(iter(buffer)) <= stamp_ns:
                 buffer.popitem(last=False)
@@ -209,18 +211,18 @@ class TissueDetector(BurstRejects, Node):
             inputs = self.features.update(stamp_ns, q, qd, wrench, self.closure)
             symbol = inputs.symbol(self.model.thresholds)
             state = self.decoder.push(symbol)
-            out = (convert.tissue_observation_to_msg(symbol, stamp),
-                   convert.tissue_state_to_msg(state, self.decoder.posteriors.copy(), stamp))
+            out = (cdr.tissue_observation_to_cdr(symbol, stamp_ns),
+                   cdr.tissue_state_to_cdr(state, self.decoder.posteriors.copy(), stamp_ns))
         except ValueError as exc:
             return self.reject("sample", exc)
         self.last_stamp_ns, self.last_out = stamp_ns, out
         self.decoded += 1
         self.publish(*out)
-        self.end_burst(stamp)
+        self.end_burst(stamp_ns)
 
-    def publish(self, observation_msg, state_msg) -> None:
-        self.obs_pub.publish(observation_msg)
-        self.state_pub.publish(state_msg)
+    def publish(self, observation: bytes, state: bytes) -> None:
+        self.obs_pub.publish(observation)
+        self.state_pub.publish(state)
 
     def report(self, level, message: str, stamp) -> None:
         values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
