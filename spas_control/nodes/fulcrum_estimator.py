@@ -14,6 +14,7 @@ protocol of docs/CONVENTIONS.md), all stamped t_k, in this order:
    arm whether its measurement entered the update (kalman) or moved its pivot (no kalman);
 3. `/fulcrum/estimate` (PoseWithCovarianceStamped, `world`, position covariance m²), every cycle.
 A repeated stamp (the bridge re-sent the sample) is answered again with the same messages.
+Inputs and outputs travel as raw CDR bytes (spas_msgs_py.cdr); /diagnostics as messages.
 
 Which point a controller pivots about (force_position_controller follows this rule):
 - `kalman: true`: `/fulcrum/estimate` of t_k, the fused mean.
@@ -61,7 +62,7 @@ from spas_control.estimator import (
 )
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.nodes.trajectory_generator import PAPER_FULCRUM_M
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 
@@ -116,7 +117,7 @@ class FulcrumEstimatorNode(Node):
                               p["stale_cycles"] if realtime else None)
         self.joint_names = [frames.arm_joint_names(i) for i in range(1, n + 1)]
         self.sensor_frames = [frames.ft_sensor_frame(i) for i in range(1, n + 1)]
-        self.cache: list = []  # messages of the last processed sample, for a repeated stamp
+        self.cache: list = []  # (publisher, CDR) of the last processed sample, for a repeat
         self.rejected: dict[str, int] = {}
         self.burst = 0  # rejects since the last sample that had none
         self.burst_seen = 0  # self.burst when the previous sample was processed
@@ -135,12 +136,12 @@ class FulcrumEstimatorNode(Node):
         js_type = message_class(topics.JOINT_STATE_TYPE)
         for i in range(n):
             self.create_subscription(js_type, topics.joint_states(i + 1),
-                                     lambda m, i=i: self.on_joint_state(i, m), sensor)
+                                     lambda m, i=i: self.on_joint_state(i, m), sensor, raw=True)
             self.create_subscription(message_class(topics.WRENCH_TYPE), topics.wrench(i + 1),
-                                     lambda m, i=i: self.on_wrench(i, m), sensor)
+                                     lambda m, i=i: self.on_wrench(i, m), sensor, raw=True)
             if self.use_tissue:
                 self.create_subscription(js_type, topics.tissue_state(i + 1),
-                                         lambda m, i=i: self.on_tissue(i, m), sensor)
+                                         lambda m, i=i: self.on_tissue(i, m), sensor, raw=True)
         self.get_logger().info(
             f"{n} arms, kalman {params.kalman}, Q {params.Q_m2:.3g} m^2/cycle, R_scale "
             f"{params.R_scale:.3g}, R_lateral {params.R_lateral_m2:.3g} m^2, gate "
@@ -148,32 +149,32 @@ class FulcrumEstimatorNode(Node):
             f"tissue gating {self.use_tissue}")
 
     # -- inputs: every message with a readable stamp completes its part of the sample ---------
-    def _stamp(self, msg, what: str) -> int | None:
+    def _stamp(self, data: bytes, what: str) -> int | None:
         try:
-            return convert.stamp_from_msg(msg.header.stamp, f"{what}.header.stamp")
+            return cdr.stamp_from_cdr(data, what)
         except ValueError as exc:
             self.reject(what, exc)
             return None
 
-    def on_joint_state(self, i: int, msg) -> None:
-        stamp = self._stamp(msg, JOINT_STATE)
+    def on_joint_state(self, i: int, data: bytes) -> None:
+        stamp = self._stamp(data, JOINT_STATE)
         if stamp is None:
             return
         try:
-            js = convert.joint_state_from_msg(msg)
+            js = cdr.joint_state_from_cdr(data)
             order = [js.names.index(name) for name in self.joint_names[i]]
             value = (js.position[order], js.velocity[order])
         except ValueError as exc:
             value = self.reject(f"arm{i + 1} joint_state", exc)
         self.add(i, JOINT_STATE, stamp, value)
 
-    def on_wrench(self, i: int, msg) -> None:
-        stamp = self._stamp(msg, WRENCH)
+    def on_wrench(self, i: int, data: bytes) -> None:
+        stamp = self._stamp(data, WRENCH)
         if stamp is None:
             return
         value = None
         try:
-            w = convert.wrench_from_msg(msg)
+            w = cdr.wrench_from_cdr(data)
             if w.frame_id != self.sensor_frames[i]:
                 self.reject(f"arm{i + 1} wrench", f"frame {w.frame_id!r}, expected "
                             f"{self.sensor_frames[i]!r}")
@@ -183,12 +184,12 @@ class FulcrumEstimatorNode(Node):
             self.reject(f"arm{i + 1} wrench", exc)
         self.add(i, WRENCH, stamp, value)
 
-    def on_tissue(self, i: int, msg) -> None:
-        stamp = self._stamp(msg, TISSUE)
+    def on_tissue(self, i: int, data: bytes) -> None:
+        stamp = self._stamp(data, TISSUE)
         if stamp is None:
             return
         try:
-            value = convert.tissue_state_from_msg(msg).contact
+            value = cdr.tissue_state_from_cdr(data).contact
         except ValueError as exc:
             value = self.reject(f"arm{i + 1} tissue_state", exc)
         self.add(i, TISSUE, stamp, value)
@@ -218,9 +219,9 @@ class FulcrumEstimatorNode(Node):
             for i, point in enumerate(out.published):
                 if point is not None:
                     messages.append((self.meas_pubs[i],
-                                     convert.point_to_msg(point, frames.WORLD, stamp)))
-            messages.append((self.case_pub, convert.fusion_case_to_msg(out.case, out.used, stamp)))
-            messages.append((self.estimate_pub, convert.pose_with_covariance_to_msg(
+                                     cdr.point_to_cdr(point, frames.WORLD, stamp)))
+            messages.append((self.case_pub, cdr.fusion_case_to_cdr(out.case, out.used, stamp)))
+            messages.append((self.estimate_pub, cdr.pose_with_covariance_to_cdr(
                 out.mean_m, out.covariance_m2, frames.WORLD, stamp)))
         except ValueError as exc:  # a non-finite result: publish nothing of this sample
             self.reject("output", exc)
