@@ -5,7 +5,8 @@ In: `trajectory/goal` (MultiDOFJointTrajectory: one joint `armN_tip`, frame `ful
 the target tip pose relative to the fulcrum with its time_from_start) and `joint_states` (the
 cycle trigger). Out, on every joint_states(t_k): `trajectory/reference` (PoseStamped, frame
 `fulcrum`, stamp t_k) = the scheduled motion evaluated at t_k; a repeated stamp gets the same
-answer again.
+answer again. joint_states and the reference travel as raw CDR bytes (spas_msgs_py.cdr); goals,
+/estop and /diagnostics as messages.
 
 The reference (what force_position_controller reads): its rotation is the desired orientation
 R_ref of the arm's SENSOR frame (z = shaft into the body, x/y = the sensor's roll about it), its
@@ -67,7 +68,7 @@ from spas_control.trajectory import (
     fulcrum_tip_pose,
     insertion_depth,
 )
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 
@@ -214,7 +215,7 @@ class TrajectoryGenerator(Node):
         self.diag_pub = self.create_publisher(message_class(topics.DIAGNOSTICS_TYPE),
                                               topics.DIAGNOSTICS, status)
         self.create_subscription(message_class(topics.JOINT_STATE_TYPE), topics.JOINT_STATES,
-                                 self.on_joint_state, sensor)
+                                 self.on_joint_state, sensor, raw=True)
         self.create_subscription(message_class(topics.TRAJECTORY_TYPE), topics.TRAJECTORY_GOAL,
                                  self.on_goal, command)
         self.create_subscription(message_class(topics.BOOL_TYPE), topics.ESTOP, self.on_estop,
@@ -233,14 +234,14 @@ class TrajectoryGenerator(Node):
             self.report(DiagnosticLevel.WARN, "protective stop: goal aborted, holding at "
                                               f"{max(self.now_ns, 0) / 1e9:.3f} s")
 
-    def on_joint_state(self, msg) -> None:
+    def on_joint_state(self, data: bytes) -> None:
         try:
-            stamp_ns = convert.stamp_from_msg(msg.header.stamp, "joint_state.header.stamp")
+            stamp_ns = cdr.stamp_from_cdr(data, "joint_state")
         except ValueError as exc:
             return self.report(DiagnosticLevel.WARN, f"rejected joint_state: {exc}")
         if self.schedule is None:
             try:
-                js = convert.joint_state_from_msg(msg)
+                js = cdr.joint_state_from_cdr(data)
                 q = js.position[[js.names.index(n) for n in self.joint_names]]
             except ValueError as exc:
                 return self.report(DiagnosticLevel.WARN, f"cannot take the start pose: {exc}")
@@ -250,8 +251,8 @@ class TrajectoryGenerator(Node):
                                                self.p["insertion_max_m"]),
                                               self.p["goal_orientation"])
         self.now_ns = max(self.now_ns, stamp_ns)
-        self.pub.publish(convert.pose_stamped_to_msg(self.schedule.sample(stamp_ns),
-                                                     frames.FULCRUM, msg.header.stamp))
+        self.pub.publish(cdr.pose_stamped_to_cdr(self.schedule.sample(stamp_ns), frames.FULCRUM,
+                                                 stamp_ns))
 
     def hold_pose(self, q) -> np.ndarray:
         """Reference of the arm's current pose: sensor orientation, insertion of the tip
