@@ -653,7 +653,7 @@ class SpasScene:
                              f"{qdot.shape}")
         if not np.all(np.isfinite(qdot)):
             raise ValueError(f"qdot_rad_s: must be finite (no NaN/Inf), got {qdot.tolist()}")
-        a.servo.command[:] = qdot
+        a.servo.command = qdot
 
     def set_gripper_command(self, arm: int, closed_0_to_1: float) -> None:
         """Gripper command: 0 open … 1 closed (jaw target lower + c·(upper − lower) rad);
@@ -722,12 +722,12 @@ class SpasScene:
         c = self._client
         for a in self.arms:
             q = a.q_list
-            qdot = a.servo.step(q[:ARM_DOF])
+            qdot = a.servo.step_floats(q)  # zip: the first ARM_DOF of q
             target = a.gripper_lower + a.gripper_command * (a.gripper_upper - a.gripper_lower)
             error = target - q[ARM_DOF]
             v_g = error * a.gripper_rate_per_s if a.gripper_rate_per_s else error / self.dt_s
             v_g = max(-a.gripper_vmax, min(a.gripper_vmax, v_g))
-            motor = qdot.tolist() + [v_g]
+            motor = qdot + [v_g]
             if motor != a.motor_target:
                 a.motor_target = motor
                 p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,

@@ -84,37 +84,77 @@ class JointSpeedServo:
     """Speed control as on the PowerCube modules (paper section V.A): the applied joint
     velocity q̇ (rad/s) follows the command through first-order dynamics of time constant τ
     (s), is clamped to ±q̇_max, and is cut so that one step of dt never passes a position limit
-    (zero at a limit in the direction of the limit)."""
+    (zero at a limit in the direction of the limit).
+
+    State in plain floats (`qdot`, `command` give and take arrays): the scene steps it every
+    1 ms for six joints, where numpy calls and builtin min/max cost more than the arithmetic.
+    """
 
     def __init__(self, dt_s, time_constant_s, qdot_max, q_lower, q_upper):
         self.dt_s = float(dt_s)
         self.alpha = first_order_alpha(self.dt_s, float(time_constant_s))
+        self._inv_dt = 1.0 / self.dt_s
         self.qdot_max = np.asarray(qdot_max, dtype=float).copy()
         self.q_lower = np.asarray(q_lower, dtype=float).copy()
         self.q_upper = np.asarray(q_upper, dtype=float).copy()
         n = self.qdot_max.shape[0]
-        self._vmax = self.qdot_max.tolist()
-        self._lower = self.q_lower.tolist()
-        self._upper = self.q_upper.tolist()
-        self.qdot = np.zeros(n)
-        self.command = np.zeros(n)
+        self._limits = [(v, -v, lo, hi) for v, lo, hi in
+                        zip(self.qdot_max.tolist(), self.q_lower.tolist(), self.q_upper.tolist())]
+        self._v = [0.0] * n
+        self._cmd = [0.0] * n
+
+    @property
+    def qdot(self) -> np.ndarray:
+        """The velocity applied over the last step (rad/s), a copy."""
+        return np.array(self._v)
+
+    @qdot.setter
+    def qdot(self, value) -> None:
+        self._v = [float(x) for x in value]
+
+    @property
+    def command(self) -> np.ndarray:
+        """The commanded velocity (rad/s), a copy; assign to change it."""
+        return np.array(self._cmd)
+
+    @command.setter
+    def command(self, value) -> None:
+        self._cmd = [float(x) for x in value]
 
     def reset(self) -> None:
-        self.qdot[:] = 0.0
-        self.command[:] = 0.0
+        self._v = [0.0] * len(self._v)
+        self._cmd = [0.0] * len(self._cmd)
 
     def step(self, q) -> np.ndarray:
         """The velocity (rad/s) to apply over the next step from joint positions q (rad)."""
-        alpha, inv_dt = self.alpha, 1.0 / self.dt_s
+        return np.array(self.step_floats(q))
+
+    def step_floats(self, q) -> list:
+        """`step` in plain floats: q a sequence of floats, returns a new list."""
+        alpha, inv_dt = self.alpha, self._inv_dt
         out = []
-        for v, cmd, vmax, lo, hi, qi in zip(self.qdot.tolist(), self.command.tolist(),
-                                           self._vmax, self._lower, self._upper, q):
+        for v, cmd, (vmax, vmin, lo, hi), qi in zip(self._v, self._cmd, self._limits, q):
             v += alpha * (cmd - v)
-            v_hi = min(vmax, max((hi - qi) * inv_dt, 0.0))
-            v_lo = max(-vmax, min((lo - qi) * inv_dt, 0.0))
-            out.append(min(max(v, v_lo), v_hi))
-        self.qdot[:] = out
-        return self.qdot
+            # v_hi = min(vmax, max((hi − q)/dt, 0)), v_lo = max(−vmax, min((lo − q)/dt, 0)),
+            # v = min(max(v, v_lo), v_hi), spelt out with the same ties as min/max (the
+            # builtin calls were most of the servo's cost).
+            v_hi = (hi - qi) * inv_dt
+            if 0.0 > v_hi:
+                v_hi = 0.0
+            if not v_hi < vmax:
+                v_hi = vmax
+            v_lo = (lo - qi) * inv_dt
+            if 0.0 < v_lo:
+                v_lo = 0.0
+            if not v_lo > vmin:
+                v_lo = vmin
+            if v_lo > v:
+                v = v_lo
+            if v_hi < v:
+                v = v_hi
+            out.append(v)
+        self._v = out
+        return out
 
 
 class PortModel:

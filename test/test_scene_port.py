@@ -250,7 +250,7 @@ def test_clock_is_an_integer_step_count():
 
 def test_servo_follows_first_order_saturates_and_stops_at_limits():
     servo = JointSpeedServo(DT, 0.01, [1.0, 1.0], [-1.0, -1.0], [1.0, 1.0])
-    servo.command[:] = [0.5, 5.0]
+    servo.command = [0.5, 5.0]
     q = np.zeros(2)
     for _ in range(10):
         v = servo.step(q)
@@ -259,8 +259,8 @@ def test_servo_follows_first_order_saturates_and_stops_at_limits():
         v = servo.step(q)
     assert v[1] == 1.0  # clamped to the velocity limit
     q = np.array([0.9995, -0.9995])  # 0.5 mrad from the limits, moving at 1 rad/s towards them
-    servo.command[:] = [1.0, -1.0]
-    servo.qdot[:] = [1.0, -1.0]
+    servo.command = [1.0, -1.0]
+    servo.qdot = [1.0, -1.0]
     v = servo.step(q)
     np.testing.assert_allclose(q + v * DT, [1.0, -1.0], atol=1e-15)  # lands on the limit
     assert np.all(servo.step(np.array([1.0, -1.0])) == 0.0)  # and stays there
