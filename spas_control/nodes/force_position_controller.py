@@ -43,6 +43,8 @@ Per sample t_k (docs/CONVENTIONS.md "The cycle protocol"):
 - shutdown (SIGINT/SIGTERM, destroy), realtime: one last explicit zero command, stamped with the
   newest sample, before the node goes (zero velocity is a command, never silence; in lockstep
   the bridge does not step without an answer).
+- wire: every per-cycle input (and realtime /clock) is a raw subscription decoded by
+  spas_msgs_py.cdr, the command is published as CDR bytes; /estop and /diagnostics are messages.
 - /diagnostics: one entry per arm, `armN/force_position_controller`, every
   `diagnostics_period_s` of simulated time and at the start and end of each burst of zero
   commands: e_p, e_ω, insertion error, ΔP_F, |F_lat|, fuzzy gain, velocity scale, counts.
@@ -74,7 +76,7 @@ from spas_control.force_position import (
 from spas_control.geometry import axis_point_distance
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.trajectory import insertion_depth
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 
@@ -155,7 +157,7 @@ class ForcePositionControllerNode(Node):
         self.pivot = None  # along_shaft: the point the shaft is held through (m, world)
         self.fulcrum_source = "prior"
         self.samples: OrderedDict[int, dict] = OrderedDict()  # stamp -> {input: value}
-        self.answers: OrderedDict[int, object] = OrderedDict()  # stamp -> command sent
+        self.answers: OrderedDict[int, bytes] = OrderedDict()  # stamp -> command CDR sent
         self.references: OrderedDict[int, object] = OrderedDict()  # stamp -> (R, δ)
         self.estimates: OrderedDict[int, np.ndarray] = OrderedDict()  # stamp -> p̂_F (m)
         self.measurements: OrderedDict[int, np.ndarray] = OrderedDict()  # kalman off
@@ -179,7 +181,7 @@ class ForcePositionControllerNode(Node):
 
         def sub(type_name, topic, input_name):
             self.create_subscription(message_class(type_name), topic,
-                                     lambda m: self.on_input(input_name, m), sensor)
+                                     lambda m: self.on_input(input_name, m), sensor, raw=True)
 
         sub(topics.JOINT_STATE_TYPE, topics.JOINT_STATES, "joint_states")
         sub(topics.WRENCH_TYPE, topics.WRENCH, "wrench")
@@ -194,7 +196,7 @@ class ForcePositionControllerNode(Node):
                                  qos.profile_for(topics.ROLE_LATCHED, self.mode))
         if self.mode == qos.REALTIME_MODE:
             self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK,
-                                     self.on_clock, sensor)
+                                     self.on_clock, sensor, raw=True)
             self.create_timer(self.dt_s, self.wall_watchdog,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -205,34 +207,34 @@ class ForcePositionControllerNode(Node):
             f"{self.model.qdot_max.round(3).tolist()} rad/s")
 
     # -- inputs ---------------------------------------------------------------------------
-    def _read(self, name: str, msg):
-        """(stamp_ns, value) of a message; value is _Invalid when it cannot be used."""
+    def _read(self, name: str, data: bytes):
+        """(stamp_ns, value) of an input's CDR; value is _Invalid when it cannot be used."""
         try:
-            stamp = convert.stamp_from_msg(msg.header.stamp, f"{name}.header.stamp")
+            stamp = cdr.stamp_from_cdr(data, name)
         except ValueError:
             return None, None
         try:
             if name == "joint_states":
-                js = convert.joint_state_from_msg(msg)
+                js = cdr.joint_state_from_cdr(data)
                 return stamp, js.position[[js.names.index(n) for n in self.joint_names]]
             if name == "wrench":
-                return stamp, convert.wrench_from_msg(msg).wrench
+                return stamp, cdr.wrench_from_cdr(data).wrench
             if name == "reference":
-                T = convert.pose_stamped_from_msg(msg).pose
+                T = cdr.pose_stamped_from_cdr(data).pose
                 return stamp, (T[:3, :3], insertion_depth(T, "reference"))
             if name == "estimate":
-                return stamp, convert.pose_with_covariance_from_msg(msg).mean
+                return stamp, cdr.pose_with_covariance_from_cdr(data).mean
             if name == "measurement":
-                return stamp, convert.point_from_msg(msg).vector
+                return stamp, cdr.point_from_cdr(data).vector
             if name == "case":
-                used = convert.fusion_case_from_msg(msg).arms_used
+                used = cdr.fusion_case_from_cdr(data).arms_used
                 return stamp, self.arm <= len(used) and used[self.arm - 1]
-            return stamp, convert.tissue_state_from_msg(msg).contact
+            return stamp, cdr.tissue_state_from_cdr(data).contact
         except ValueError as exc:
             return stamp, _Invalid(name, str(exc))
 
-    def on_input(self, name: str, msg) -> None:
-        stamp, value = self._read(name, msg)
+    def on_input(self, name: str, data: bytes) -> None:
+        stamp, value = self._read(name, data)
         if stamp is None:
             return self.note_bad(name, "unreadable header stamp")
         self.newest_ns = max(self.newest_ns, stamp)
@@ -295,11 +297,11 @@ class ForcePositionControllerNode(Node):
             self.zero(self.newest_ns, "stale", f"no wrench for {1e3 * age_s:.0f} ms wall",
                       remember=False)
 
-    def on_clock(self, msg) -> None:
+    def on_clock(self, data: bytes) -> None:
         """Realtime watchdog: no wrench for more than `stale_cycles` cycles → zero command,
         stamped with the clock (a later wrench of that stamp may still be answered)."""
         try:
-            now = convert.clock_from_msg(msg)
+            now = cdr.clock_from_cdr(data)
         except ValueError:
             return
         wrench = self.latest.get("wrench")
@@ -377,11 +379,11 @@ class ForcePositionControllerNode(Node):
 
     # -- outputs --------------------------------------------------------------------------
     def send(self, stamp: int, qdot, remember: bool = True) -> None:
-        msg = convert.joint_state_to_msg(self.joint_names, velocity=qdot, stamp=stamp)
+        data = cdr.joint_state_to_cdr(self.joint_names, velocity=qdot, stamp=stamp)
         if remember:  # the answer to sample `stamp`, re-sent if the sample is re-sent
-            self.answers[stamp] = msg
+            self.answers[stamp] = data
             _prune(self.answers, self.period_ns)
-        self.cmd_pub.publish(msg)
+        self.cmd_pub.publish(data)
 
     def zero(self, stamp: int, kind: str, reason: str, remember: bool = True) -> None:
         """An explicit zero command for sample `stamp`; logged and reported once per burst."""
