@@ -356,6 +356,17 @@ def joint_state_from_cdr(data: bytes, expected_names=None,
     return _joint_arrays(_read_joint_state(data, _what(field)), expected_names, field)
 
 
+def joint_command_from_cdr(data: bytes, expected_names) -> JointArrays:
+    """A `joint_command` (joint_state_from_cdr with field "joint_command"), whose velocity must
+    be given: an empty velocity array is a malformed command, not zero velocity."""
+    raw = _read_joint_state(data, _what("joint_command"))
+    arrays = _joint_arrays(raw, expected_names, "joint_command")
+    if len(raw[1][1]) != len(raw[0]):
+        raise ValueError(f"joint_command.velocity: {len(raw[1][1])} values for "
+                         f"{len(raw[0])} names")
+    return arrays
+
+
 def _what(field: str) -> str:
     return "JointState" if field == "joint_state" else f"JointState ({field})"
 

@@ -150,6 +150,15 @@ def test_joint_state_reorders_to_the_expected_names_like_convert():
                                  names, "joint_command")
 
 
+def test_a_joint_command_must_give_its_velocities():
+    names = [f"arm1_joint{i}" for i in range(1, 7)]
+    cmd = cdr.joint_command_from_cdr(cdr.joint_state_to_cdr(names, velocity=np.ones(6)), names)
+    assert cmd.velocity.tolist() == [1.0] * 6
+    empty = JointState(name=names, position=[0.0] * 6)
+    with pytest.raises(ValueError, match="joint_command.velocity: 0 values for 6 names"):
+        cdr.joint_command_from_cdr(serialize_message(empty), names)
+
+
 def test_stamps_are_taken_as_convert_takes_them():
     ns = 12 * 10**9 + 345_678_901
     for given in (ns, Time(sec=12, nanosec=345_678_901), RclpyTime(nanoseconds=ns)):
