@@ -17,6 +17,9 @@ Liveness (realtime mode, from `liveness_from_s` of simulated time on): a watched
 (steady) timer, so it works when simulated time has stopped. Lockstep: off (the bridge steps
 only when every command is in, so nothing moves on stale data).
 
+Every watched stream is a raw subscription (spas_msgs_py.cdr: the liveness streams only have
+their stamp read); `/estop`, `/diagnostics` and the reset service are messages.
+
 `/estop` is published false at start (the latched value a late joiner reads), and on every
 change. Parameters (validated before the first sample; a bad value exits with code 2): see
 PARAMS.
@@ -41,7 +44,7 @@ from spas_control.safety import (
     joint_fault,
     wrench_fault,
 )
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 
@@ -108,7 +111,7 @@ class SafetyMonitor(Node):
         for a in range(1, self.n_arms + 1):
             def sub(type_name, topic, handler, profile=sensor, a=a):
                 self.create_subscription(message_class(type_name), topic,
-                                         lambda m: handler(a, topic, m), profile)
+                                         lambda m: handler(a, topic, m), profile, raw=True)
 
             sub(topics.WRENCH_TYPE, topics.wrench_raw(a), self.on_wrench_raw)
             sub(topics.WRENCH_TYPE, topics.wrench(a), self.on_wrench)
@@ -120,9 +123,9 @@ class SafetyMonitor(Node):
             self.create_subscription(message_class(topics.POSE_COVARIANCE_TYPE),
                                      topics.FULCRUM_ESTIMATE,
                                      lambda m: self.on_stamped(None, topics.FULCRUM_ESTIMATE, m),
-                                     sensor)
+                                     sensor, raw=True)
         self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK, self.on_clock,
-                                 sensor)
+                                 sensor, raw=True)
         self.create_service(message_class(topics.TRIGGER_TYPE), topics.ESTOP_RESET,
                             self.on_reset)
         if self.mode == qos.REALTIME_MODE:
@@ -141,9 +144,9 @@ class SafetyMonitor(Node):
                else ", liveness off (lockstep)"))
 
     # -- inputs ---------------------------------------------------------------------------
-    def _stamp(self, msg) -> int | None:
+    def _stamp(self, data: bytes) -> int | None:
         try:
-            return convert.stamp_from_msg(msg.header.stamp, "header.stamp")
+            return cdr.stamp_from_cdr(data)
         except ValueError:
             return None
 
@@ -161,22 +164,22 @@ class SafetyMonitor(Node):
             self.present[f"burst:{topic}"] = cause
             self.trip(cause, stamp)
 
-    def on_wrench_raw(self, arm: int, topic: str, msg) -> None:
-        stamp = self._stamp(msg)
-        f, m = msg.wrench.force, msg.wrench.torque
-        reason = wrench_fault((f.x, f.y, f.z, m.x, m.y, m.z), self.p["rated_force_n"],
-                              self.p["rated_torque_nm"])
-        if stamp is None:
-            reason = reason or "unreadable header stamp"
-        else:
+    def on_wrench_raw(self, arm: int, topic: str, data: bytes) -> None:
+        stamp = self._stamp(data)
+        try:
+            reason = wrench_fault(cdr.wrench_from_cdr(data).wrench, self.p["rated_force_n"],
+                                  self.p["rated_torque_nm"])
+        except ValueError as exc:  # non-finite, unreadable stamp or malformed
+            reason = str(exc)
+        if stamp is not None:
             self.watch.saw(topic, stamp)
         self._judge(topic, stamp, reason)
 
-    def on_wrench(self, arm: int, topic: str, msg) -> None:
+    def on_wrench(self, arm: int, topic: str, data: bytes) -> None:
         try:
-            w = convert.wrench_from_msg(msg)
+            w = cdr.wrench_from_cdr(data)
         except ValueError as exc:  # the compensator never publishes one; still a fault
-            return self._judge(topic, self._stamp(msg), str(exc))
+            return self._judge(topic, self._stamp(data), str(exc))
         self.watch.saw(topic, w.stamp_ns)
         self._judge(topic, w.stamp_ns, None)
         F = float(np.linalg.norm(w.wrench[:3]))
@@ -191,13 +194,13 @@ class SafetyMonitor(Node):
         else:
             self.present.pop(key, None)
 
-    def on_joint_state(self, arm: int, topic: str, msg) -> None:
+    def on_joint_state(self, arm: int, topic: str, data: bytes) -> None:
         names = frames.arm_joint_names(arm)
         try:
-            js = convert.joint_state_from_msg(msg)
+            js = cdr.joint_state_from_cdr(data)
             q = js.position[[js.names.index(n) for n in names]]
         except ValueError as exc:
-            return self._judge(topic, self._stamp(msg), str(exc))
+            return self._judge(topic, self._stamp(data), str(exc))
         self.watch.saw(topic, js.stamp_ns)
         self._judge(topic, js.stamp_ns, None)
         lower, upper = self.limits[arm - 1]
@@ -211,25 +214,22 @@ class SafetyMonitor(Node):
         else:
             self.present.pop(key, None)
 
-    def on_command(self, arm: int, topic: str, msg) -> None:
+    def on_command(self, arm: int, topic: str, data: bytes) -> None:
         try:
-            cmd = convert.joint_state_from_msg(msg, frames.arm_joint_names(arm), "joint_command")
-            if len(msg.velocity) != len(msg.name):
-                raise ValueError(f"joint_command.velocity: {len(msg.velocity)} values for "
-                                 f"{len(msg.name)} names")
+            cmd = cdr.joint_command_from_cdr(data, frames.arm_joint_names(arm))
         except ValueError as exc:
-            return self._judge(topic, self._stamp(msg), str(exc))
+            return self._judge(topic, self._stamp(data), str(exc))
         self.watch.saw(topic, cmd.stamp_ns)
         self._judge(topic, cmd.stamp_ns, None)
 
-    def on_stamped(self, arm, topic: str, msg) -> None:
-        stamp = self._stamp(msg)
+    def on_stamped(self, arm, topic: str, data: bytes) -> None:
+        stamp = self._stamp(data)
         if stamp is not None:
             self.watch.saw(topic, stamp)
 
-    def on_clock(self, msg) -> None:
+    def on_clock(self, data: bytes) -> None:
         try:
-            now = convert.clock_from_msg(msg)
+            now = cdr.clock_from_cdr(data)
         except ValueError:
             return
         self.watch.clock(now, time.monotonic())
