@@ -421,6 +421,7 @@ class SpasScene:
         self.dt_ns = int(round(cfg.physics_dt_s * 1e9))
         self.step_count = 0
         self._fulcrum0 = np.array(cfg.fulcrum_m)
+        self._fulcrum0_floats = tuple(cfg.fulcrum_m)  # the same, for the per-step models
         self._omega = 2.0 * math.pi * cfg.breathing_frequency_hz
         self._client = -1
         bases, starts = cfg.base_poses, cfg.start_q_rad
@@ -451,9 +452,7 @@ class SpasScene:
                                     cfg.channel_stiffness, self.dt_s)
                           for i in range(cfg.arm_count)]
             self._channel = [(i, 0) for i in range(cfg.arm_count)]
-        self._shaft_origin = np.zeros((cfg.arm_count, 3))
-        self._shaft_axis = np.zeros((cfg.arm_count, 3))
-        self._shaft_length = np.array([a.shaft_length_m for a in self.arms])
+        self._shaft_length = [a.shaft_length_m for a in self.arms]
         self.tissue_surface_z_m = self._fulcrum0[2] - cfg.tissue_depth_m
         for a in self.arms:
             a.tissue = TissueContact(self.tissue_surface_z_m, cfg.tissue_stiffness,
@@ -581,8 +580,8 @@ class SpasScene:
         a.sensor = FTSensorModel(self.dt_s, cfg.sensor_time_constant_s, bias, noise,
                                  np.random.default_rng(seed_noise))
         a.wrench_true = np.zeros(6)
-        a.port_force = np.zeros(3)
-        a.port_point = np.zeros(3)
+        # Loads of the current state as 3-tuples of floats (read once a cycle, used every step)
+        a.port_force = a.port_point = (0.0, 0.0, 0.0)
         a.tip_force = np.zeros(3)
         return a
 
@@ -703,13 +702,17 @@ class SpasScene:
         if d.shape != (3,) or not np.all(np.isfinite(d)):
             raise ValueError(f"offset_m: expected 3 finite numbers (m), got {offset_m!r}")
         self._fulcrum0 = self._fulcrum0 + d
+        self._fulcrum0_floats = tuple(self._fulcrum0.tolist())
 
     def fulcrum_at(self, t_s: float) -> np.ndarray:
         """True fulcrum (m, world) at time t: scenario.fulcrum plus breathing along world z."""
-        F = self._fulcrum0.copy()
+        return np.array(self._fulcrum_floats_at(t_s))
+
+    def _fulcrum_floats_at(self, t_s: float) -> tuple:
+        x, y, z = self._fulcrum0_floats
         if self.config.breathing_amplitude_m > 0.0:
-            F[2] += self.config.breathing_amplitude_m * math.sin(self._omega * t_s)
-        return F
+            z += self.config.breathing_amplitude_m * math.sin(self._omega * t_s)
+        return x, y, z
 
     def step(self, n_steps: int = 1) -> None:
         """Advance `n_steps` physics steps of dt."""
@@ -738,8 +741,8 @@ class SpasScene:
             # does not yield, so this cannot go unstable).
             f = a.port_force
             if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
-                p.applyExternalForce(a.body, a.instrument_link, f.tolist(),
-                                     a.port_point.tolist(), p.WORLD_FRAME, physicsClientId=c)
+                p.applyExternalForce(a.body, a.instrument_link, f, a.port_point,
+                                     p.WORLD_FRAME, physicsClientId=c)
             f = a.tip_force
             if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
                 p.applyExternalForce(a.body, a.tip_link, f.tolist(), a.tip, p.WORLD_FRAME,
@@ -762,20 +765,19 @@ class SpasScene:
     def _update_loads(self) -> None:
         """Port (eq. 2) and tissue forces of the state now, at the true fulcrum now; they act
         over the next step."""
-        F = self.fulcrum_at(self.sim_time_s)
+        F = self._fulcrum_floats_at(self.sim_time_s)
         if self.config.shared_port:
-            for i, a in enumerate(self.arms):
-                self._shaft_origin[i] = a.shaft_origin
-                self._shaft_axis[i] = a.shaft_axis
-            self.ports[0].step(F, self._shaft_origin, self._shaft_axis, self._shaft_length)
+            forces, points = self.ports[0].step_floats(
+                F, [a.shaft_origin for a in self.arms], [a.shaft_axis for a in self.arms],
+                self._shaft_length)
+            for a, f, x in zip(self.arms, forces, points):
+                a.port_force, a.port_point = f, x
         else:
-            for i, a in enumerate(self.arms):
-                self.ports[i].step(F, (a.shaft_origin,), (a.shaft_axis,),
-                                   (self._shaft_length[i],))
-        for i, a in enumerate(self.arms):
-            port, ch = self._channel[i]
-            a.port_force = self.ports[port].force_on_instrument[ch]
-            a.port_point = self.ports[port].contact_point[ch]
+            for a, port, length in zip(self.arms, self.ports, self._shaft_length):
+                forces, points = port.step_floats(F, (a.shaft_origin,), (a.shaft_axis,),
+                                                  (length,))
+                a.port_force, a.port_point = forces[0], points[0]
+        for a in self.arms:
             if self.config.tissue_enabled:
                 a.tip_force = a.tissue.update(a.tip, a.tip_velocity, a.gripper_command >= 0.5)
 
@@ -819,7 +821,7 @@ class SpasScene:
     def abdominal_force(self, arm: int) -> np.ndarray:
         """The force the port/abdominal wall exerts ON the instrument now (N, world), at the
         shaft point nearest the port centre; it acts over the next step."""
-        return self._arm(arm).port_force.copy()
+        return np.array(self._arm(arm).port_force)
 
     def tip_contact(self, arm: int) -> bool:
         """True tip contact now: the tip penetrates the tissue surface or holds a grasp."""

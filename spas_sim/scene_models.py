@@ -176,39 +176,52 @@ class PortModel:
         self.k_c = float(k_c)
         self.dt_s = float(dt_s)
         self._damp = self.c_a / self.dt_s
+        self._free_gain = self._damp / (self.K_a + self._damp)  # u = gain·u_n without contact
+        self._one_channel_den = self.K_a + self._damp + self.k_c
         self._clearance = self.clearance_m.tolist()
         n = self.clearance_m.shape[0]
+        # State and results in plain floats (the scene steps the port every 1 ms); the arrays
+        # below are built from them when read.
+        self._u = [0.0, 0.0, 0.0]
         self._u_prev = [0.0, 0.0, 0.0]
-        self.u = np.zeros(3)
-        """Port deflection p − F from the true fulcrum (m, world)."""
-        self.force_on_instrument = np.zeros((n, 3))
-        """−f_i: the abdominal force on each instrument (N, world) after the last step."""
-        self.contact_point = np.zeros((n, 3))
-        """q_i: the shaft point nearest the port centre (m, world), where −f_i acts."""
-        self.in_port = np.zeros(n, dtype=bool)
-        """Whether the port centre projects inside the shaft segment of instrument i."""
+        self._force = [_ZERO3] * n
+        self._point = [_ZERO3] * n
+        self._inside = [False] * n
+
+    @property
+    def u(self) -> np.ndarray:
+        """Port deflection p − F from the true fulcrum (m, world); assign to set it."""
+        return np.array(self._u)
+
+    @u.setter
+    def u(self, value) -> None:
+        self._u = [float(x) for x in value]
+
+    @property
+    def force_on_instrument(self) -> np.ndarray:
+        """−f_i: the abdominal force on each instrument (n, 3) N, world, after the last step."""
+        return np.array(self._force)
+
+    @property
+    def contact_point(self) -> np.ndarray:
+        """q_i: the shaft point nearest the port centre (n, 3) m, world, where −f_i acts."""
+        return np.array(self._point)
+
+    @property
+    def in_port(self) -> np.ndarray:
+        """Whether the port centre projects inside the shaft segment of instrument i (n,)."""
+        return np.array(self._inside, dtype=bool)
 
     def reset(self) -> None:
-        self.u[:] = 0.0
+        self._u = [0.0, 0.0, 0.0]
         self._u_prev = [0.0, 0.0, 0.0]
-        self.force_on_instrument[:] = 0.0
+        self._force = [_ZERO3] * len(self._force)
 
     def _contacts(self, u, F, s, a, length):
         """Per instrument at port centre p = F + u: (inside, q_i, d_i, ρ_i, ρ_i − δ_i or 0).
         Plain floats: a handful of 3-vectors is far cheaper than numpy calls."""
-        px, py, pz = F[0] + u[0], F[1] + u[1], F[2] + u[2]
-        out = []
-        for i in range(len(s)):
-            sx, sy, sz = s[i]
-            ax, ay, az = a[i]
-            t = (px - sx) * ax + (py - sy) * ay + (pz - sz) * az
-            qx, qy, qz = sx + t * ax, sy + t * ay, sz + t * az
-            dx, dy, dz = qx - px, qy - py, qz - pz
-            rho = math.sqrt(dx * dx + dy * dy + dz * dz)
-            inside = 0.0 <= t <= length[i]
-            pen = rho - self._clearance[i] if inside else 0.0
-            out.append((inside, (qx, qy, qz), (dx, dy, dz), rho, pen))
-        return out
+        return [_contact(F[0] + u[0], F[1] + u[1], F[2] + u[2], s[i], a[i], length[i],
+                         self._clearance[i]) for i in range(len(s))]
 
     def _energy(self, u, u_n, contacts) -> float:
         e = 0.5 * self.K_a * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
@@ -224,25 +237,26 @@ class PortModel:
         shafts given by origin (n, 3) m, unit axis (n, 3) and length (n,) m. Returns the
         abdominal force on each instrument (n, 3) N, world (also in `force_on_instrument`,
         applied at `contact_point`)."""
-        F = [float(x) for x in F_m]
-        s = [[float(x) for x in row] for row in shaft_origin_m]
-        a = [[float(x) for x in row] for row in shaft_axis]
-        length = [float(x) for x in shaft_length_m]
-        u_n = self.u.tolist()
+        self.step_floats([float(x) for x in F_m],
+                         [tuple(float(x) for x in row) for row in shaft_origin_m],
+                         [tuple(float(x) for x in row) for row in shaft_axis],
+                         [float(x) for x in shaft_length_m])
+        return self.force_on_instrument
+
+    def step_floats(self, F, s, a, length) -> tuple[list, list]:
+        """`step` in plain floats: F (3 floats), per channel origin and axis (3 floats each)
+        and length. Returns (forces, points): per channel the abdominal force on the
+        instrument and its point of action, 3-tuples (N, m, world); do not modify them."""
+        if len(s) == 1:
+            return self._step_one_channel(F, s[0], a[0], length[0])
+        u_n = self._u
         K, damp, k_c = self.K_a, self._damp, self.k_c
         # Without channel contact the step is linear: u = c_a/dt·u_n / (K_a + c_a/dt). If no
         # channel is closed there, it is the minimum of the convex energy: done.
-        g = damp / (K + damp)
+        g = self._free_gain
         u = [g * u_n[0], g * u_n[1], g * u_n[2]]
         contacts = self._contacts(u, F, s, a, length)
-        if len(contacts) == 1 and contacts[0][4] > 0.0:
-            # One channel: the minimum is in closed form. Only the component along d (port
-            # centre → shaft) matters: u = u* + λ·d/ρ with λ = k_c·(ρ − δ)/(K_a + c_a/dt + k_c).
-            _inside, _q, d, rho, pen = contacts[0]
-            lam = k_c * pen / (K + damp + k_c) / rho
-            u = [u[0] + lam * d[0], u[1] + lam * d[1], u[2] + lam * d[2]]
-            contacts = self._contacts(u, F, s, a, length)
-        elif any(c[4] > 0.0 for c in contacts):
+        if any(c[4] > 0.0 for c in contacts):
             # Newton from the last state extrapolated (the port moves smoothly with the shafts)
             u = [2.0 * u_n[i] - self._u_prev[i] for i in range(3)]
             contacts = self._contacts(u, F, s, a, length)
@@ -286,22 +300,65 @@ class PortModel:
                     break  # no descent left: at the minimum to rounding
                 u, contacts = u_try, c_try
         self._u_prev = u_n
-        self.u[:] = u
-        f = self.force_on_instrument
+        self._u = u
         for i, (inside, q, d, rho, pen) in enumerate(contacts):
-            self.in_port[i] = inside
-            self.contact_point[i] = q
+            self._inside[i] = inside
+            self._point[i] = q
             if pen > 0.0:
                 scale = -k_c * pen / rho  # −f_i: from the shaft towards the port centre
-                f[i] = (scale * d[0], scale * d[1], scale * d[2])
+                self._force[i] = (scale * d[0], scale * d[1], scale * d[2])
             else:
-                f[i] = 0.0
-        return f
+                self._force[i] = _ZERO3
+        return self._force, self._point
+
+    def _step_one_channel(self, F, s, a, length) -> tuple[list, list]:
+        """`step_floats` of a one-channel model (the scene's default). Without contact the
+        step is u = c_a/dt·u_n / (K_a + c_a/dt) as in the generic step; with the channel
+        closed there the minimum is in closed form: only the component along d (port centre →
+        shaft) matters, u = u* + λ·d/ρ with λ = k_c·(ρ − δ)/(K_a + c_a/dt + k_c)."""
+        k_c, clearance = self.k_c, self._clearance[0]
+        u_n = self._u
+        g = self._free_gain
+        ux, uy, uz = g * u_n[0], g * u_n[1], g * u_n[2]
+        inside, q, d, rho, pen = _contact(F[0] + ux, F[1] + uy, F[2] + uz, s, a, length,
+                                          clearance)
+        if pen > 0.0:
+            lam = k_c * pen / self._one_channel_den / rho
+            ux, uy, uz = ux + lam * d[0], uy + lam * d[1], uz + lam * d[2]
+            inside, q, d, rho, pen = _contact(F[0] + ux, F[1] + uy, F[2] + uz, s, a, length,
+                                              clearance)
+        self._u_prev = u_n
+        self._u = [ux, uy, uz]
+        self._inside[0] = inside
+        self._point[0] = q
+        if pen > 0.0:
+            scale = -k_c * pen / rho  # −f_i: from the shaft towards the port centre
+            self._force[0] = (scale * d[0], scale * d[1], scale * d[2])
+        else:
+            self._force[0] = _ZERO3
+        return self._force, self._point
 
     @property
     def port_centre_offset_m(self) -> np.ndarray:
         """p − F (m, world)."""
-        return self.u.copy()
+        return self.u
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _contact(px, py, pz, s, a, length, clearance):
+    """One shaft (origin s, unit axis a, length) against the port centre p = (px, py, pz):
+    (inside, q, d, ρ, ρ − δ or 0) with q the shaft point nearest p, d = q − p, ρ = |d|."""
+    sx, sy, sz = s
+    ax, ay, az = a
+    t = (px - sx) * ax + (py - sy) * ay + (pz - sz) * az
+    qx, qy, qz = sx + t * ax, sy + t * ay, sz + t * az
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    rho = math.sqrt(dx * dx + dy * dy + dz * dz)
+    inside = 0.0 <= t <= length
+    pen = rho - clearance if inside else 0.0
+    return inside, (qx, qy, qz), (dx, dy, dz), rho, pen
 
 
 def _solve3(H, b):

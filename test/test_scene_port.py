@@ -105,7 +105,7 @@ def test_port_relaxes_to_the_fulcrum_with_c_a_over_K_a():
     """Released from a 2 mm deflection, the port returns as exp(−t·K_a/c_a) (τ = 14.3 ms)."""
     c_a = 5.0
     port = PortModel(K_A, c_a, [CLEARANCE], K_C, DT)
-    port.u[:] = [0.002, 0.0, 0.0]
+    port.u = [0.002, 0.0, 0.0]
     far = (np.array([[1.0, 1.0, 1.0]]), np.array([[0.0, 0.0, 1.0]]), [0.3])  # not in the port
     for _ in range(14):
         port.step(np.zeros(3), *far)
