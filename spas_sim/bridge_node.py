@@ -4,7 +4,9 @@ Out: `/clock`, per arm `joint_states` (arm joints + gripper, every array filled)
 `ft_sensor/wrench_raw`, and the ground truth under `/sim/` (after every arm's sample, and only
 while a subscriber is matched: nobody in the control stack reads it); in: per arm `joint_command`
 (JointState velocities, rad/s) and `gripper/command` (Float64, 0 open … 1 closed).
-Every output of a sample carries that sample's stamp (the simulated time).
+Every output of a sample carries that sample's stamp (the simulated time). The per-cycle
+outputs and the joint_command subscriptions are raw CDR bytes (spas_msgs_py.cdr); the rest
+(gripper, /estop, faults, /diagnostics) are messages.
 
 Modes (DESIGN.md "Time"):
 - lockstep: publish sample k, wait until every arm's command stamped with sample k has arrived,
@@ -53,7 +55,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
-from spas_msgs_py import convert, frames, topics
+from spas_msgs_py import cdr, convert, frames, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.qos import MODES, profile_for
 from spas_sim.bridge_logic import CommandGate
@@ -125,8 +127,9 @@ BRIDGE_PARAMETERS = [
     ParamSpec("start_timeout_s", 60.0, "with wait_for_start: start anyway after this wall "
               "time, s", min=0.1, max=3600.0),
     ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics, wall s", min=0.05, max=60.0),
-    ParamSpec("stop_after_s", 0.0, "end the node after this simulated time, s (0: never)",
-              min=0.0),
+    ParamSpec("stop_after_s", 0.0, "end the run at the first sample at or after this simulated "
+              "time, s (0: never); lockstep: once every arm has answered that sample, and "
+              "the physics never steps past it", min=0.0),
     ParamSpec("publish_ground_truth", True, "publish /sim/ ground truth topics"),
     ParamSpec("gui", False, "open the PyBullet GUI (needs a display)"),
 ]
@@ -160,6 +163,7 @@ class SimBridge(Node):
         self._slowest_publish = (0.0, "")  # (wall s, topic) of this tick's slowest publish
         self._steal: tuple[float, float] | None = None
         self.finished = False
+        self.shutdown_when_finished = True  # the composed launcher ends its run itself
         self.estop = False
         self.estop_cycles = 0
 
@@ -174,7 +178,7 @@ class SimBridge(Node):
                 qos(topics.wrench_raw(a))))
             self.create_subscription(JointState, topics.joint_command(a),
                                      lambda m, i=a - 1: self._on_command(i, m),
-                                     qos(topics.joint_command(a)))
+                                     qos(topics.joint_command(a)), raw=True)
             self.create_subscription(Float64, topics.gripper_command(a),
                                      lambda m, i=a - 1: self._on_gripper(i, m),
                                      qos(topics.gripper_command(a)))
@@ -302,14 +306,11 @@ class SimBridge(Node):
             raise ConfigError(str(exc)) from exc
 
     # -- inputs ---------------------------------------------------------------------------
-    def _on_command(self, i: int, msg: JointState) -> None:
+    def _on_command(self, i: int, data: bytes) -> None:
         stamp = None
         try:
-            stamp = convert.stamp_from_msg(msg.header.stamp, "joint_command.header.stamp")
-            cmd = convert.joint_state_from_msg(msg, self.joint_names[i][:6], "joint_command")
-            if len(msg.velocity) != len(msg.name):
-                raise ValueError(f"joint_command.velocity: {len(msg.velocity)} values for "
-                                 f"{len(msg.name)} names")
+            stamp = cdr.stamp_from_cdr(data, "joint_command")
+            cmd = cdr.joint_command_from_cdr(data, self.joint_names[i][:6])
         except ValueError as exc:
             if self.gate.reject(i, str(exc), stamp if self.mode == "lockstep" else None):
                 self.get_logger().warning(f"arm{i + 1}: command rejected, zero velocity applied: "
@@ -347,7 +348,7 @@ class SimBridge(Node):
             qdot = np.zeros(len(qdot))
         self.scene.set_joint_velocity_command(i + 1, qdot)
         if self.ground_truth:
-            self._to_subscribers(self.pub_truth[i][3], lambda: convert.joint_state_to_msg(
+            self._to_subscribers(self.pub_truth[i][3], lambda: cdr.joint_state_to_cdr(
                 self.joint_names[i][:6], velocity=qdot, stamp=self.scene.sim_time_ns))
 
     def _on_gripper(self, i: int, msg: Float64) -> None:
@@ -362,6 +363,8 @@ class SimBridge(Node):
         if self.finished:
             return
         now = self.scene.sim_time_ns
+        if self.stop_after_ns and now >= self.stop_after_ns:
+            return self._finish()  # every arm has answered the last sample: the run is whole
         for i in range(self.n_arms):
             self._apply(i, self.gate.lockstep_command(i, now))
         self.estop_cycles += self.estop
@@ -430,11 +433,21 @@ class SimBridge(Node):
         step_s = time.monotonic() - t0
         self.cycles += 1
         self._publish_sample()
-        if self.stop_after_ns and self.scene.sim_time_ns >= self.stop_after_ns:
-            self.finished = True
-            self.get_logger().info(f"stop_after_s reached at t = {self.scene.sim_time_s:.3f} s")
-            self.context.try_shutdown()
+        if (self.mode != "lockstep" and self.stop_after_ns
+                and self.scene.sim_time_ns >= self.stop_after_ns):
+            self._finish()
         return step_s
+
+    def _finish(self) -> None:
+        """The end of the run: no more physics. In lockstep this comes once every arm has
+        answered the sample at or after `stop_after_s`, so every run of a scenario ends on the
+        same sample with that sample's answers, whatever the process layout or the shutdown's
+        timing."""
+        self.finished = True
+        self.get_logger().info(f"stop_after_s reached: last sample t = "
+                               f"{self.scene.sim_time_s:.3f} s, {self.cycles} cycles")
+        if self.shutdown_when_finished:
+            self.context.try_shutdown()
 
     def _republish(self) -> None:
         if (not self.finished and self.mode == "lockstep" and self._hold_timer is None
@@ -446,13 +459,13 @@ class SimBridge(Node):
     def _publish_sample(self) -> None:
         s = self.scene
         t = s.sim_time_ns
-        self._publish(self.pub_clock, convert.clock_to_msg(t))
+        self._publish(self.pub_clock, cdr.clock_to_cdr(t))
         for i in range(self.n_arms):
             arm = i + 1
             names, q, qd, effort = s.joint_state(arm)
-            self._publish(self.pub_joint[i], convert.joint_state_to_msg(names, q, qd, effort, t))
-            self._publish(self.pub_wrench[i], convert.wrench_to_msg(s.wrench_raw(arm),
-                                                             frames.ft_sensor_frame(arm), t))
+            self._publish(self.pub_joint[i], cdr.joint_state_to_cdr(names, q, qd, effort, t))
+            self._publish(self.pub_wrench[i], cdr.wrench_to_cdr(s.wrench_raw(arm),
+                                                                frames.ft_sensor_frame(arm), t))
         # Ground truth after every arm's sample (the control stack waits for those, not for
         # these), and only to matched subscribers: without a recorder nobody reads it, and its
         # conversions and publishes were ~9 of the bridge's 14 messages a cycle.
@@ -461,17 +474,16 @@ class SimBridge(Node):
             for i in range(self.n_arms):
                 force, contact, tip, _applied = self.pub_truth[i]
                 arm = i + 1
-                send(force, lambda a=arm: convert.vector_to_msg(s.abdominal_force(a),
-                                                                frames.WORLD, t))
-                send(contact, lambda a=arm: convert.contact_to_msg(s.tip_contact(a), t))
-                send(tip, lambda a=arm: convert.vector_to_msg(s.tip_force(a), frames.WORLD, t))
-            send(self.pub_fulcrum, lambda: convert.point_to_msg(s.true_fulcrum(), frames.WORLD,
-                                                                t))
+                send(force, lambda a=arm: cdr.vector_to_cdr(s.abdominal_force(a),
+                                                            frames.WORLD, t))
+                send(contact, lambda a=arm: cdr.contact_to_cdr(s.tip_contact(a), t))
+                send(tip, lambda a=arm: cdr.vector_to_cdr(s.tip_force(a), frames.WORLD, t))
+            send(self.pub_fulcrum, lambda: cdr.point_to_cdr(s.true_fulcrum(), frames.WORLD, t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
 
     def _publish(self, publisher, msg) -> None:
-        """publisher.publish(msg), its wall time kept if it is this tick's slowest (a late tick's
+        """publisher.publish(msg) (a message or CDR bytes), its wall time kept if it is this tick's slowest (a late tick's
         log names it: a stall with little thread CPU was seen inside the publishing phases)."""
         t = time.monotonic()
         publisher.publish(msg)
@@ -480,7 +492,7 @@ class SimBridge(Node):
             self._slowest_publish = (took, publisher.topic_name)
 
     def _to_subscribers(self, publisher, make_msg) -> None:
-        """Publish `make_msg()` only while a subscriber is matched (no conversion for nobody)."""
+        """Publish `make_msg()` only while a subscriber is matched (no encoding for nobody)."""
         if publisher.get_subscription_count():
             self._publish(publisher, make_msg())
 

@@ -101,7 +101,7 @@ def launcher():
 def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launcher, tmp_path):
     run_dir = tmp_path / "run"
     t0 = time.monotonic()
-    run = launcher("exp4", "--duration", "1.0", "--run-dir", str(run_dir))
+    run = launcher("exp4", "--layout", "isolated", "--duration", "1.0", "--run-dir", str(run_dir))
     code = run.wait(limit_s=120.0)
     wall = time.monotonic() - t0
     print("\n".join(line for line in run.lines if line.startswith("[launch]")))
@@ -111,7 +111,8 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
     assert labels == {"sim_bridge", "fulcrum_estimator", "experiment", "safety_monitor"} | {
         f"arm{a}/{k}" for a in (1, 2) for k in ("wrench_compensator", "trajectory_generator",
                                                 "force_position_controller")}
-    assert "[launch] scenario complete: experiment exited 0 at the end of the scenario" in run.text
+    # lockstep: the bridge ends the run once its last sample is answered
+    assert "[launch] scenario complete: sim_bridge exited 0 at the end of the scenario" in run.text
     assert re.search(r"\[experiment\] .*scenario complete at t = 1\.0\d\d s", run.text)
     assert re.search(r"\[arm1/force_position_controller\] ", run.text)  # prefixed output
     assert run.alive() == []
@@ -122,31 +123,34 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
 
 
 @pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
-def test_stack_composed_runs_the_bridge_apart_and_every_other_node_in_one_process(
+def test_the_default_stack_layout_runs_the_bridge_apart_and_every_other_node_in_one_process(
         launcher, tmp_path):
     run_dir = tmp_path / "run"
-    run = launcher("exp4", "--stack-composed", "--duration", "1.0", "--run-dir", str(run_dir))
+    run = launcher("exp4", "--duration", "1.0", "--run-dir", str(run_dir), "--bag",
+                   str(tmp_path / "bag"))
     code = run.wait(limit_s=120.0)
     print("\n".join(line for line in run.lines if line.startswith("[launch]")))
     assert code == 0, run.text
-    assert set(run.pids()) == {"sim_bridge", "stack"}
-    assert "[launch] scenario complete: stack exited 0 at the end of the scenario" in run.text
+    assert set(run.pids()) == {"sim_bridge", "stack"}  # the recorder is in the stack
+    assert "[launch] scenario complete: sim_bridge exited 0 at the end of the scenario" \
+        in run.text
     assert re.search(r"\[stack\] .*\[experiment\]: .*scenario complete at t = 1\.0\d\d s",
                      run.text)
     assert run.alive() == []
     for label in ("sim_bridge", "stack"):
         assert (run_dir / "logs" / f"{label}.log").is_file()
-    assert len(list((run_dir / "params").rglob("*.yaml"))) == 10  # every node's parameters
+    assert len(list((run_dir / "params").rglob("*.yaml"))) == 11  # every node's, recorder's too
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()
 
 
-@pytest.mark.parametrize("layout", ["--stack-composed", "--composed"])
+@pytest.mark.parametrize("layout", ["stack", "composed"])
 def test_composing_layouts_refuse_kill_faults_with_exit_2(launcher, tmp_path, layout):
-    run = launcher("exp4", layout, "--set",
+    run = launcher("exp4", "--layout", layout, "--set",
                    "faults=[{time: 1.0, kind: kill, node: arm1/force_position_controller}]",
                    "--run-dir", str(tmp_path / "run"))
     assert run.wait(limit_s=60.0) == 2
-    assert f"kill and signal faults need one process per node (run without {layout})" \
-        in run.text
+    assert ("kill and signal faults need one process per node (--layout isolated, not "
+            f"--layout {layout})") in run.text
     assert "Traceback" not in run.text
 
 
@@ -154,7 +158,7 @@ def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_pat
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "bag"  # lockstep without controllers: the bridge re-sends sample 0
-    run = launcher("exp4", "--nodes", "sim_bridge,recorder", "--duration",
+    run = launcher("exp4", "--layout", "isolated", "--nodes", "sim_bridge,recorder", "--duration",
                    "60", "--set", "sim.arm_count=1", "--bag", str(bag), "--run-dir",
                    str(tmp_path / "run"))
     assert run.wait_for(r"all \d+ nodes up and matched"), run.text
@@ -180,7 +184,8 @@ def test_ctrl_c_mid_run_stops_every_node_and_finalises_the_bag(launcher, tmp_pat
 
 
 def test_kill_9_of_one_node_stops_the_others_and_names_it(launcher, tmp_path):
-    run = launcher("exp4", "--nodes", "sim_bridge,wrench_compensator", "--realtime",
+    run = launcher("exp4", "--layout", "isolated", "--nodes", "sim_bridge,wrench_compensator",
+                   "--realtime",
                    "--duration", "60", "--set", "sim.arm_count=1", "--run-dir",
                    str(tmp_path / "run"))
     assert run.wait_for(r"all \d+ nodes up and matched"), run.text

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
+from pathlib import Path
 
 from spas_control.launch.scenario import (
     EXIT_CONFIG,
     KIND,
+    LAYOUTS,
     ScenarioError,
     load_scenario,
     node_available,
@@ -21,7 +24,7 @@ from spas_control.launch.scenario import (
 )
 
 EPILOG = """\
-scenario keys (DESIGN.md "Experiments"; any dotted key of the file works with --set):
+scenario keys (README "Scenario keys"; any dotted key of the file works with --set):
   scenario.fulcrum=[x,y,z]      true fulcrum, m, world (the start poses move with it)
   scenario.abdomen_stiffness=K  K_a, N/m            scenario.seed=N   noise seed
   scenario.motion={axis: [0,1,0], angle: 0.5236, duration: 1.5, start: 0.5}
@@ -33,6 +36,12 @@ scenario keys (DESIGN.md "Experiments"; any dotted key of the file works with --
 environment:
   ROS_DOMAIN_ID is used when set; otherwise a free domain is reserved and printed. Discovery
   is localhost-only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless --network is given.
+
+layouts (--layout; the same nodes, names, topics and parameters in each):
+  stack     default: sim_bridge in its own process, every other node (recorder included) in
+            one process on the EventsExecutor, like a ros2_control controller manager
+  isolated  one process per node (kill/signal faults; chosen for a scenario that has them)
+  composed  everything in one process (sweeps, tests)
 
 exit status: 0 the scenario completed; 1 a node died (named, with its exit code) or the run
 timed out; 2 the scenario (or a node's configuration) was refused; 130 interrupted (Ctrl-C).
@@ -48,8 +57,9 @@ examples:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="spas-launch", description="Run a spas scenario: sim_bridge, wrench compensators, "
-        "trajectory generators, fulcrum estimator, force-position controllers and the "
-        "experiment, each in its own process (like `ros2 launch`).", epilog=EPILOG,
+        "trajectory generators, fulcrum estimator, force-position controllers, safety monitor "
+        "and the experiment (like `ros2 launch`), grouped into processes by --layout.",
+        epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", metavar="SCENARIO",
                    help="scenario name (config/experiments/NAME.yaml: exp1..exp4, grasp, push, "
@@ -57,18 +67,25 @@ def build_parser() -> argparse.ArgumentParser:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep",
                       help="override scenario.mode: advance when every controller answered "
-                      "(deterministic, faster than real time)")
+                      "(deterministic: the same bag for the same seed; as fast as the machine allows)")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
                       help="override scenario.mode: paced to the wall clock")
     layout = p.add_mutually_exclusive_group()
-    layout.add_argument("--composed", action="store_true",
-                        help="all nodes in one process on the EventsExecutor (faster start-up)")
-    layout.add_argument("--stack-composed", action="store_true",
-                        help="three processes: sim_bridge, the recorder (with --bag), and every "
-                        "other node composed in one process, 'stack' (on 2 cores the physics "
-                        "and the stack each get a core; no kill/signal faults)")
+    layout.add_argument("--layout", choices=LAYOUTS, default=None,
+                        help="how the nodes are grouped into processes (the nodes, names, "
+                        "topics and parameters are the same in each): stack (default) = "
+                        "sim_bridge in its own process, every other node, the recorder "
+                        "included, in one process on the EventsExecutor; isolated = one "
+                        "process per node (needed by kill/signal faults, chosen by default for "
+                        "a scenario that has them); composed = everything in one process")
+    layout.add_argument("--composed", dest="layout", action="store_const", const="composed",
+                        help="same as --layout composed")
+    layout.add_argument("--stack-composed", "--stack", dest="layout", action="store_const",
+                        const="stack", help="same as --layout stack")
+    layout.add_argument("--isolated", dest="layout", action="store_const", const="isolated",
+                        help="same as --layout isolated")
     p.add_argument("--executor", choices=("events", "single"), default="events",
-                   help="with --composed: rclpy's EventsExecutor (default) or "
+                   help="with --layout composed: rclpy's EventsExecutor (default) or "
                    "SingleThreadedExecutor")
     p.add_argument("--bag", metavar="DIR",
                    help="record every topic with the recorder node: DIR is the bag if it does "
@@ -90,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", metavar="S", type=float,
                    help="wall-clock limit after start-up (default 60 s + 30 x duration)")
     p.add_argument("--check", action="store_true",
-                   help="validate the scenario and write the run dir, start nothing")
+                   help="validate the scenario and every node's parameters, start nothing "
+                   "(writes nothing unless --run-dir is given)")
     return p
 
 
@@ -99,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     from spas_control.launch.supervisor import (
         Printer,
         compose_stack,
+        default_layout,
         prepare_run,
+        process_faults,
         refuse_process_faults,
         run_processes,
     )
@@ -117,22 +137,34 @@ def main(argv: list[str] | None = None) -> int:
         if args.bag is not None and not node_available("recorder"):
             raise ScenarioError("--bag needs the recorder node (spas_control/nodes/recorder.py), "
                                 "which is not installed", source="--bag")
-        plan = prepare_run(scenario, run_dir=args.run_dir, bag=args.bag, gui=args.gui,
+        layout = args.layout or default_layout(scenario)
+        if args.layout is None and layout != "stack":
+            printer.launch(f"note: layout {layout}: {', '.join(process_faults(scenario))} act "
+                           f"on a node's own process")
+        if layout != "isolated":
+            refuse_process_faults(scenario, f"--layout {layout}")  # before anything: exit 2
+        run_dir = args.run_dir
+        if args.check and run_dir is None:  # --check writes nothing unless --run-dir asks
+            scratch = tempfile.TemporaryDirectory(prefix="spas-check-")
+            run_dir = str(Path(scratch.name) / "run")
+        plan = prepare_run(scenario, run_dir=run_dir, bag=args.bag, gui=args.gui,
                            nodes=args.nodes)
-        if args.stack_composed:
+        if layout == "stack":
             plan = compose_stack(plan)
-        if args.composed:
-            refuse_process_faults(scenario, "--composed")  # before anything starts: exit 2
     except ScenarioError as exc:
         print(f"spas-launch: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     if args.check:
-        printer.launch(f"scenario {scenario.name!r} is valid; run dir {plan.run_dir}")
+        kept = args.run_dir is not None
+        printer.launch(f"scenario {scenario.name!r} is valid, layout {layout}; "
+                       + (f"run dir {plan.run_dir}" if kept else
+                          "nothing written (give --run-dir DIR to keep the parameter files)"))
         for node in plan.nodes:
-            printer.launch(f"  {node.fqn}: {plan.params_files[node.fqn]}"
+            where = plan.params_files[node.fqn] if kept else "valid parameters"
+            printer.launch(f"  {node.fqn}: {where}"
                            + (" (in the composed stack)" if node.fqn in plan.stack else ""))
         return 0
-    if args.composed:
+    if layout == "composed":
         from spas_control.launch.compose import run_composed
 
         result = run_composed(plan, network=args.network, printer=printer,

@@ -11,9 +11,10 @@ ROS_DOMAIN_ID), so the same process can run several scenarios one after the othe
 benchmarks).
 
 End of the run: the experiment node shuts the context down when the scenario is complete
-(without an experiment node: the bridge at its `stop_after_s`). Completed = the experiment says
-so (its `done` flag, set when it logs "scenario complete"), or, without an experiment, the
-bridge's `finished`.
+(without an experiment node, and in lockstep: the bridge at its `stop_after_s`, once the last
+sample is answered; the loop then drains what is queued to the recorder). Completed = the
+experiment says so (its `done` flag, set when it logs "scenario complete"), or, without an
+experiment, the bridge's `finished`.
 A node's exception in a callback ends the run (reported, exit code 1); Ctrl-C gives 130.
 """
 
@@ -30,7 +31,13 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from spas_control.launch.scenario import EXIT_CONFIG, Scenario, ScenarioError, load_scenario
+from spas_control.launch.scenario import (
+    EXIT_CONFIG,
+    LAYOUTS,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
 from spas_control.launch.supervisor import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -94,7 +101,7 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     printer = printer or Printer()
     say = printer.launch
     scn = plan.scenario
-    refuse_process_faults(scn, "--composed")
+    refuse_process_faults(scn, "--layout composed")
     timeout_s = timeout_s if timeout_s is not None else 60.0 + 30.0 * scn.duration_s
     t0 = time.monotonic()
     nodes: dict[str, Any] = {}
@@ -128,8 +135,10 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             freeze_start_up_objects()  # no full collection of the start-up objects mid-run
             if on_start is not None:
                 on_start(nodes, executor)
-            if "sim_bridge" in nodes:
-                nodes["sim_bridge"].request_start()  # sample 0 once its subscribers matched
+            bridge = nodes.get("sim_bridge")
+            if bridge is not None:
+                bridge.shutdown_when_finished = False  # this loop ends the run (drain first)
+                bridge.request_start()  # sample 0 once its subscribers matched
             startup = time.monotonic() - t0
             say(f"all {len(nodes)} nodes constructed in {startup:.2f} s")
             t_run = time.monotonic()
@@ -137,6 +146,9 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             try:
                 while context.ok():
                     executor.spin_once(timeout_sec=0.1)
+                    if bridge is not None and bridge.finished:
+                        _drain(executor, nodes)  # the last sample's answers reach the bag
+                        break
                     if time.monotonic() > deadline:
                         reason = f"timeout: not complete after {timeout_s:g} s wall"
                         break
@@ -179,6 +191,20 @@ class _Stop(Exception):
     pass
 
 
+def _drain(executor, nodes: dict) -> None:
+    """The bridge has finished: what is queued still runs (the last sample's answers on their
+    way to the recorder) until the recorder took nothing new for a moment
+    (`_common.drain`); without a recorder, one more pass over what is ready."""
+    from spas_control.nodes._common import drain
+
+    recorder = nodes.get("recorder")
+    if recorder is not None and hasattr(recorder, "messages_taken"):
+        drain(executor, recorder, quiet_s=0.1)
+    else:
+        for _ in range(50):
+            executor.spin_once(timeout_sec=0.0)
+
+
 def _sim_time(nodes: dict) -> float | None:
     bridge = nodes.get("sim_bridge")
     scene = getattr(bridge, "scene", None)
@@ -205,7 +231,8 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
                  nodes: Iterable[str] | None = None, network: bool = False,
                  timeout_s: float | None = None, quiet: bool = False, out=None,
                  on_start: Callable[[dict, Any], None] | None = None,
-                 executor: str = "events", stack: bool = False) -> RunResult:
+                 executor: str = "events", stack: bool = False,
+                 layout: str | None = None) -> RunResult:
     """Validate and run a scenario; returns when it completes (or fails) with a RunResult.
 
     scenario: a name (config/experiments/NAME.yaml), a path, a dict or a loaded Scenario;
@@ -214,10 +241,15 @@ def run_scenario(scenario: str | Path | Mapping | Scenario, overrides: Iterable 
     --realtime / --duration; bag: record to this bag directory (`--bag`); run_dir: default
     runs/<name>-<time>; nodes: a subset of the node kinds; quiet: no output (out: a stream);
     executor: the composed run's executor, "events" or "single" (`run_composed`); stack: with
-    composed False, every node but the bridge and the recorder in one process
-    (`supervisor.compose_stack`, `--stack-composed`).
+    composed False, every node but the bridge in one process (`supervisor.compose_stack`);
+    layout: one of `LAYOUTS` ("stack", "isolated", "composed", as `spas-launch --layout`),
+    given instead of composed/stack.
     Raises ScenarioError (nothing started) when the scenario does not validate.
     """
+    if layout is not None:
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout: one of {', '.join(LAYOUTS)}, got {layout!r}")
+        composed, stack = layout == "composed", layout == "stack"
     extra = list(overrides)
     if mode is not None:
         extra.append(("scenario.mode", mode))

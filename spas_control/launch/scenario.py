@@ -45,8 +45,11 @@ Derived values:
   from its own point (Table III "Kalman estimation disabled"). The start configuration is the
   one the scene will use (`start_configuration`: moved with `scenario.fulcrum` as the scene
   moves it); `load_scenario` checks it is reachable.
-- `stop_after_s` (bridge): 0 (never) when the experiment node runs (its exit 0 ends the run),
-  else `scenario.duration` (a partial graph, `--nodes`).
+- `stop_after_s` (bridge), `shutdown_at_end` (experiment): in lockstep the bridge ends the run
+  (`scenario.duration`, once every arm answered the sample at or after it: every run of a
+  scenario ends on the same sample) and the experiment stays up; in realtime the experiment's
+  exit 0 ends the run (`stop_after_s` 0), or the bridge at `scenario.duration` without an
+  experiment (a partial graph, `--nodes`).
 """
 
 from __future__ import annotations
@@ -67,6 +70,9 @@ from typing import Any
 import yaml
 
 EXIT_CONFIG = 2
+LAYOUTS = ("stack", "isolated", "composed")
+"""`spas-launch --layout`: how the nodes are grouped into processes (docs/ARCHITECTURE.md
+"Deployment layouts"); the first is the default."""
 """Exit code of `spas-launch` for a scenario that does not validate (as `_common.EXIT_CONFIG`)."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
@@ -227,6 +233,7 @@ ROUTES: tuple[Route, ...] = (
     # the run
     Route("@plan_file", "experiment", "plan_file"),
     Route("@stop_after_s", "sim_bridge", "stop_after_s"),
+    Route("@shutdown_at_end", "experiment", "shutdown_at_end"),
     Route("@gui", "sim_bridge", "gui"),
     Route("@wait_for_start", "sim_bridge", "wait_for_start"),
     Route("@bag_dir", "recorder", "output_dir"),
@@ -1064,7 +1071,10 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
         if name == "@plan_file":
             return str(Path(run_dir) / "scenario.yaml")
         if name == "@stop_after_s":
-            return 0.0 if "experiment" in kinds else scenario.duration_s
+            lockstep = scenario.mode == "lockstep"
+            return 0.0 if "experiment" in kinds and not lockstep else scenario.duration_s
+        if name == "@shutdown_at_end":
+            return scenario.mode != "lockstep"
         if name == "@gui":
             return bool(gui)
         if name == "@wait_for_start":

@@ -24,18 +24,19 @@ stage has matched, and `START_SETTLE_S` later, it publishes `/sim/start`: the br
 with `wait_for_start`) sends sample 0 only then, once every subscriber it has discovered is
 matched, so each recorded sample is whole from the first; in realtime its clock starts there.
 
-End of the run: the experiment node exits 0 (it logs "scenario complete" at scenario.duration
-of simulated time); without an experiment node in the run (`--nodes`), the bridge exits 0 at
-its `stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive
-after 5 s, SIGKILL after 5 more: first the safety monitor (the controllers' exit would read as
-silent streams and latch a stop), then the controllers (each sends a last zero command and
-waits for it to be acknowledged; stopped alone, so it goes out before ten processes exit at
-once), then the rest of the stack, then the bridge, then the recorder. The same happens on
-Ctrl-C / SIGTERM of the launcher (a second Ctrl-C skips to the next step), when a required
-node dies (every node of the run is required; the launcher names it and its exit code; it
-first gives the stack `DEATH_GRACE_S` to react —
-the safety monitor's protective stop, the bridge's watchdog — so the bag records the reaction)
-and on the wall-clock timeout.
+End of the run: in lockstep the bridge exits 0 once every arm has answered its sample at
+scenario.duration (the experiment logs "scenario complete" at that sample and stays up), so
+every run ends on the same sample; in realtime the experiment node exits 0 at scenario.duration
+of simulated time, or, without an experiment node in the run (`--nodes`), the bridge at its
+`stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive after
+5 s, SIGKILL after 5 more: first the safety monitor (the controllers' exit would read as silent
+streams and latch a stop), then the controllers (each sends a last zero command and waits for it
+to be acknowledged; stopped alone, so it goes out before ten processes exit at once), then the
+rest of the stack, then the bridge, then the recorder. The same happens on Ctrl-C / SIGTERM of
+the launcher (a second Ctrl-C skips to the next step), when a required node dies (every node of
+the run is required; the launcher names it and its exit code; it first gives the stack
+`DEATH_GRACE_S` to react — the safety monitor's protective stop, the bridge's watchdog — so the
+bag records the reaction) and on the wall-clock timeout.
 
 Exit codes: 0 the scenario completed; 1 a node died or the run timed out; 2 a node refused its
 configuration during start-up (its exit code 2); 130 interrupted.
@@ -104,30 +105,41 @@ class RunPlan:
 
 
 STACK_LABEL = "stack"
-STACK_APART = ("sim_bridge", "recorder")
-"""Kinds that keep their own process in `compose_stack`: the physics (its pace is the loop's) and
-the bag (it must outlive the graph it records)."""
+STACK_APART = ("sim_bridge",)
+"""Kinds that keep their own process in `compose_stack`: the physics, the stand-in for the
+robot's hardware driver (its pace is the loop's; on 2 cores it gets a core of its own)."""
+
+
+def process_faults(scenario: Scenario) -> list[str]:
+    """The scenario's kill and signal faults, described: they act on a node's own process."""
+    from spas_control.faults import PROCESS_KINDS
+
+    return [f.describe() for f in scenario.faults if f.kind in PROCESS_KINDS]
+
+
+def default_layout(scenario: Scenario) -> str:
+    """`stack`, or `isolated` for a scenario whose faults kill or signal a node's process."""
+    return "isolated" if process_faults(scenario) else "stack"
 
 
 def refuse_process_faults(scenario: Scenario, layout_flag: str) -> None:
     """ScenarioError if the scenario has kill or signal faults, which act on a node's own
     process: a layout that composes nodes (`layout_flag`) cannot run them."""
-    from spas_control.faults import PROCESS_KINDS
-
-    needs = [f.describe() for f in scenario.faults if f.kind in PROCESS_KINDS]
+    needs = process_faults(scenario)
     if needs:
         raise ScenarioError(f"{'; '.join(needs)}: kill and signal faults need one process per "
-                            f"node (run without {layout_flag})", "faults", scenario.source)
+                            f"node (--layout isolated, not {layout_flag})", "faults",
+                            scenario.source)
 
 
 def compose_stack(plan: RunPlan) -> RunPlan:
     """The plan with every node but `STACK_APART` composed into one process (`spas-launch
-    --stack-composed`): on 2 cores the physics and the stack then each have a core, at the cost
-    of one cross-process hop each way per cycle. Kill and signal faults need a process per node
-    (ScenarioError)."""
+    --layout stack`, the default): on 2 cores the physics and the stack then each have a core,
+    at the cost of one cross-process hop each way per cycle. Kill and signal faults need a
+    process per node (ScenarioError)."""
     import dataclasses
 
-    refuse_process_faults(plan.scenario, "--stack-composed")
+    refuse_process_faults(plan.scenario, "--layout stack")
     return dataclasses.replace(plan, stack=tuple(n.fqn for n in plan.nodes
                                                  if n.kind not in STACK_APART))
 
@@ -576,8 +588,8 @@ class Supervisor:
             if code is None:
                 continue
             label = child.label
-            end = "experiment" in child.kinds or ("sim_bridge" in child.kinds
-                                                  and not self.plan.has_experiment)
+            end = "experiment" in child.kinds or ("sim_bridge" in child.kinds and (
+                not self.plan.has_experiment or self.plan.scenario.mode == "lockstep"))
             times = {"startup_s": startup if startup is not None else 0.0, "run_s": run_s}
             if end and code == 0:
                 return self._result(EXIT_OK, True, f"{label} exited 0 at the end of the "
@@ -670,6 +682,7 @@ def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | No
 
 
 __all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_process_faults",
+           "process_faults", "default_layout",
            "container_command",
            "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
            "Printer", "Supervisor",

@@ -48,6 +48,9 @@ PARAMS = (
               min=0.0005, max=0.1),
     ParamSpec("goal_grace_s", 0.5, "time after a goal's end to wait for its reference before "
               "reporting it not reached, s", min=0.0, max=60.0),
+    ParamSpec("shutdown_at_end", True, "shut the node down when the scenario is complete (the "
+              "launcher sets false in lockstep, where sim_bridge ends the run once its last "
+              "sample is answered)"),
 )
 
 
@@ -136,7 +139,8 @@ class Experiment(Node):
         self.get_logger().info(
             f"scenario complete at t = {now / 1e9:.3f} s: {r.goals_sent} goal(s) sent, "
             f"{reached} reached, {r.gripper_sent} gripper command(s)")
-        self.context.try_shutdown()
+        if self.get_parameter("shutdown_at_end").value:
+            self.context.try_shutdown()
 
 
 def main(args=None) -> int:
