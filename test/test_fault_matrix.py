@@ -1,5 +1,6 @@
-"""The fault matrix of issue 8, produced in CI: every fault of the list injected into the control
-experiment (realtime, every node its own process, recorded), one row each, measured from the bag
+"""The fault matrix, produced in CI: every fault of the list (docs/SAFETY.md) injected into the
+control experiment (realtime, the default layout — one process per node for the kill and signal
+rows — recorded), one row each, run once (no retry), measured from the bag
 (spas_control.tools.fault_matrix, spas_control.analysis.faults). The table is printed; every row
 must be green: the expected protective-stop cause (or an orderly stop for SIGINT/SIGTERM), no
 stop before the fault, every arm applying zero within one cycle of its detection, 0 non-finite
@@ -24,7 +25,7 @@ def test_the_fault_matrix_is_green(tmp_path, capsys):
 
     results, text = run_matrix(tmp_path / "fault_matrix", say=say)
     with capsys.disabled():
-        print("\nFault matrix (issue 8), exp4 realtime, separate processes, fault at 2.0 s:\n")
+        print("\nFault matrix, exp4 realtime, fault at 2.0 s:\n")
         print(text, flush=True)
         sys.stdout.flush()
     assert len(results) == len(ROWS) == 14

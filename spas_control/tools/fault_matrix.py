@@ -1,11 +1,13 @@
-"""spas-fault-matrix: inject each fault of issue 8's list into the control experiment and print
-the fault matrix — one row per fault, measured from the run's bag (spas_control.analysis.faults).
+"""spas-fault-matrix: inject each fault into the control experiment and print the fault matrix
+— one row per fault, measured from the run's bag (spas_control.analysis.faults; the list and
+the reactions: docs/SAFETY.md).
 
 Each row is one run of exp4 in REALTIME mode (where watchdogs matter: a lockstep bridge waits
-for every answer, so nothing moves on stale data), every node in its own process under the
-launcher, recorded, with one entry in `faults:` (spas_control.faults) at `--fault-time` s of
-simulated time, during the π/6 rotation (moved to start at 1.5 s, `MOTION_START_S`). A row is
-green when:
+for every answer, so nothing moves on stale data), under the launcher in its default layout
+(the bridge apart, every other node in the stack process; the rows that kill a node or signal
+the launcher: one process per node), recorded, with one entry in `faults:`
+(spas_control.faults) at `--fault-time` s of simulated time, during the π/6 rotation (moved to
+start at 1.5 s, `MOTION_START_S`). A row is green when:
 - the expected reaction happened: the protective stop latched with the expected cause (kind and
   stream), or for SIGINT/SIGTERM an orderly stop (the launcher exits 130);
 - an arm was moving at the fault (> 0.01 rad/s applied: else stopping proves nothing);
@@ -14,10 +16,7 @@ green when:
 - no non-finite command was published (0 of all `/armN/joint_command` messages);
 - the bag is readable and holds every message that reached the recorder.
 
-A red row is run again, up to `--attempts` runs in all (default 4), and the table lists it under
-"Retried" with every red run's problems: the graph with one process per node needs more CPU
-than two cores give in realtime (issue 7), so a node that falls behind can trip the stop before
-the fault (liveness) or delay it. A reaction that is missing fails every run.
+Each row runs once: a red row is red (no retry).
 
 Figures: the time from the fault to the safe state in cycles (15 ms), the detection, the cause.
 Exit code 0 when every row is green, 1 otherwise, 2 on bad arguments.
@@ -124,13 +123,19 @@ def judge(spec: MatrixRow, row: FaultRow, exit_code: int) -> list[str]:
 
 
 def run_row(spec: MatrixRow, out_dir: Path, *, fault_time_s: float, duration_s: float,
-            quiet: bool = True, attempt: int = 1):
+            quiet: bool = True):
     """Run one row; (FaultRow, launcher exit code, wall s)."""
     from spas_control.launch.scenario import load_scenario, parse_set
-    from spas_control.launch.supervisor import Printer, prepare_run, run_processes
+    from spas_control.launch.supervisor import (
+        Printer,
+        compose_stack,
+        default_layout,
+        prepare_run,
+        run_processes,
+    )
 
     slug = "".join(c if c.isalnum() else "_" for c in spec.name.lower()).strip("_")
-    run_dir = out_dir / (slug if attempt == 1 else f"{slug}_attempt{attempt}")
+    run_dir = out_dir / slug
     run_dir.mkdir(parents=True, exist_ok=True)
     fault = {"time": fault_time_s, **spec.fault}
     overrides = [("scenario.mode", "realtime"), ("scenario.duration", duration_s),
@@ -138,6 +143,8 @@ def run_row(spec: MatrixRow, out_dir: Path, *, fault_time_s: float, duration_s: 
                  ("faults", [fault]), *(parse_set(o) for o in spec.overrides)]
     scenario = load_scenario("exp4", overrides)
     plan = prepare_run(scenario, run_dir=run_dir / "run", bag=run_dir / "bag")
+    if default_layout(scenario) == "stack":
+        plan = compose_stack(plan)
     t0 = time.monotonic()
     with open(run_dir / "launch.log", "w") as log:
         printer = Printer(log if quiet else None, colour=False)
@@ -169,39 +176,18 @@ def table(results) -> str:
     return "\n".join(lines)
 
 
-ATTEMPTS = 4
-
-
 def run_matrix(out_dir: Path, rows=ROWS, *, fault_time_s: float = 2.0, duration_s: float = 3.5,
-               quiet: bool = True, say=print, attempts: int = ATTEMPTS):
+               quiet: bool = True, say=print):
     out_dir.mkdir(parents=True, exist_ok=True)
-    results, retried = [], []
+    results = []
     for i, spec in enumerate(rows, 1):
         row, code, wall = run_row(spec, out_dir, fault_time_s=fault_time_s,
                                   duration_s=duration_s, quiet=quiet)
         bad = judge(spec, row, code)
-        reds = []
-        for attempt in range(2, attempts + 1):  # an overloaded realtime run: again, and say so
-            if not bad:
-                break
-            reds.append("; ".join(bad))
-            say(f"[{i}/{len(rows)}] {spec.name}: red on run {attempt - 1} ({reds[-1]}); "
-                f"run {attempt} of at most {attempts}")
-            row, code, wall = run_row(spec, out_dir, fault_time_s=fault_time_s,
-                                      duration_s=duration_s, quiet=quiet, attempt=attempt)
-            row.notes.append(f"retried: {len(reds)} earlier run(s) red ({' | '.join(reds)})")
-            bad = judge(spec, row, code)
-        if reds:
-            retried.append((spec.name, reds, not bad))
         results.append((spec, row, code, bad))
         say(f"[{i}/{len(rows)}] {spec.name}: {'green' if not bad else 'RED: ' + '; '.join(bad)} "
             f"({wall:.1f} s wall)")
     text = table(results)
-    if retried:
-        text += "\n\nRetried (red, then run again):\n" + "\n".join(
-            f"- {name}: " + "; ".join(f"run {k}: {why}" for k, why in enumerate(whys, 1))
-            + f"; run {len(whys) + 1} {'green' if ok else 'red'}"
-            for name, whys, ok in retried)
     (out_dir / "fault_matrix.md").write_text(text + "\n")
     (out_dir / "fault_matrix.json").write_text(json.dumps([
         {"fault": spec.name, "green": not bad, "problems": bad, "exit_code": code,
@@ -227,14 +213,8 @@ def main(argv=None) -> int:
                    f"{MOTION_START_S:g} to {MOTION_START_S + 1.5:g} s)")
     p.add_argument("--duration", type=float, default=3.5, metavar="S",
                    help="simulated duration of each run, s (default 3.5)")
-    p.add_argument("--attempts", type=int, default=ATTEMPTS, metavar="N",
-                   help=f"runs of a red row in all before it counts as red (default {ATTEMPTS}; "
-                   "1: no retry)")
     p.add_argument("--verbose", action="store_true", help="show the launcher's output")
     args = p.parse_args(argv)
-    if args.attempts < 1:
-        print("spas-fault-matrix: --attempts must be at least 1", file=sys.stderr)
-        return 2
     out = Path(args.out)
     if (out / "fault_matrix.md").exists():
         print(f"spas-fault-matrix: {out} holds an earlier matrix; choose another --out",
@@ -249,8 +229,7 @@ def main(argv=None) -> int:
         print(f"spas-fault-matrix: no row matches {args.only}", file=sys.stderr)
         return 2
     results, text = run_matrix(out, rows, fault_time_s=args.fault_time,
-                               duration_s=args.duration, quiet=not args.verbose,
-                               attempts=args.attempts)
+                               duration_s=args.duration, quiet=not args.verbose)
     print(text)
     print(f"\nwritten: {out / 'fault_matrix.md'}, {out / 'fault_matrix.json'}")
     return 0 if all(not bad for *_, bad in results) else 1
