@@ -483,7 +483,7 @@ class SimBridge(Node):
             self._last_publish_wall = time.monotonic()
 
     def _publish(self, publisher, msg) -> None:
-        """publisher.publish(msg) (a message or CDR bytes), its wall time kept if it is this tick's slowest (a late tick's
+        """publisher.publish(msg), its wall time kept if it is this tick's slowest (a late tick's
         log names it: a stall with little thread CPU was seen inside the publishing phases)."""
         t = time.monotonic()
         publisher.publish(msg)
