@@ -581,8 +581,7 @@ class SpasScene:
                                  np.random.default_rng(seed_noise))
         a.wrench_true = np.zeros(6)
         # Loads of the current state as 3-tuples of floats (read once a cycle, used every step)
-        a.port_force = a.port_point = (0.0, 0.0, 0.0)
-        a.tip_force = np.zeros(3)
+        a.port_force = a.port_point = a.tip_force = (0.0, 0.0, 0.0)
         return a
 
     def _make_visuals(self) -> None:
@@ -745,7 +744,7 @@ class SpasScene:
                                      p.WORLD_FRAME, physicsClientId=c)
             f = a.tip_force
             if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
-                p.applyExternalForce(a.body, a.tip_link, f.tolist(), a.tip, p.WORLD_FRAME,
+                p.applyExternalForce(a.body, a.tip_link, f, a.tip, p.WORLD_FRAME,
                                      physicsClientId=c)
             if a.external is not None:
                 F_ext, r_local = a.external
@@ -779,7 +778,8 @@ class SpasScene:
                 a.port_force, a.port_point = forces[0], points[0]
         for a in self.arms:
             if self.config.tissue_enabled:
-                a.tip_force = a.tissue.update(a.tip, a.tip_velocity, a.gripper_command >= 0.5)
+                a.tip_force = a.tissue.update_floats(a.tip, a.tip_velocity,
+                                                     a.gripper_command >= 0.5)
 
     # -- outputs -------------------------------------------------------------------------
     @property
@@ -831,7 +831,7 @@ class SpasScene:
     def tip_force(self, arm: int) -> np.ndarray:
         """The force the tissue exerts ON the instrument tip now (N, world); it acts over the
         next step."""
-        return self._arm(arm).tip_force.copy()
+        return np.array(self._arm(arm).tip_force)
 
     def frame_pose(self, arm: int, link: str) -> np.ndarray:
         """4x4 pose (world) of link `armN_<link>` (`ft_sensor`, `flange`, `tip`, …) now."""

@@ -390,48 +390,65 @@ class TissueContact:
         self.k_g = float(grasp_stiffness)
         self.v_eps = float(slip_velocity_m_s)
         self.grasped = False
-        self.grasp_point_m = np.zeros(3)
         self.was_closed = False
         self.penetrating = False
-        self.force = np.zeros(3)
+        # Grasp point and force in plain floats (the scene updates the contact every 1 ms).
+        self._grasp = _ZERO3
+        self._force = _ZERO3
+
+    @property
+    def grasp_point_m(self) -> np.ndarray:
+        """The grasp point g (m, world) of the current or last grasp."""
+        return np.array(self._grasp)
+
+    @property
+    def force(self) -> np.ndarray:
         """Force of the tissue ON the tip after the last update (N, world)."""
+        return np.array(self._force)
 
     @property
     def contact(self) -> bool:
         """True contact: penetrating the surface or holding a grasp."""
         return self.penetrating or self.grasped
 
-    def _surface_force(self, x, v) -> np.ndarray:
-        depth = self.surface_z_m - x[2]
-        f = np.zeros(3)
+    def _surface_force(self, depth, v) -> tuple:
         if depth <= PENETRATION_EPS_M:
-            return f
+            return _ZERO3
         N = max(0.0, self.k_t * depth - self.c_t * v[2])
+        fx = fy = 0.0
         if N > 0.0 and self.mu > 0.0:
             vx, vy = v[0], v[1]
             scale = -self.mu * N / math.sqrt(vx * vx + vy * vy + self.v_eps * self.v_eps)
-            f[0] = scale * vx
-            f[1] = scale * vy
-        f[2] = N
-        return f
+            fx = scale * vx
+            fy = scale * vy
+        return fx, fy, N
 
     def update(self, tip_m, tip_velocity_m_s, gripper_closed: bool) -> np.ndarray:
         """Force ON the tip (N, world) for tip position (m) and velocity (m/s), world."""
-        x = tip_m
-        v = tip_velocity_m_s
-        self.penetrating = (self.surface_z_m - x[2]) > PENETRATION_EPS_M
+        return np.array(self.update_floats([float(x) for x in tip_m],
+                                           [float(x) for x in tip_velocity_m_s],
+                                           gripper_closed))
+
+    def update_floats(self, x, v, gripper_closed: bool) -> tuple:
+        """`update` in plain floats: x, v sequences of 3 floats; returns a 3-tuple."""
+        depth = self.surface_z_m - x[2]
+        self.penetrating = depth > PENETRATION_EPS_M
         closing = gripper_closed and not self.was_closed
         self.was_closed = gripper_closed
         if self.grasped and not gripper_closed:
             self.grasped = False
         if self.grasped:
-            self.force = self.k_g * (self.grasp_point_m - x) - self.c_t * np.asarray(v)
+            g, k_g, c_t = self._grasp, self.k_g, self.c_t
+            f = (k_g * (g[0] - x[0]) - c_t * v[0], k_g * (g[1] - x[1]) - c_t * v[1],
+                 k_g * (g[2] - x[2]) - c_t * v[2])
         else:
-            self.force = self._surface_force(x, v)
+            f = self._surface_force(depth, v)
             if closing and self.penetrating:
                 self.grasped = True
-                self.grasp_point_m = np.asarray(x, dtype=float) + self.force / self.k_g
-        return self.force
+                k_g = self.k_g
+                self._grasp = (x[0] + f[0] / k_g, x[1] + f[1] / k_g, x[2] + f[2] / k_g)
+        self._force = f
+        return f
 
 
 def ft_wrench_map(R_sensor_com, p_sensor_com_m) -> np.ndarray:
