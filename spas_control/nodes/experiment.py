@@ -6,9 +6,10 @@ results into messages.
 
 In: `/clock` (simulated time, from sim_bridge; the node keys everything to these stamps, not to
 a timer, so a lockstep run fires every action on the same sample every time) and each arm's
-`/armN/trajectory/reference` (the pose a goal is relative to). Out: `/armN/trajectory/goal`
-(convert.trajectory_to_msg: tip poses in the `fulcrum` frame, time_from_start, header stamp =
-the reference sample it was computed from, i.e. its start) and `/armN/gripper/command`.
+`/armN/trajectory/reference` (the pose a goal is relative to), both raw CDR
+(spas_msgs_py.cdr). Out: `/armN/trajectory/goal` (convert.trajectory_to_msg: tip poses in the
+`fulcrum` frame, time_from_start, header stamp = the reference sample it was computed from, i.e.
+its start) and `/armN/gripper/command`.
 
 End: at the first /clock ≥ the duration it logs "scenario complete" with what was sent and
 reached, shuts down its context and the executable exits 0 (the launcher's "scenario
@@ -29,7 +30,7 @@ from rclpy.node import Node
 
 from spas_control.experiment_plan import PlanRunner, load_plan
 from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
-from spas_msgs_py import convert, frames, qos, topics
+from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
 
@@ -88,16 +89,16 @@ class Experiment(Node):
         for a in arms:
             self.create_subscription(message_class(topics.POSE_TYPE),
                                      topics.trajectory_reference(a),
-                                     lambda m, a=a: self.on_reference(a, m), sensor)
+                                     lambda m, a=a: self.on_reference(a, m), sensor, raw=True)
         self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK, self.on_clock,
-                                 sensor)
+                                 sensor, raw=True)
         self.get_logger().info(f"plan {path}: {plan.summary()}")
 
-    def on_reference(self, arm: int, msg) -> None:
+    def on_reference(self, arm: int, data: bytes) -> None:
         if self.done:
             return
         try:
-            ref = convert.pose_stamped_from_msg(msg)
+            ref = cdr.pose_stamped_from_cdr(data)
             goals, reports = self.runner.on_reference(arm, ref.stamp_ns, ref.pose)
         except ValueError as exc:
             self.get_logger().error(f"arm{arm}: unusable reference, goals held: {exc}")
@@ -114,11 +115,11 @@ class Experiment(Node):
             log(f"t = {r.stamp_ns / 1e9:.3f} s: arm{arm} goal {r.action.name} {r.outcome} "
                 f"(reference off by {r.rotation_error_rad:.2e} rad, {r.position_error_m:.2e} m)")
 
-    def on_clock(self, msg) -> None:
+    def on_clock(self, data: bytes) -> None:
         if self.done:
             return
         try:
-            now = convert.clock_from_msg(msg)
+            now = cdr.clock_from_cdr(data)
         except ValueError:
             return
         for c in self.runner.on_clock(now):
