@@ -603,7 +603,8 @@ class SpasScene:
         c = self._client
         js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
         a.set_joint_states(js)
-        a.wrench_true = a.wrench_map @ np.array(js[-1][2])
+        # ndarray.dot: the same BLAS product as `@`, with less call overhead
+        a.wrench_true = a.wrench_map.dot(js[-1][2])
         ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
                                      computeLinkVelocity=1, computeForwardKinematics=1,
                                      physicsClientId=c)
@@ -755,7 +756,7 @@ class SpasScene:
         self.step_count += 1
         for a in self.arms:
             self._read_arm(a)
-            a.sensor.update(a.wrench_true)
+            a.sensor.update(a.wrench_true.tolist())
         self._update_loads()
         if self._port_visual is not None and self.step_count % 15 == 0:
             p.resetBasePositionAndOrientation(self._port_visual, self.port_position(1).tolist(),

@@ -499,19 +499,25 @@ class FTSensorModel:
         if np.any(self.noise_std < 0.0):
             raise ValueError(f"noise_std: must be >= 0, got {self.noise_std.tolist()}")
         self.rng = rng
-        self.filtered = np.zeros(6)
+        self._y = [0.0] * 6  # filter state in plain floats: updated every 1 ms, read per cycle
         self.started = False
         self._block_start = 0
         self._block = None
         self._has_noise = bool(np.any(self.noise_std > 0.0))
 
+    @property
+    def filtered(self) -> np.ndarray:
+        """The low-pass output y_k (6-vector), a copy."""
+        return np.array(self._y)
+
     def update(self, wrench) -> None:
-        """Feed the physical wrench of one physics step (6-vector, sensor convention)."""
+        """Feed the physical wrench of one physics step (6 numbers, sensor convention)."""
         if not self.started:
-            self.filtered[:] = wrench
+            self._y = [float(x) for x in wrench]
             self.started = True
         else:
-            self.filtered += self.alpha * (wrench - self.filtered)
+            alpha = self.alpha
+            self._y = [y + alpha * (w - y) for w, y in zip(wrench, self._y)]
 
     def _noise(self, step: int) -> np.ndarray:
         if self._block is None:
@@ -523,7 +529,7 @@ class FTSensorModel:
 
     def sample(self, step: int) -> np.ndarray:
         """The sensor output at physics step `step` (≥ every earlier step asked for)."""
-        out = self.filtered + self.bias
+        out = np.array(self._y) + self.bias
         if self._has_noise:
             out = out + self.noise_std * self._noise(step)
         return out
