@@ -386,7 +386,7 @@ class _Arm:
     def set_joint_states(self, js) -> None:
         """Take one `getJointStates` result (arm joints, then the sensor joint)."""
         self.js, self._arrays = js, None
-        self.q_list = [s[0] for s in js[:-1]]
+        self.q_list = [s[0] for s in js]  # the six arm joints, the gripper, the sensor joint
 
     def _joint_arrays(self) -> tuple:
         if self._arrays is None:
@@ -525,6 +525,7 @@ class SpasScene:
         a.gripper_rate_per_s = (0.0 if cfg.gripper_time_constant_s <= 0 else
                                 1.0 / cfg.gripper_time_constant_s)
         a.gripper_command = 0.0
+        a.gripper_target = a.gripper_lower + 0.0 * (a.gripper_upper - a.gripper_lower)
         a.external = None  # (force world, point world) applied to the instrument each step
         # Distal links of the sensing joint: the instrument as the sensor carries it.
         distal = {a.ft_joint}
@@ -543,10 +544,11 @@ class SpasScene:
         p.resetJointState(a.body, a.gripper_joint, a.gripper_lower, 0.0, physicsClientId=c)
         p.enableJointForceTorqueSensor(a.body, a.ft_joint, True, physicsClientId=c)
         a.motor_target = [0.0] * len(a.motor_joints)
+        a.motor_forces = [MOTOR_FORCE] * len(a.motor_joints)
         p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,
-                                    targetVelocities=a.motor_target,
-                                    forces=[MOTOR_FORCE] * len(a.motor_joints),
+                                    targetVelocities=a.motor_target, forces=a.motor_forces,
                                     physicsClientId=c)
+        a.frame_links = [a.instrument_link, a.tip_link]
         # Inertial frame C of each link in its URDF frame L (T_LC), to get link frames from the
         # COM states: PyBullet returns the URDF link frame (getLinkState [4], [5]) in float32
         # only, the COM frame ([0], [1]) in double.
@@ -599,27 +601,32 @@ class SpasScene:
     # -- state reading -------------------------------------------------------------------
     def _read_arm(self, a: _Arm) -> None:
         """Joint states, F/T reaction, shaft and tip of `a` now (plain floats where the
-        per-step models use them: numpy calls on 3-vectors cost more than the arithmetic)."""
+        per-step models use them: numpy calls on 3-vectors cost more than the arithmetic).
+        The tip velocity is not read here: only a tip in the tissue uses it (`_tip_velocity`)."""
         c = self._client
         js = p.getJointStates(a.body, a.state_joints, physicsClientId=c)
         a.set_joint_states(js)
         # ndarray.dot: the same BLAS product as `@`, with less call overhead
         a.wrench_true = a.wrench_map.dot(js[-1][2])
-        ls_i, ls_t = p.getLinkStates(a.body, [a.instrument_link, a.tip_link],
-                                     computeLinkVelocity=1, computeForwardKinematics=1,
+        ls_i, ls_t = p.getLinkStates(a.body, a.frame_links, computeForwardKinematics=1,
                                      physicsClientId=c)
         a.shaft_quat = ls_i[1]
         o = _rotate(ls_i[1], a.p_cl_instrument)
         com = ls_i[0]
         a.shaft_origin = (com[0] + o[0], com[1] + o[1], com[2] + o[2])
         a.shaft_axis = _rotate(ls_i[1], a.z_cl_instrument)
-        r = _rotate(ls_t[1], a.p_cl_tip)
+        a.tip_offset = r = _rotate(ls_t[1], a.p_cl_tip)  # tip − tip link COM
         com = ls_t[0]
         a.tip = (com[0] + r[0], com[1] + r[1], com[2] + r[2])
-        w, v = ls_t[7], ls_t[6]
-        a.tip_velocity = (v[0] + w[1] * r[2] - w[2] * r[1],
-                          v[1] + w[2] * r[0] - w[0] * r[2],
-                          v[2] + w[0] * r[1] - w[1] * r[0])
+
+    def _tip_velocity(self, a: _Arm) -> tuple:
+        """The tip's velocity now (m/s, world): the tip link's COM velocity + ω × (tip − COM)."""
+        ls_t = p.getLinkState(a.body, a.tip_link, computeLinkVelocity=1,
+                              computeForwardKinematics=1, physicsClientId=self._client)
+        w, v, r = ls_t[7], ls_t[6], a.tip_offset
+        return (v[0] + w[1] * r[2] - w[2] * r[1],
+                v[1] + w[2] * r[0] - w[0] * r[2],
+                v[2] + w[0] * r[1] - w[1] * r[0])
 
     def _shaft_R(self, a: _Arm) -> np.ndarray:
         """R_world_instrument now."""
@@ -665,6 +672,7 @@ class SpasScene:
         if not (0.0 <= cmd <= 1.0):
             raise ValueError(f"closed_0_to_1: expected a number in [0, 1], got {closed_0_to_1!r}")
         a.gripper_command = cmd
+        a.gripper_target = a.gripper_lower + cmd * (a.gripper_upper - a.gripper_lower)
 
     def set_external_force(self, arm: int, force_n=None, point_m=None) -> None:
         """A constant force (N, world) on the instrument of `arm` at `point_m` (m, world; moves
@@ -725,17 +733,19 @@ class SpasScene:
         c = self._client
         for a in self.arms:
             q = a.q_list
-            qdot = a.servo.step_floats(q)  # zip: the first ARM_DOF of q
-            target = a.gripper_lower + a.gripper_command * (a.gripper_upper - a.gripper_lower)
-            error = target - q[ARM_DOF]
+            error = a.gripper_target - q[ARM_DOF]
             v_g = error * a.gripper_rate_per_s if a.gripper_rate_per_s else error / self.dt_s
-            v_g = max(-a.gripper_vmax, min(a.gripper_vmax, v_g))
-            motor = qdot + [v_g]
-            if motor != a.motor_target:
+            # max(−v_max, min(v_max, v_g)) with the same ties, without the builtin calls
+            vmax = a.gripper_vmax
+            if not v_g < vmax:
+                v_g = vmax
+            if not v_g > -vmax:
+                v_g = -vmax
+            motor = a.servo.step_floats(q) + [v_g]  # the servo's zip takes the first ARM_DOF
+            if motor != a.motor_target:  # unchanged targets: no call
                 a.motor_target = motor
                 p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,
-                                            targetVelocities=motor,
-                                            forces=[MOTOR_FORCE] * len(motor),
+                                            targetVelocities=motor, forces=a.motor_forces,
                                             physicsClientId=c)
             # The loads of the current state, held over the step (explicit coupling: the arm
             # does not yield, so this cannot go unstable).
@@ -777,10 +787,11 @@ class SpasScene:
                 forces, points = port.step_floats(F, (a.shaft_origin,), (a.shaft_axis,),
                                                   (length,))
                 a.port_force, a.port_point = forces[0], points[0]
-        for a in self.arms:
-            if self.config.tissue_enabled:
-                a.tip_force = a.tissue.update_floats(a.tip, a.tip_velocity,
-                                                     a.gripper_command >= 0.5)
+        if self.config.tissue_enabled:
+            for a in self.arms:
+                tissue = a.tissue
+                v = self._tip_velocity(a) if tissue.uses_velocity(a.tip) else None
+                a.tip_force = tissue.update_floats(a.tip, v, a.gripper_command >= 0.5)
 
     # -- outputs -------------------------------------------------------------------------
     @property

@@ -411,6 +411,11 @@ class TissueContact:
         """True contact: penetrating the surface or holding a grasp."""
         return self.penetrating or self.grasped
 
+    def uses_velocity(self, tip_m) -> bool:
+        """Whether `update` at tip position `tip_m` reads the velocity: in a grasp or below the
+        surface (so a caller can skip computing it otherwise)."""
+        return self.grasped or self.surface_z_m - tip_m[2] > PENETRATION_EPS_M
+
     def _surface_force(self, depth, v) -> tuple:
         if depth <= PENETRATION_EPS_M:
             return _ZERO3
@@ -430,7 +435,8 @@ class TissueContact:
                                            gripper_closed))
 
     def update_floats(self, x, v, gripper_closed: bool) -> tuple:
-        """`update` in plain floats: x, v sequences of 3 floats; returns a 3-tuple."""
+        """`update` in plain floats: x, v sequences of 3 floats (v may be None when
+        `uses_velocity(x)` is false); returns a 3-tuple."""
         depth = self.surface_z_m - x[2]
         self.penetrating = depth > PENETRATION_EPS_M
         closing = gripper_closed and not self.was_closed
