@@ -40,6 +40,7 @@ ROS parameters with the same dotted names (`scenario.fulcrum`, `tissue.stiffness
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import time
@@ -446,6 +447,7 @@ class SimBridge(Node):
         self.finished = True
         self.get_logger().info(f"stop_after_s reached: last sample t = "
                                f"{self.scene.sim_time_s:.3f} s, {self.cycles} cycles")
+        self._publish_diagnostics()  # the final counts, for the launcher's summary
         if self.shutdown_when_finished:
             self.context.try_shutdown()
 
@@ -518,6 +520,9 @@ class SimBridge(Node):
         """Wait (up to 0.2 s in all) until what was published is acknowledged, then close: a
         writer destroyed right after a publish can lose it (a Ctrl-C'd lockstep bag had a
         /clock without its joint states)."""
+        if not self.finished:
+            with contextlib.suppress(Exception):  # the final counts (the launcher's summary)
+                self._publish_diagnostics()
         end = time.monotonic() + 0.2
         for pub in list(self.publishers):
             left = end - time.monotonic()

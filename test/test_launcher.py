@@ -292,3 +292,19 @@ def test_bag_dir_is_the_given_dir_or_a_bag_named_after_the_run_inside_it(tmp_pat
     (tmp_path / "old" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     with pytest.raises(ScenarioError, match="is an existing bag"):
         resolve_bag_dir(tmp_path / "old", run_dir)
+
+
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+@pytest.mark.parametrize("layout", ["stack", "composed"])
+def test_a_run_that_ends_in_a_protective_stop_says_so_last_and_exits_3(launcher, tmp_path,
+                                                                       layout):
+    # exp4's abdominal force passes 0.3 N during the rotation (0.825 s), long before the end
+    run = launcher("exp4", "--layout", layout, "--duration", "1.2", "--set",
+                   "safety.force_limit_n=0.3", "--run-dir", str(tmp_path / "run"))
+    code = run.wait(limit_s=120.0)
+    launch = [line for line in run.lines if line.startswith("[launch]")]
+    print("\n".join(launch))
+    assert code == 3, run.text
+    assert re.match(r"\[launch\] run ended: the scenario ran to its end, but: PROTECTIVE STOP "
+                    r"at 0\.\d{3} s: force_limit \(/arm\d/ft_sensor/wrench\)", launch[-1])
+    assert re.match(r"\[launch\] loop: 80 cycles \(lockstep", launch[-2])  # 1.2 s / 15 ms

@@ -44,7 +44,10 @@ layouts (--layout; the same nodes, names, topics and parameters in each):
   composed  everything in one process (sweeps, tests)
 
 exit status: 0 the scenario completed; 1 a node died (named, with its exit code) or the run
-timed out; 2 the scenario (or a node's configuration) was refused; 130 interrupted (Ctrl-C).
+timed out; 2 the scenario (or a node's configuration) was refused; 3 the scenario ran to its
+end but in a protective stop (or over --max-deadline-misses); 130 interrupted (Ctrl-C).
+The last line says which; the line before it gives the loop's cycles, deadline misses and
+(realtime) sample -> command latency.
 
 examples:
   spas-launch exp4 --bag runs                  # Table III exp. 4, recorded under runs/
@@ -67,7 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="mode", action="store_const", const="lockstep",
                       help="override scenario.mode: advance when every controller answered "
-                      "(deterministic: the same bag for the same seed; as fast as the machine allows)")
+                      "(deterministic: the same bag for the same seed; as fast as the "
+                      "machine allows)")
     mode.add_argument("--realtime", dest="mode", action="store_const", const="realtime",
                       help="override scenario.mode: paced to the wall clock")
     layout = p.add_mutually_exclusive_group()
@@ -106,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "controllers)")
     p.add_argument("--timeout", metavar="S", type=float,
                    help="wall-clock limit after start-up (default 60 s + 30 x duration)")
+    p.add_argument("--max-deadline-misses", metavar="N", type=int, default=None,
+                   help="realtime: a run with more deadline misses than N exits 3 (default: "
+                   "no budget; the misses are printed at the end of every run)")
     p.add_argument("--check", action="store_true",
                    help="validate the scenario and every node's parameters, start nothing "
                    "(writes nothing unless --run-dir is given)")
@@ -168,10 +175,11 @@ def main(argv: list[str] | None = None) -> int:
         from spas_control.launch.compose import run_composed
 
         result = run_composed(plan, network=args.network, printer=printer,
-                              timeout_s=args.timeout, executor=args.executor)
+                              timeout_s=args.timeout, executor=args.executor,
+                              max_misses=args.max_deadline_misses)
     else:
         result = run_processes(plan, network=args.network, printer=printer,
-                               timeout_s=args.timeout)
+                               timeout_s=args.timeout, max_misses=args.max_deadline_misses)
     return result.exit_code
 
 

@@ -42,10 +42,12 @@ from spas_control.launch.supervisor import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    LoopReport,
     Printer,
     RunPlan,
     RunResult,
     compose_stack,
+    finish_result,
     prepare_run,
     refuse_process_faults,
     ros_domain,
@@ -79,7 +81,7 @@ def parameter_overrides(parameters: Mapping[str, Any]) -> list:
 def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
                  timeout_s: float | None = None,
                  on_start: Callable[[dict, Any], None] | None = None,
-                 executor: str = "events") -> RunResult:
+                 executor: str = "events", max_misses: int | None = None) -> RunResult:
     """Run a plan with every node in this process (module docstring).
 
     executor: "events" (rclpy.experimental.EventsExecutor, the default) or "single"
@@ -180,11 +182,24 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             rclpy.try_shutdown(context=context)
             shutdown = time.monotonic() - t_stop
     result = RunResult(code, completed, reason, plan.run_dir, plan.bag_dir, sim_time, startup,
-                       run_s, shutdown, time.monotonic() - t0, nodes=nodes)
-    say(("scenario complete: " if completed else "run ended: ") + reason)
+                       run_s, shutdown, time.monotonic() - t0, nodes=nodes,
+                       loop=_loop_report(scn.mode, nodes))
     say(f"timings: {result.timings()}")
     say(f"run dir {plan.run_dir}" + (f", bag {plan.bag_dir}" if plan.bag_dir else ""))
-    return result
+    return finish_result(result, say, max_misses)
+
+
+def _loop_report(mode: str, nodes: dict) -> LoopReport | None:
+    """The bridge's counts and the safety monitor's stop, read off the nodes themselves."""
+    bridge = nodes.get("sim_bridge")
+    if bridge is None:
+        return None
+    report = LoopReport(mode, getattr(bridge, "cycles", None),
+                        getattr(bridge, "deadline_misses", None), getattr(bridge, "stalls", None))
+    stop = getattr(nodes.get("safety_monitor"), "stop", None)
+    if stop is not None and getattr(stop, "trips", 0) and stop.cause is not None:
+        report.stops.append(((stop.since_ns or 0) / 1e9, str(stop.cause)))
+    return report
 
 
 class _Stop(Exception):

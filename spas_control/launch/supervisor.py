@@ -39,7 +39,9 @@ the run is required; the launcher names it and its exit code; it first gives the
 bag records the reaction) and on the wall-clock timeout.
 
 Exit codes: 0 the scenario completed; 1 a node died or the run timed out; 2 a node refused its
-configuration during start-up (its exit code 2); 130 interrupted.
+configuration during start-up (its exit code 2); 3 the scenario ran to its end but in a
+protective stop, or over the deadline-miss budget (`max_misses`); 130 interrupted. The last
+line printed says which (`finish_result`), after the loop summary (`LoopReport`).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ import contextlib
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -69,6 +72,7 @@ from spas_control.launch.scenario import (
 
 EXIT_OK = 0
 EXIT_FAILED = 1
+EXIT_STOPPED = 3  # the scenario ran to its end, but in a protective stop or over the miss budget
 EXIT_INTERRUPTED = 130
 SIGINT_GRACE_S = 5.0
 RECORDER_DRAIN_S = 0.2  # after the graph stopped, before the recorder is told to
@@ -167,6 +171,8 @@ class RunResult:
     sim_start_s: float = 0.0
     """Simulated time when the run phase began (> 0 in realtime: the clock runs from the
     bridge's start, before the graph is matched)."""
+    loop: LoopReport | None = None
+    """What the bridge and the safety monitor said of the loop (None: no bridge seen)."""
 
     def timings(self) -> str:
         rtf = ""
@@ -175,6 +181,71 @@ class RunResult:
         sim = f"{self.sim_time_s:.3f} s" if self.sim_time_s is not None else "n/a"
         return (f"start-up {self.startup_s:.2f} s, run {self.run_s:.2f} s for {sim} simulated"
                 f"{rtf}, shutdown {self.shutdown_s:.2f} s, total {self.total_s:.2f} s wall")
+
+
+@dataclass
+class LoopReport:
+    """The loop as the launcher saw it: the bridge's cycle, deadline-miss and stall counts
+    (its `sim_bridge: loop` /diagnostics entry, or the node itself when composed), the
+    protective stops the safety monitor reported ((sample time s, cause)), and in realtime the
+    sample -> command latency: from a sample's /clock to each arm's first command stamped with
+    it, as the launcher's own node received them (wall s; it includes the launcher's wake-ups,
+    so it is an upper bound of the controllers' own)."""
+
+    mode: str
+    cycles: int | None = None
+    deadline_misses: int | None = None
+    stalls: int | None = None
+    stops: list[tuple[float, str]] = field(default_factory=list)
+    latency_s: list[float] = field(default_factory=list)
+
+    def percentile_ms(self, q: float) -> float | None:
+        if not self.latency_s:
+            return None
+        import numpy as np
+
+        return float(np.percentile(self.latency_s, q)) * 1e3
+
+    def summary(self) -> str:
+        misses = "n/a" if self.deadline_misses is None else str(self.deadline_misses)
+        text = f"loop: {self.cycles if self.cycles is not None else 'n/a'} cycles"
+        if self.mode == "realtime":
+            text += f", {misses} deadline misses, {self.stalls or 0} ticks over 100 ms late"
+            if self.latency_s:
+                text += (f"; sample -> command latency p50 {self.percentile_ms(50):.1f} ms, "
+                         f"p99 {self.percentile_ms(99):.1f} ms, max "
+                         f"{1e3 * max(self.latency_s):.1f} ms ({len(self.latency_s)} commands, "
+                         "as the launcher received them)")
+        else:
+            text += " (lockstep: deadlines and latency do not apply)"
+        return text
+
+    def verdict(self, max_misses: int | None) -> str | None:
+        """Why a completed run did not end well (None: it did)."""
+        if self.stops:
+            t, cause = self.stops[0]
+            more = f" (and {len(self.stops) - 1} more)" if len(self.stops) > 1 else ""
+            return f"PROTECTIVE STOP at {t:.3f} s: {cause}{more}"
+        if (max_misses is not None and self.deadline_misses is not None
+                and self.deadline_misses > max_misses):
+            return (f"{self.deadline_misses} deadline misses, over the budget of "
+                    f"{max_misses} (--max-deadline-misses)")
+        return None
+
+
+def finish_result(result: RunResult, say, max_misses: int | None = None) -> RunResult:
+    """Print the loop summary and the run's verdict as the last line; a completed run that
+    ended in a protective stop or over the deadline-miss budget exits EXIT_STOPPED."""
+    if result.loop is not None:
+        say(result.loop.summary())
+        bad = result.loop.verdict(max_misses)
+        if bad is not None and result.exit_code == EXIT_OK:
+            result.exit_code, result.completed = EXIT_STOPPED, False
+            result.reason = f"the scenario ran to its end, but: {bad}"
+        elif bad is not None:
+            result.reason += f"; {bad}"
+    say(("scenario complete: " if result.completed else "run ended: ") + result.reason)
+    return result
 
 
 def default_run_dir(scenario: Scenario, root: Path | str = "runs") -> Path:
@@ -371,11 +442,62 @@ class GraphProbe:
         self.sim_time_s: float | None = None
         self.node.create_subscription(Clock, "/clock", self._on_clock, qos_profile_sensor_data)
         self._start_pub = None
+        self.loop: LoopReport | None = None
+        self._clock_wall: dict[int, float] = {}  # sample stamp ns -> wall s of its /clock
+        self._answered: set[tuple[int, int]] = set()  # (arm, stamp ns)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
+    def watch_loop(self, mode: str, n_arms: int) -> None:
+        """Follow the loop for `LoopReport`: /diagnostics (the bridge's counts, the safety
+        monitor's stops) and, in realtime, every arm's joint_command (raw: only its stamp is
+        read) for the sample -> command latency."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+
+        from spas_msgs_py import qos, topics
+
+        self.loop = LoopReport(mode)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                      qos.profile_for(topics.ROLE_STATUS, mode))
+        if mode == "realtime":
+            for a in range(1, n_arms + 1):
+                self.node.create_subscription(
+                    JointState, topics.joint_command(a),
+                    lambda data, a=a: self._on_command(a, data),
+                    qos.profile_for(topics.ROLE_COMMAND, mode), raw=True)
+
     def _on_clock(self, msg) -> None:
         self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self.loop is not None and self.loop.mode == "realtime":
+            self._clock_wall[msg.clock.sec * 1_000_000_000 + msg.clock.nanosec] = time.monotonic()
+            if len(self._clock_wall) > 400:  # keep ~6 s of 15 ms samples
+                for k in sorted(self._clock_wall)[:200]:
+                    del self._clock_wall[k]
+
+    def _on_command(self, arm: int, data: bytes) -> None:
+        if len(data) < 12:
+            return
+        sec, nanosec = struct.unpack_from("<iI", data, 4)  # CDR header, then header.stamp
+        stamp = sec * 1_000_000_000 + nanosec
+        sent = self._clock_wall.get(stamp)
+        if sent is not None and (arm, stamp) not in self._answered:
+            self._answered.add((arm, stamp))
+            self.loop.latency_s.append(time.monotonic() - sent)
+            if len(self._answered) > 2000:
+                self._answered = {k for k in self._answered if k[1] >= stamp - 10**10}
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == "sim_bridge: loop":
+                for key in ("cycles", "deadline_misses", "stalls"):
+                    with contextlib.suppress(KeyError, ValueError):
+                        setattr(self.loop, key, int(values[key]))
+            elif status.name == "safety_monitor" and status.message.startswith(
+                    "protective stop: "):
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                self.loop.stops.append((stamp, status.message[len("protective stop: "):]))
 
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
@@ -425,8 +547,10 @@ class Supervisor:
     """
 
     def __init__(self, plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
-                 startup_timeout_s: float = 60.0, timeout_s: float | None = None):
+                 startup_timeout_s: float = 60.0, timeout_s: float | None = None,
+                 max_misses: int | None = None):
         self.plan = plan
+        self.max_misses = max_misses
         self.network = network
         self.printer = printer or Printer()
         self.startup_timeout_s = startup_timeout_s
@@ -472,6 +596,7 @@ class Supervisor:
             if not self.network:
                 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
             self.probe = GraphProbe(domain)
+            self.probe.watch_loop(plan.scenario.mode, plan.scenario.arm_count)
             result = None
             try:
                 result = self._run(env, t0)
@@ -480,6 +605,8 @@ class Supervisor:
                 self._stop_all()
                 if result is not None:
                     result.shutdown_s = time.monotonic() - t_stop
+                for _ in range(10):  # what the nodes said as they stopped (the bridge's counts)
+                    self.probe.spin(0.01)
                 self.probe.close()
         for c in self.children:
             c.pump.join(timeout=2.0)
@@ -490,10 +617,10 @@ class Supervisor:
         for label, code in result.exit_codes.items():
             if code not in (0, None):
                 say(f"{label} exit code {_signal_name(code)}")
-        say(("scenario complete: " if result.completed else "run ended: ") + result.reason)
         say(f"timings: {result.timings()}")
         say(f"run dir {plan.run_dir}" + (f", bag {plan.bag_dir}" if plan.bag_dir else ""))
-        return result
+        result.loop = self.probe.loop
+        return finish_result(result, say, self.max_misses)
 
     def _result(self, code: int, completed: bool, reason: str, **times) -> RunResult:
         return RunResult(code, completed, reason, self.plan.run_dir, self.plan.bag_dir,
@@ -675,10 +802,13 @@ class Supervisor:
 
 
 def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | None = None,
-                  startup_timeout_s: float = 60.0, timeout_s: float | None = None) -> RunResult:
-    """Run a plan as separate processes; see `Supervisor`."""
+                  startup_timeout_s: float = 60.0, timeout_s: float | None = None,
+                  max_misses: int | None = None) -> RunResult:
+    """Run a plan as separate processes; see `Supervisor`. max_misses: the realtime
+    deadline-miss budget (None: none): a run over it exits EXIT_STOPPED."""
     return Supervisor(plan, network=network, printer=printer,
-                      startup_timeout_s=startup_timeout_s, timeout_s=timeout_s).run()
+                      startup_timeout_s=startup_timeout_s, timeout_s=timeout_s,
+                      max_misses=max_misses).run()
 
 
 __all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_process_faults",
@@ -686,4 +816,5 @@ __all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_proce
            "container_command",
            "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
            "Printer", "Supervisor",
-           "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED"]
+           "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_STOPPED",
+           "LoopReport", "finish_result"]
