@@ -209,10 +209,13 @@ def run(quick: bool = False) -> dict:
         f"{'above' if rtf['cpu']['median'] < TARGET_RTF_COMPOSED else 'within'} the physics "
         f"alone ({fmt(cycle_ms)} ms of physics per 15 ms cycle vs a 1.5 ms budget); 3× leaves "
         f"{fmt(budget['3x'])} ms per cycle for the graph (on the physics' core).")
+    glue = ceil - engine
+    grp.data["glue_us_per_step"] = glue
     grp.headlines.append(
         f"PyBullet's stepSimulation is {fmt(engine)} µs ({100 * engine / ceil:.0f} %) of the "
         f"step; the scene's Python around it (servo, readout, port, tissue, sensor) is the "
-        f"other {fmt(ceil - engine)} µs.")
+        f"other {fmt(glue)} µs, {fmt(glue / engine)}× stepSimulation (issue Speed item 4: "
+        f"≤ 1×, {'met' if glue <= engine else 'missed'}).")
     grp.notes.append(
         f"PyBullet's stepSimulation is {fmt(engine)} µs of the {fmt(ceil)} µs step "
         f"({100 * engine / ceil:.0f} %); the rest is the scene's Python per step (servo, "

@@ -13,7 +13,8 @@ where the default iterative solver leaves the arm sagging under gravity by ~0.6 
 
 Per physics step (dt = 1 ms by default), in this order:
 
-1. joint speed servo (`JointSpeedServo`: first-order, clamped, stopped at the limits) → motors;
+1. joint speed servo (`JointSpeedServo`: first-order, clamped, stopped at the limits) → motors
+   (one setJointMotorControlArray per arm, skipped when the targets did not change);
 2. the port and tissue loads of the current state (step 5 of the previous step) applied with
    p.applyExternalForce in WORLD_FRAME (PyBullet clears them after every step): the abdominal
    force on each instrument at the shaft point nearest the port centre (the reaction stays in
@@ -23,10 +24,17 @@ Per physics step (dt = 1 ms by default), in this order:
    model (`FTSensorModel`: internal low-pass, bias, noise) in the convention of
    docs/CONVENTIONS.md (`ft_wrench_map`). Link frames are taken from the COM states
    (getLinkState [0], [1], double precision; [4], [5] come back in float32) with forward
-   kinematics recomputed (the cached ones are one step old);
+   kinematics recomputed (the cached ones are one step old): one getJointStates and one
+   getLinkStates per arm;
 5. port (`PortModel`, eq. 2) and tissue (`TissueContact`) forces of the new state: the ground
    truth of "now", applied over the next step. The sensor reading of a step therefore reflects
-   the loads of the state one step (1 ms) earlier, as any explicit coupling does.
+   the loads of the state one step (1 ms) earlier, as any explicit coupling does. The tip
+   velocity (tissue damping and friction) is read only for a tip in the tissue or a grasp.
+
+Steps 1–5 are Python around PyBullet every 1 ms, so they work in plain floats and tuples (a
+numpy call on a 3-vector costs more than its arithmetic); arrays are built only where the
+state is read, once a control cycle. Each rewrite keeps the arithmetic, its order and the
+min/max ties, so results are bit-identical to the numpy formulation (lockstep bags compare).
 
 Port: by default each instrument's channel is held by the abdominal wall on its own
 (`PortModel` with one channel per arm), which is eq. (2) per instrument: F_m = K_a·(r_m − δ).
