@@ -46,7 +46,6 @@
     g_high_m_per_n_s: 0.01
     pivot_rate_max_m_s: 0.03
     dt_max_s: 0.1
-    use_sim_time: true
 /arm2/force_position_controller:
   ros__parameters:
     arm: 2
@@ -75,4 +74,3 @@
     g_high_m_per_n_s: 0.01
     pivot_rate_max_m_s: 0.03
     dt_max_s: 0.1
-    use_sim_time: true

@@ -33,4 +33,3 @@ fulcrum_estimator:
     control_period_s: 0.015
     stale_cycles: 3
     buffer_cycles: 10
-    use_sim_time: true

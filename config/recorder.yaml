@@ -21,4 +21,3 @@
     mode: lockstep
     queue_depth: 1000
     scenario_file: ""
-    use_sim_time: true

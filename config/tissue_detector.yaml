@@ -33,7 +33,6 @@
     v_min_m_s: 0.005
     still_force: axial
     tip_velocity: jacobian
-    use_sim_time: true
 /arm2/tissue_detector:
   ros__parameters:
     arm: 2
@@ -47,4 +46,3 @@
     v_min_m_s: 0.005
     still_force: axial
     tip_velocity: jacobian
-    use_sim_time: true

@@ -24,7 +24,6 @@
     insertion_max_m: 0.25
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
     goal_orientation: full
-    use_sim_time: true
 /arm1/trajectory_generator:
   ros__parameters:
     arm: 1

@@ -14,11 +14,9 @@
     calibration_file: ""
     mode: lockstep
     joint_state_buffer: 32
-    use_sim_time: true
 /arm2/wrench_compensator:
   ros__parameters:
     arm: 2
     calibration_file: ""
     mode: lockstep
     joint_state_buffer: 32
-    use_sim_time: true

@@ -239,7 +239,8 @@ def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning
         p = node.estimator.params
         assert (p.Q_m2, p.R_scale, p.R_lateral_m2, p.min_lateral_force_n) == (
             tuned.Q_m2, tuned.R_scale, tuned.R_lateral_m2, tuned.min_lateral_force_n)
-        assert p.abdomen_stiffness_n_m == 350.0 and node.get_parameter("use_sim_time").value
+        assert p.abdomen_stiffness_n_m == 350.0
+        assert node.get_parameter("use_sim_time").value is False  # runs on sample stamps
     finally:
         node.destroy_node()
 

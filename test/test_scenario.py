@@ -51,10 +51,10 @@ def test_every_shipped_scenario_validates_and_gives_each_node_its_parameters(nam
     if scenario.detector_enabled:
         expected |= {"/arm1/tissue_detector", "/arm2/tissue_detector"}
     assert {f for f in expected if f.rsplit("/", 1)[1] in INSTALLED} == set(nodes)
-    for fqn, params in nodes.items():  # one mode and cycle; sim time but in the bridge
+    for fqn, params in nodes.items():  # one mode and cycle; no node needs use_sim_time
         assert params.get("mode", scenario.mode) == scenario.mode, fqn
         assert params.get("control_period_s", 0.015) == 0.015, fqn
-        assert params.get("use_sim_time", False) is (fqn != "/sim_bridge"), fqn
+        assert "use_sim_time" not in params, fqn  # sample stamps, not a sim-time clock
         if fqn.startswith("/arm"):
             assert params["arm"] == int(fqn[4]), fqn
 
@@ -208,7 +208,7 @@ def test_params_files_are_read_by_rcl_with_floats_as_floats(tmp_path):
     assert (b["tissue.enabled"].type_.name, b["tissue.enabled"].value) == ("BOOL", False)
     assert (b["control_period_s"].type_.name, b["stop_after_s"].type_.name) == ("DOUBLE",
                                                                                 "DOUBLE")
-    assert (c["arm"].value, c["mode"].value, c["use_sim_time"].value) == (1, "lockstep", True)
+    assert (c["arm"].value, c["mode"].value, c["use_sim_time"].value) == (1, "lockstep", False)
 
 
 def test_the_cli_refuses_a_bad_scenario_with_exit_2_before_starting_anything(tmp_path, capsys):

@@ -219,7 +219,7 @@ def test_the_shipped_parameter_file_loads_for_both_arms(ros_context):
         node = TrajectoryGenerator(context=ros_context, namespace=ns, cli_args=[
             "--ros-args", "--params-file", str(config_path("trajectory_generator.yaml"))])
         assert node.p["arm"] == int(ns[-1]) and node.p["max_cone_angle_rad"] == 1.55
-        assert node.get_parameter("use_sim_time").value is True
+        assert node.get_parameter("use_sim_time").value is False  # runs on sample stamps
         node.destroy_node()
 
 

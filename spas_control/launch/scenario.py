@@ -1113,8 +1113,6 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
                     continue
                 params[r.parameter] = coerce(spec, value, r.source, scenario.source)
             params.update(scenario.node_values.get(kind, {}))
-            if kind != "sim_bridge":
-                params["use_sim_time"] = True
             inst = NodeInstance(kind, f"/arm{arm}" if arm else "", arm, params)
             inst.remaps = relay_remaps(scenario, inst)
             out.append(inst)

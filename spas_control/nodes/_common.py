@@ -121,11 +121,14 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
 class BurstRejects:
     """Input rejections of a node: counted per cause, logged and reported on /diagnostics once
     per burst; the burst ends at the next accepted sample (`end_burst`). The node provides
-    `report(level, message, stamp)` and calls `init_rejects()` in its constructor."""
+    `report(level, message, stamp)` and calls `init_rejects()` in its constructor. A burst's
+    first report is stamped with the last accepted sample (0 before any): the nodes run on
+    sample stamps, not on a clock of their own (they do not need `use_sim_time`)."""
 
     def init_rejects(self) -> None:
         self.rejected: dict[str, int] = {}  # cause -> count since start
         self.burst = 0  # rejects since the last accepted sample
+        self.accepted_stamp = 0  # ns (or a builtin_interfaces Time) of the last accepted sample
 
     def reject(self, cause: str, reason) -> None:
         """Count a rejected input; log and report only the first of a burst."""
@@ -135,10 +138,11 @@ class BurstRejects:
             self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
                                       f"burst are counted, not logged)")
             self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
-                        self.get_clock().now())
+                        self.accepted_stamp)
 
     def end_burst(self, stamp) -> None:
         """An input was accepted: a burst of rejects, if any, is over (logged and reported)."""
+        self.accepted_stamp = stamp
         if self.burst:
             self.get_logger().info(f"accepting input again after {self.burst} rejected")
             self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs",

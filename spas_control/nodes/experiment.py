@@ -19,7 +19,7 @@ Parameters: `plan_file` (str, required: the scenario YAML with every override ap
 launcher writes it; relative: under the package's config/), `arms` (int: arms 1..N), `mode`
 (QoS), `duration_s` (float, 0: scenario.duration; > 0 ends the run then, dropping later
 actions), `goal_grace_s` (how long after a goal's end its reference may still arrive before it
-is reported not reached). `use_sim_time` should be true (log stamps); timing uses /clock.
+is reported not reached). Timing uses /clock itself, so the node needs no `use_sim_time`.
 """
 
 from __future__ import annotations
