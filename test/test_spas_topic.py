@@ -1,9 +1,12 @@
 """spas-topic against a real publisher in another process: `list -t` shows the topics with their
 types as `ros2 topic list -t` does, `info` the type and endpoint counts, `echo --once` the message
-as ros2's YAML, `hz` the 50 Hz the publisher runs at in ros2's format, and `pub --once` reaches the
-other process's subscriber. Plus the message <-> YAML conversion on its own.
+as ros2's YAML, `hz` the 66.7 Hz (15 ms cycle) the publisher runs at in ros2's format, and
+`pub --once` reaches the other process's subscriber; run as a user runs it, `echo` of a topic
+that exists answers within a ceiling and one that does not says so naming the closest topic.
+Plus the message <-> YAML conversion on its own.
 """
 
+import os
 import re
 import subprocess
 import sys
@@ -20,7 +23,8 @@ from spas_msgs_py import convert, frames
 pytestmark = pytest.mark.graph
 
 GUARD_S = 15.0  # bound on waits for the other process; not a timing claim
-RATE_HZ = 50.0
+RATE_HZ = 1000.0 / 15.0  # the control cycle
+PERIOD_NS = 15_000_000
 
 PUBLISHER = textwrap.dedent(f"""
     import sys, time, numpy as np, rclpy
@@ -44,7 +48,7 @@ PUBLISHER = textwrap.dedent(f"""
     k, period, next_at = 0, 1.0 / {RATE_HZ}, time.monotonic()
     try:
         while rclpy.ok():
-            t = k * 20_000_000
+            t = k * {PERIOD_NS}
             wrench.publish(convert.wrench_to_msg([1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
                                                  frames.ft_sensor_frame(1), t))
             estimate.publish(convert.pose_with_covariance_to_msg(
@@ -154,3 +158,36 @@ def test_yaml_round_trip_and_field_errors():
         topic.set_message_fields(topic.message_class("std_msgs/msg/Float64")(), {"data": "x"})
     assert topic.message_to_yaml(msg, no_arr=True).splitlines()[-1] == \
         "effort: '<sequence type: double, length: 7>'"
+
+
+def _spas_topic(*argv) -> tuple[subprocess.CompletedProcess, float]:
+    """The console script as a user runs it (same ROS_DOMAIN_ID: the environment), timed."""
+    script = os.path.join(os.path.dirname(sys.executable), "spas-topic")
+    cmd = [script] if os.path.exists(script) else [sys.executable, "-m",
+                                                   "spas_control.tools.topic"]
+    start = time.monotonic()
+    out = subprocess.run(cmd + list(argv), capture_output=True, text=True, timeout=GUARD_S)
+    return out, time.monotonic() - start
+
+
+def test_answers_within_a_ceiling_and_names_the_closest_topic(publisher):
+    """Ceilings, not measurements: the old tool took 6.8 s to refuse a missing topic and 3 s
+    and more to echo one; now it polls the graph. Fast DDS sometimes finds the other process
+    only at its next periodic announcement (up to ~3 s, about one call in two): the echo
+    ceiling is on the best of up to five calls."""
+    out, missing_s = _spas_topic("echo", "/arm1/ft_sensor/wrenc")
+    print(f"\nspas-topic echo of a missing topic: {missing_s:.2f} s, exit {out.returncode}: "
+          f"{out.stderr.strip()}")
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert "not on the graph" in out.stderr and "/arm1/ft_sensor/wrench" in out.stderr
+    assert missing_s <= 3.0
+    times = []
+    for _ in range(5):
+        out, echo_s = _spas_topic("echo", "--once", "/arm1/ft_sensor/wrench", "--field",
+                                  "wrench.force")
+        assert out.returncode == 0 and out.stdout == "x: 1.0\ny: 2.0\nz: 3.0\n---\n", out
+        times.append(echo_s)
+        if echo_s <= 2.0:
+            break
+    print(f"spas-topic echo --once of a published topic: {', '.join(f'{t:.2f}' for t in times)} s")
+    assert min(times) <= 2.0

@@ -1,7 +1,7 @@
 """spas-topic: the part of `ros2 topic` needed to watch and poke a spas graph on a machine without
-ros2cli (DESIGN.md "Tools a user runs"). Same verbs, arguments and output format as Jazzy's
-ros2topic, so what users know carries over; where ROS 2 is installed, `ros2 topic` works on the
-same graph.
+ros2cli (README "Running, watching, recording, analysing"). Same verbs, arguments and output
+format as Jazzy's ros2topic, so what users know carries over; where ROS 2 is installed,
+`ros2 topic` works on the same graph.
 
     spas-topic list [-t] [-c] [-v] [--include-hidden-topics]
     spas-topic info TOPIC [-v]
@@ -13,11 +13,22 @@ same graph.
                    [--qos-reliability ...] [--qos-durability ...]
 
 Like ros2cli's direct node (there is no daemon), the tool's node (hidden: `_spas_topic_<pid>`)
-first spins to discover the graph, at most `--spin-time` s: `list` and `info` until another node
-is known and the topics and their endpoint counts have been unchanged for 1.5 s; `echo` and `hz`
-until the topic has a publisher, `pub` until it has a subscription. Types: a spas contract
-topic's type is known without discovery (spas_msgs_py); any other comes from the graph or the
-TYPE argument ("pkg/msg/Type").
+first discovers the graph, polling it every 10 ms rather than sleeping a fixed time: `echo` and
+`hz` until the topic has a publisher, `pub` until it has a subscription, `info` until it has
+either (then 0.3 s more for the endpoint counts), `list` until another node is known and
+nothing new has appeared for 1 s (with no other node, the whole 3 s). A topic not found is
+given up on after about 1 s once other nodes are known and discovery finds nothing new (at most
+3 s while it still does, or finds no other node; `--spin-time S` sets the limit instead):
+`echo`/`hz` of a spas contract topic, or with TYPE, then subscribe anyway and wait, as ros2
+does ("does not appear to be published yet"); any other topic is an error (exit 1) naming the
+closest topic names of the graph and of the contract. Types: a spas contract topic's type is
+known without discovery (spas_msgs_py); any other comes from the graph or the TYPE argument
+("pkg/msg/Type").
+
+Discovery is Fast DDS's: a new process finds a running one on localhost in ~0.05 s, but on this
+machine about one call in two only at the running process's next periodic participant
+announcement (every 3 s by default), i.e. up to ~3 s later (seen with a single publisher on an
+idle machine; with the publisher announcing every 0.5 s, at most 0.49 s in 12 calls).
 
 Output: echo prints each message as YAML followed by `---` (rosidl_runtime_py's
 message_to_yaml, reimplemented here since rosidl_runtime_py is not installable from PyPI); hz
@@ -34,15 +45,22 @@ from __future__ import annotations
 
 import argparse
 import array
+import difflib
 import importlib
+import io
 import math
 import os
 import sys
 import time
 from collections import OrderedDict, deque
 
-DEFAULT_SPIN_TIME_S = 3.0
-SETTLE_S = 1.5  # list/info: the graph is taken as known once unchanged this long
+DEFAULT_SPIN_TIME_S = 3.0  # the longest discovery wait without --spin-time
+SETTLE_S = 1.0  # list: the graph is taken as known once unchanged this long
+INFO_SETTLE_S = 0.3  # info: the topic's endpoint counts once unchanged this long
+MISSING_S = 1.0  # a topic not found this long, with the graph quiet QUIET_S, is missing
+QUIET_S = 0.5
+POLL_S = 0.01  # graph polling period (discovery runs in DDS threads: no spinning needed)
+HZ_QUEUE_DEPTH = 100  # hz: 1.5 s of a 66.7 Hz stream queued while the tool is not scheduled
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
 
@@ -273,6 +291,13 @@ def subscribe_qos(node, topic: str, args):
                                    args.qos_history)):
         return _apply_overrides(profile, args)
     pubs = node.get_publishers_info_by_topic(topic)
+    if not pubs:  # none yet: a latched contract topic (/estop) still gets its last value
+        from spas_msgs_py import topics
+
+        spec = topics.find_topic(topic)
+        if spec is not None and spec.role == topics.ROLE_LATCHED:
+            profile.reliability = QoSReliabilityPolicy.RELIABLE
+            profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL
     if pubs:
         profile.reliability = (QoSReliabilityPolicy.RELIABLE if all(
             p.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE for p in pubs)
@@ -300,12 +325,10 @@ def publish_qos(node, topic: str, args):
 
 
 class ToolNode:
-    """A hidden node in its own context that has spun to discover the graph: `spin_time` s, or,
-    given `topic`, until that topic has a publisher (`endpoint="publishers"`) or a subscription
-    (`"subscriptions"`) on the graph, at most `spin_time` s."""
+    """A hidden node in its own context; the verbs wait for what they need on the graph with
+    `wait_for` (one endpoint of one topic) or `discover` (the whole graph)."""
 
-    def __init__(self, args, node_name: str | None = None, topic: str | None = None,
-                 endpoint: str = "publishers"):
+    def __init__(self, args, node_name: str | None = None, events: bool = False):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
@@ -317,39 +340,88 @@ class ToolNode:
             start_parameter_services=False, enable_rosout=False,
             parameter_overrides=[Parameter("use_sim_time",
                                            value=bool(getattr(args, "use_sim_time", False)))])
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = (_events_executor(self.context) if events
+                         else SingleThreadedExecutor(context=self.context))
         self.executor.add_node(self.node)
-        if topic is None:
-            self.discover(args.spin_time)
-        else:
-            count = (self.node.count_publishers if endpoint == "publishers"
-                     else self.node.count_subscribers)
-            end = time.monotonic() + args.spin_time
-            while count(topic) == 0 and time.monotonic() < end and self.ok():
-                self.executor.spin_once(timeout_sec=0.02)
+        self.started = time.monotonic()
 
-    def discover(self, limit_s: float) -> None:
-        """Spin until another node is known and the topics with their endpoint counts have not
-        changed for `SETTLE_S`, at most `limit_s`. Each process is a DDS participant found on
-        its own: on this machine a running exp4 graph's topics appeared within 0.01-0.35 s, and
-        now and then one process's only after 1.3-1.8 s (or 2.4 s), hence the long settle."""
-        start = time.monotonic()
-        own = self.node.get_fully_qualified_name()
-        last, changed = None, start
+    def _graph(self) -> tuple:
+        """What discovery has found so far: nodes, and topics with their endpoint counts."""
         node = self.node
+        return (tuple(sorted(node.get_node_names_and_namespaces())),
+                tuple((name, tuple(types), node.count_publishers(name),
+                       node.count_subscribers(name))
+                      for name, types in sorted(node.get_topic_names_and_types())))
+
+    def wait_for(self, topic: str, endpoint: str, limit_s: float | None) -> bool:
+        """Poll the graph until `topic` has a publisher (`endpoint="publishers"`), a
+        subscription (`"subscriptions"`) or either (`"any"`); True once it has. Gives up after
+        `limit_s` if given (--spin-time), else, once another node is known, after `MISSING_S`
+        with the graph quiet for `QUIET_S` (nothing new discovered: a missing topic is said to
+        be missing in about a second), and at the latest after DEFAULT_SPIN_TIME_S (while
+        discovery still finds new nodes or topics, or finds no other node at all: the first
+        one can take that long, module docstring)."""
+        node = self.node
+        count = {"publishers": node.count_publishers,
+                 "subscriptions": node.count_subscribers,
+                 "any": lambda t: node.count_publishers(t) + node.count_subscribers(t)}[endpoint]
+        own = node.get_fully_qualified_name()
+        last, changed = None, self.started
+        while self.ok():
+            if count(topic):
+                return True
+            now = time.monotonic()
+            waited = now - self.started
+            if limit_s is not None:
+                if waited >= limit_s:
+                    return False
+            else:
+                graph = self._graph()
+                if graph != last:
+                    last, changed = graph, now
+                peers = any(f"{n[1].rstrip('/')}/{n[0]}" != own for n in graph[0])
+                if waited >= DEFAULT_SPIN_TIME_S or (peers and waited >= MISSING_S
+                                                     and now - changed >= QUIET_S):
+                    return False
+            time.sleep(POLL_S)
+        return False
+
+    def settle(self, seconds: float, limit_s: float) -> None:
+        """Poll until the graph has not changed for `seconds` (at most `limit_s` since the
+        start): the endpoint counts of a topic just found may still grow."""
+        last, changed = None, time.monotonic()
         while self.ok():
             now = time.monotonic()
-            if now - start >= limit_s:
-                return
-            graph = [(name, types, node.count_publishers(name), node.count_subscribers(name))
-                     for name, types in sorted(node.get_topic_names_and_types())]
+            graph = self._graph()
             if graph != last:
                 last, changed = graph, now
-            peers = [n for n in self.node.get_node_names_and_namespaces()
-                     if f"{n[1].rstrip('/')}/{n[0]}" != own]
+            if now - changed >= seconds or now - self.started >= limit_s:
+                return
+            time.sleep(POLL_S)
+
+    def waited_s(self) -> float:
+        return time.monotonic() - self.started
+
+    def discover(self, limit_s: float) -> None:
+        """Poll until another node is known and the graph (nodes, topics with their endpoint
+        counts) has not changed for `SETTLE_S`, at most `limit_s` (so with nothing running,
+        `limit_s`: the first node can take that long to be found, see the module docstring).
+        Each process is a DDS participant found on its own: with a running exp4 graph (one
+        process per node) on this 2-core machine most appeared within 0.5 s, and under load
+        now and then one only after 1.5-2.9 s; `--spin-time` bounds the wait."""
+        own = self.node.get_fully_qualified_name()
+        last, changed = None, self.started
+        while self.ok():
+            now = time.monotonic()
+            if now - self.started >= limit_s:
+                return
+            graph = self._graph()
+            if graph != last:
+                last, changed = graph, now
+            peers = [n for n in graph[0] if f"{n[1].rstrip('/')}/{n[0]}" != own]
             if peers and now - changed >= SETTLE_S:
                 return
-            self.executor.spin_once(timeout_sec=0.02)
+            time.sleep(POLL_S)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -373,25 +445,78 @@ class ToolNode:
         return [(name, types) for name, types in self.node.get_topic_names_and_types()
                 if include_hidden or not topic_or_service_is_hidden(name)]
 
-    def resolve_type(self, topic: str, given: str | None, wait_s: float) -> type:
-        """The class of TYPE if given; else the graph's type (waiting up to wait_s for the topic
-        to appear), else the contract's."""
+    def resolve_type(self, topic: str, given: str | None) -> type:
+        """The class of TYPE if given; else the graph's type, else the contract's; else
+        TopicNotFound naming the closest topics."""
         if given:
             return message_class(given)
-        end = time.monotonic() + wait_s
-        while True:
-            types = dict(self.topic_types()).get(topic)
-            if types:
-                return message_class(types[0])
-            if time.monotonic() >= end:
-                break
-            self.spin_for(0.1)
+        types = dict(self.topic_types()).get(topic)
+        if types:
+            return message_class(types[0])
         from spas_msgs_py import topics
 
         spec = topics.find_topic(topic)
         if spec is not None:
             return message_class(spec.type)
-        raise ValueError(f"Could not determine the type for the passed topic {topic!r}")
+        raise TopicNotFound(f"topic {topic!r} is " + self.missing(
+            topic, "its type cannot be determined (give it as TYPE, e.g. std_msgs/msg/Float64)"))
+
+    def closest(self, topic: str, n: int = 3) -> list[str]:
+        """The names nearest to `topic` among the graph's topics and the contract's table."""
+        from spas_msgs_py import topics
+
+        names = {name for name, _types in self.topic_types()} | {t.name for t in topics.TOPICS}
+        return difflib.get_close_matches(topic, sorted(names), n=n, cutoff=0.5)
+
+    def missing(self, topic: str, what: str | None = None) -> str:
+        """The message for a topic not found: where we looked, the closest names, what to do
+        (`what`: the consequence, for a topic that is not a spas one either)."""
+        own = self.node.get_fully_qualified_name()
+        peers = [n for n in self.node.get_node_names_and_namespaces()
+                 if f"{n[1].rstrip('/')}/{n[0]}" != own]
+        graph = (f"the graph has {len(peers)} other node(s)" if peers else
+                 "no other node on the graph (is a run going, with this ROS_DOMAIN_ID, "
+                 f"{os.environ.get('ROS_DOMAIN_ID', '0')}?)")
+        near = self.closest(topic)
+        hint = f"; did you mean {', '.join(near)}?" if near else ""
+        spas = f" and not a spas topic: {what}" if what else ""
+        return (f"not on the graph after {self.waited_s():.1f} s of discovery{spas}; {graph}"
+                f"{hint} (--spin-time S waits longer)")
+
+
+def _events_executor(context):
+    """rclpy's EventsExecutor; its constructor's faulthandler.enable() needs a real stderr
+    (not a test's captured one): without one, the same executor without it."""
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    try:
+        return EventsExecutor(context=context)
+    except io.UnsupportedOperation:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        executor = rclpy_implementation.EventsExecutor(context)
+        context.on_shutdown(executor.wake)
+        return executor
+
+
+class TopicNotFound(ValueError):
+    """A topic neither on the graph nor in the contract (the message names the closest)."""
+
+
+def _check_topic_name(name: str) -> None:
+    """ValueError for a name rclpy would refuse (relative names are taken as absolute)."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    try:
+        validate_full_topic_name(name)
+    except InvalidTopicNameException as exc:
+        reason = str(exc).splitlines()[0].rstrip(":").split(": ", 1)[-1]
+        raise ValueError(f"topic name {name!r} is invalid: {reason}") from None
+
+
+def _absolute(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
 
 
 # ----------------------------------------------------------------------------- verbs
@@ -400,6 +525,7 @@ class ToolNode:
 def cmd_list(args) -> int:
     tool = ToolNode(args)
     try:
+        tool.discover(DEFAULT_SPIN_TIME_S if args.spin_time is None else args.spin_time)
         rows = sorted(tool.topic_types(args.include_hidden_topics))
         if args.count_topics:
             print(len(rows))
@@ -426,9 +552,13 @@ def cmd_list(args) -> int:
 def cmd_info(args) -> int:
     tool = ToolNode(args)
     try:
+        if tool.wait_for(args.topic_name, "any", args.spin_time):
+            tool.settle(INFO_SETTLE_S, DEFAULT_SPIN_TIME_S if args.spin_time is None
+                        else max(args.spin_time, tool.waited_s() + INFO_SETTLE_S))
         types = dict(tool.topic_types()).get(args.topic_name)
         if types is None:
-            print(f"Unknown topic '{args.topic_name}'", file=sys.stderr)
+            print(f"Unknown topic '{args.topic_name}': {tool.missing(args.topic_name)}",
+                  file=sys.stderr)
             return 1
         end = "\n\n" if args.verbose else "\n"
         print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
@@ -446,9 +576,12 @@ def cmd_info(args) -> int:
 
 
 def cmd_echo(args) -> int:
-    tool = ToolNode(args, topic=args.topic_name)
+    tool = ToolNode(args)
     try:
-        cls = tool.resolve_type(args.topic_name, args.message_type, args.spin_time)
+        published = tool.wait_for(args.topic_name, "publishers", args.spin_time)
+        cls = tool.resolve_type(args.topic_name, args.message_type)
+        if not published:
+            _not_published_yet(args.topic_name)
         profile = subscribe_qos(tool.node, args.topic_name, args)
         fields = [f for f in (args.field or "").split(".") if f]
         truncate = None if args.full_length else args.truncate_length
@@ -507,11 +640,18 @@ class RateMeter:
 
 
 def cmd_hz(args) -> int:
-    from rclpy.qos import qos_profile_sensor_data
+    """Receipt times of raw messages (no deserialization, nothing converted in Python) on
+    rclpy's EventsExecutor (its C++ loop takes the messages; the callback only reads the time),
+    with a best-effort queue deep enough (HZ_QUEUE_DEPTH) that a tool not scheduled for a
+    while still counts every message that arrived; ros2 hz's statistics over them."""
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
-    tool = ToolNode(args, topic=args.topic_name)
+    tool = ToolNode(args, events=True)
     try:
-        cls = tool.resolve_type(args.topic_name, None, args.spin_time)
+        published = tool.wait_for(args.topic_name, "publishers", args.spin_time)
+        cls = tool.resolve_type(args.topic_name, None)
+        if not published:
+            _not_published_yet(args.topic_name)
         meter = RateMeter(args.window_size)
         if args.use_wtime or not args.use_sim_time:
             now = time.time_ns
@@ -519,17 +659,26 @@ def cmd_hz(args) -> int:
             def now():
                 return tool.node.get_clock().now().nanoseconds
 
+        profile = QoSProfile(history=qos_profile_sensor_data.history, depth=HZ_QUEUE_DEPTH,
+                             reliability=qos_profile_sensor_data.reliability,
+                             durability=qos_profile_sensor_data.durability)
         tool.node.create_subscription(cls, args.topic_name, lambda _data: meter.add(now()),
-                                      qos_profile_sensor_data, raw=True)
+                                      profile, raw=True)
         end = None if args.duration is None else time.monotonic() + args.duration
         while tool.ok() and (end is None or time.monotonic() < end):
-            tool.executor.spin_once(timeout_sec=0.05)
+            tool.executor.spin_once(timeout_sec=0.05 if end is None else
+                                    min(0.05, max(0.0, end - time.monotonic())))
             text = meter.report()
             if text:
                 print(text, flush=True)
         return 0
     finally:
         tool.close()
+
+
+def _not_published_yet(topic: str) -> None:
+    print(f"WARNING: topic [{topic}] does not appear to be published yet", file=sys.stderr,
+          flush=True)
 
 
 def _split_pub_args(args) -> tuple[str | None, str]:
@@ -556,10 +705,11 @@ def cmd_pub(args) -> int:
     times = 1 if args.once else args.times
     wait_for = (args.wait_matching_subscriptions if args.wait_matching_subscriptions is not None
                 else int(times != 0))
-    tool = ToolNode(args, node_name=args.node_name, topic=args.topic_name,
-                    endpoint="subscriptions")
+    tool = ToolNode(args, node_name=args.node_name)
     try:
-        cls = tool.resolve_type(args.topic_name, type_name, 0.0)
+        # a subscription's QoS (transient local for /estop) decides the publisher's durability
+        tool.wait_for(args.topic_name, "subscriptions", args.spin_time)
+        cls = tool.resolve_type(args.topic_name, type_name)
         msg = cls()
         try:
             setters = set_message_fields(msg, values)
@@ -631,9 +781,10 @@ def _nonnegative_int(text: str) -> int:
 
 
 def _node_arguments(parser) -> None:
-    parser.add_argument("--spin-time", type=_positive_float, default=DEFAULT_SPIN_TIME_S,
-                        metavar="S", help="seconds to spin first to discover the graph "
-                        f"(default: {DEFAULT_SPIN_TIME_S})")
+    parser.add_argument("--spin-time", type=_positive_float, default=None, metavar="S",
+                        help="wait at most S seconds for discovery (default: until the topic "
+                        f"is found, or, for a topic not found, about {MISSING_S:g} s once "
+                        f"nothing new appears, at most {DEFAULT_SPIN_TIME_S:g} s)")
     parser.add_argument("-s", "--use-sim-time", action="store_true",
                         help="the tool's node uses simulated time (/clock)")
 
@@ -756,14 +907,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    import yaml
     from rclpy.executors import ExternalShutdownException
 
     try:
+        if getattr(args, "topic_name", None) is not None:
+            args.topic_name = _absolute(args.topic_name)
+            _check_topic_name(args.topic_name)
         return args.func(args)
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     except ValueError as exc:
         print(f"spas-topic {args.verb}: {exc}", file=sys.stderr)
+        return 1
+    except yaml.YAMLError as exc:  # pub VALUES
+        print(f"spas-topic {args.verb}: the values are not YAML: "
+              f"{' '.join(str(exc).split())}", file=sys.stderr)
         return 1
 
 
