@@ -1,5 +1,5 @@
 """Kalman measurement fusion of the arms' fulcrum measurements (eqs. 6–7) and the three cases of
-Fig. 3, on filterpy's KalmanFilter.
+Fig. 3.
 
 Model: state x = p_F (the fulcrum in `world`, m), random walk (eq. 6)
     x_{k+1} = x_k + w_k,   w_k ~ N(0, Q)
@@ -16,6 +16,14 @@ Cases (Fig. 3), decided each step from the tissue detector (`touching`) and the 
 Arm numbers in the case strings are 1-based, as in the frame names `armN_…`.
 R_i may be scaled per step by a measurement-quality factor (`r_scale`), e.g. from the fulcrum
 measurement's lateral force.
+
+The filter (`KalmanFilter`) is the same filter as filterpy 2.0.0's `KalmanFilter` — the same
+predict (eq. 6) and update (eq. 7) products, in the same order, with numpy.linalg.inv as
+filterpy uses — written out here so that the online process does not import filterpy, whose
+package import pulls in scipy.stats and scipy.linalg (~1 s and ~70 MB RSS of the estimator's
+start-up). test_fusion.py checks it against filterpy's KalmanFilter bit for bit (x and P after
+every step, with 1, 2 and 4 arms, in all three cases of Fig. 3); filterpy stays a dependency of
+the tests and of the offline tools.
 """
 
 from __future__ import annotations
@@ -24,7 +32,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 
 @dataclass(frozen=True)
@@ -65,8 +72,55 @@ def _positive_definite(C: np.ndarray, name: str) -> np.ndarray:
     return C
 
 
+class KalmanFilter:
+    """Linear Kalman filter with filterpy's attribute names and arithmetic (eqs. 6–7).
+
+    x (dim_x, 1) mean, P covariance, F transition, Q process noise (eq. 6), H measurement
+    matrix, R measurement noise (eq. 7); `predict()` and `update(z, R, H)` are filterpy 2.0.0's
+    `KalmanFilter.predict` and `.update` without the control input, the fading memory (its
+    factor 1.0 multiplies exactly) and the saved copies (x_prior, x_post, …). Bit-identical to
+    filterpy on the same inputs (test_fusion.py).
+    """
+
+    def __init__(self, dim_x: int, dim_z: int):
+        if dim_x < 1 or dim_z < 1:
+            raise ValueError(f"dim_x, dim_z: expected >= 1, got {dim_x}, {dim_z}")
+        self.dim_x, self.dim_z = dim_x, dim_z
+        self.x = np.zeros((dim_x, 1))
+        self.P = np.eye(dim_x)
+        self.Q = np.eye(dim_x)
+        self.F = np.eye(dim_x)
+        self.H = np.zeros((dim_z, dim_x))
+        self.R = np.eye(dim_z)
+        self.K = np.zeros((dim_x, dim_z))  # gain, residual and innovation covariance of the
+        self.y = np.zeros((dim_z, 1))      # last update, kept for inspection as in filterpy
+        self.S = np.zeros((dim_z, dim_z))
+        self._I = np.eye(dim_x)
+
+    def predict(self) -> None:
+        """Eq. (6): x = F x, P = F P Fᵀ + Q."""
+        F = self.F
+        self.x = np.dot(F, self.x)
+        self.P = np.dot(np.dot(F, self.P), F.T) + self.Q
+
+    def update(self, z: np.ndarray, R: np.ndarray | None = None,
+               H: np.ndarray | None = None) -> None:
+        """Eq. (7) with the measurement z (m, 1) — m = dim_z unless H (m, dim_x) is given, with
+        R (m, m) for this call: K = P Hᵀ (H P Hᵀ + R)⁻¹, x += K (z − H x), and the Joseph form
+        P = (I − K H) P (I − K H)ᵀ + K R Kᵀ."""
+        R = self.R if R is None else R
+        H = self.H if H is None else H
+        self.y = z - np.dot(H, self.x)
+        PHT = np.dot(self.P, H.T)
+        self.S = np.dot(H, PHT) + R
+        self.K = K = np.dot(PHT, np.linalg.inv(self.S))
+        self.x = self.x + np.dot(K, self.y)
+        I_KH = self._I - np.dot(K, H)
+        self.P = np.dot(np.dot(I_KH, self.P), I_KH.T) + np.dot(np.dot(K, R), K.T)
+
+
 class FulcrumFusion:
-    """Kalman fusion of N arms' fulcrum points (eqs. 6–7, Fig. 3) with filterpy.
+    """Kalman fusion of N arms' fulcrum points (eqs. 6–7, Fig. 3).
 
     x0_m: prior fulcrum (3,), m. P0: prior covariance (3x3 or a variance), m².
     Q: random-walk covariance per step (3x3 or a variance), m² (eq. 6; may be 0).

@@ -1,9 +1,15 @@
-"""Kalman measurement fusion (eqs. 6–7) and the three cases of Fig. 3."""
+"""Kalman measurement fusion (eqs. 6–7) and the three cases of Fig. 3; the filter bit for bit
+against filterpy's KalmanFilter, and the online import without filterpy or scipy."""
+
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+from filterpy.kalman import KalmanFilter as FilterpyKalmanFilter
 
-from spas_control.fusion import FulcrumFusion, FusionResult
+from spas_control.fusion import FulcrumFusion, FusionResult, KalmanFilter
 
 F_M = np.array([0.433, 0.0634, -0.4153])  # the paper's fulcrum (m)
 MM2 = 1e-6  # 1 mm² in m²
@@ -139,3 +145,112 @@ def test_bad_construction_raises_value_error_naming_the_field(kwargs, name):
 def test_bad_step_input_raises_value_error_naming_the_field(call, name):
     with pytest.raises(ValueError, match=name):
         call(FulcrumFusion(F_M, P0=MM2, Q=0.0, R=MM2))
+
+
+# ------------------------------------------------------- the same filter as filterpy 2.0.0
+
+
+def _same_bits(a, b) -> bool:
+    """Bit-identical arrays (stricter than np.array_equal: -0.0 differs from 0.0)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _spd(rng, scale: float) -> np.ndarray:
+    """A random symmetric positive-definite 3x3 of size ~scale (m²)."""
+    A = rng.normal(size=(3, 3))
+    return scale * (A @ A.T + 0.1 * np.eye(3))
+
+
+def _filters(rng, n: int):
+    """Ours and filterpy's with the same random x, P, Q, F = I, H = [I; …; I] (3n x 3)."""
+    x, P, Q = F_M + rng.normal(0, 0.02, 3), _spd(rng, 1e-4), _spd(rng, 1e-9)
+    pair = KalmanFilter(dim_x=3, dim_z=3 * n), FilterpyKalmanFilter(dim_x=3, dim_z=3 * n)
+    for kf in pair:
+        kf.x, kf.P, kf.Q = x.reshape(3, 1).copy(), P.copy(), Q.copy()
+        kf.F, kf.H = np.eye(3), np.tile(np.eye(3), (n, 1))
+    return pair
+
+
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_filter_is_filterpys_bit_for_bit_in_every_case(n):
+    """300 steps of predict + an update with all n arms, a random subset of them, or none
+    (hold, predict only), each arm with its own random R_i: x and P equal filterpy's exactly
+    after every predict and every update."""
+    rng = np.random.default_rng(100 + n)
+    ours, ref = _filters(rng, n)
+    R_arms = [_spd(rng, 1e-6) for _ in range(n)]
+    cases = {"all": 0, "some": 0, "hold": 0}
+    for step in range(300):
+        for kf in (ours, ref):
+            kf.predict()
+        assert _same_bits(ours.x, ref.x) and _same_bits(ours.P, ref.P), f"predict, step {step}"
+        case = rng.choice(["all", "some", "hold"] if n > 1 else ["all", "hold"])
+        cases[case] += 1
+        if case == "hold":
+            continue
+        arms = (list(range(n)) if case == "all" else
+                sorted(rng.choice(n, size=rng.integers(1, n), replace=False)))
+        k = len(arms)
+        z = np.concatenate([F_M + rng.normal(0, 0.003, 3) for _ in arms]).reshape(3 * k, 1)
+        R = np.zeros((3 * k, 3 * k))
+        for j, i in enumerate(arms):
+            R[3 * j : 3 * j + 3, 3 * j : 3 * j + 3] = R_arms[i] * rng.uniform(0.5, 4.0)
+        H = np.tile(np.eye(3), (k, 1))
+        for kf in (ours, ref):
+            kf.update(z, R=R, H=H)
+        assert _same_bits(ours.x, ref.x) and _same_bits(ours.P, ref.P), f"{case}, step {step}"
+    print(f"n = {n}: {cases} steps bit-identical; final P[0, 0] {ours.P[0, 0]:.6e} m²")
+    assert min(cases[c] for c in (("all", "hold") if n == 1 else cases)) > 50
+
+
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_fusion_steps_are_the_same_as_with_filterpys_filter(n):
+    """FulcrumFusion.step on ours and with filterpy's filter put in its place, fed the same
+    random cycles the way the estimator feeds it (new R_i per step, None and NaN points,
+    touching arms, r_scale, P += (gap − 1)·Q after a gap, P symmetrised after the step):
+    the same cases, and means and covariances bit for bit."""
+    rng = np.random.default_rng(200 + n)
+    kw = {"x0_m": F_M + [0.035, 0.0, 0.0], "P0": 0.035**2, "Q": 1e-7,
+          "R": [_spd(rng, 1e-6) for _ in range(n)]}
+    ours, ref = FulcrumFusion(**kw), FulcrumFusion(**kw)
+    kf = ref.kf
+    ref.kf = FilterpyKalmanFilter(dim_x=3, dim_z=3 * n)
+    for name in ("x", "P", "Q", "F", "H", "R"):
+        setattr(ref.kf, name, getattr(kf, name).copy())
+    seen = set()
+    for step in range(300):
+        z = [None if rng.random() < 0.1 else
+             np.array([np.nan, 0, 0]) if rng.random() < 0.03 else
+             F_M + rng.normal(0, 0.003, 3) for _ in range(n)]
+        touching = list(rng.random(n) < 0.3)
+        r_scale = list(rng.uniform(0.5, 4.0, n)) if rng.random() < 0.5 else None
+        R_new = [_spd(rng, 1e-6) if rng.random() < 0.8 else None for _ in range(n)]
+        gap = 1 if rng.random() < 0.9 else int(rng.integers(2, 5))
+        results = []
+        for fusion in (ours, ref):
+            if gap > 1:
+                fusion.kf.P = fusion.kf.P + (gap - 1) * fusion.kf.Q
+            for i, R in enumerate(R_new):
+                if R is not None:
+                    fusion.R_arms[i] = R
+            results.append(fusion.step(z, touching, r_scale))
+            fusion.kf.P = 0.5 * (fusion.kf.P + fusion.kf.P.T)
+        a, b = results
+        assert (a.case, a.used, a.rejected) == (b.case, b.used, b.rejected)
+        assert _same_bits(a.mean_m, b.mean_m) and _same_bits(a.covariance, b.covariance), step
+        assert _same_bits(ours.kf.P, ref.kf.P)
+        seen.add(a.case.split(":")[0])
+    print(f"n = {n}: cases {sorted(seen)}, 300 steps bit-identical")
+    assert seen == ({"fuse", "hold"} if n == 1 else {"fuse", "single", "hold"} | (
+        {"subset"} if n > 2 else set()))
+
+
+def test_online_import_leaves_out_filterpy_and_scipy():
+    """The estimator's process imports the fusion and the node without filterpy (its package
+    import pulls in scipy.stats and scipy.linalg: ~1 s and ~70 MB of the node's start-up)."""
+    code = ("import sys, spas_control.fusion, spas_control.nodes.fulcrum_estimator; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'filterpy'}))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1],
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.strip() == "[]"
