@@ -630,10 +630,12 @@ class Supervisor:
         plan = self.plan
         mode = plan.scenario.mode
         stacked = [n for n in plan.nodes if n.fqn in plan.stack]
-        stack_stage = min((n.stage(mode) for n in stacked), default=None)
+        # With a stack, both processes start at once, no settle in between: the bridge holds
+        # sample 0 until /sim/start, sent once everything has matched.
+        stack_stage = 0 if stacked else None
 
-        def stage_of(n: NodeInstance) -> int:  # the stack starts with its first member
-            return stack_stage if n.fqn in plan.stack else n.stage(mode)
+        def stage_of(n: NodeInstance) -> int:
+            return 0 if stacked else n.stage(mode)
 
         stages = sorted({stage_of(n) for n in plan.nodes})
         started: list[NodeInstance] = []
