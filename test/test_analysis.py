@@ -227,7 +227,7 @@ def recorded_run(tmp_path_factory):
 def test_recorded_run_metrics_have_the_contract_shape_and_the_known_errors(recorded_run):
     result = run_metrics(read_bag(recorded_run))
     m = result.metrics
-    assert set(m) == {"bag", "scenario", "sim_duration_s", "arms", "fused", "loop"}
+    assert set(m) == {"bag", "scenario", "sim_duration_s", "truncated", "arms", "fused", "loop"}
     assert set(m["arms"]) == {"arm1", "arm2"}
     for arm in m["arms"].values():
         assert set(arm) == {"peak_force_n", "steady_force_n", "est_error_mm", "tissue"}
@@ -306,3 +306,44 @@ def test_table_iii_puts_the_paper_beside_ours(recorded_run):
         "estimator": {"kalman": False}}))
     row = report.table_iii_markdown([result]).splitlines()[-1]
     assert "| 36 mm | 4.0 mm (4.0 mm, arm2) |" in row  # Kalman off: the worse arm
+
+
+def test_a_bag_cut_short_is_read_up_to_the_cut(recorded_run, tmp_path, capsys):
+    """A recorder killed mid-run leaves an MCAP without summary and footer (and no
+    metadata.yaml): every message written in full before the cut is read, in file order,
+    the tools say how much, and exit 0; a cut before the first message is one line, exit 2."""
+    from mcap.reader import NonSeekingReader
+
+    from spas_control.analysis.bag import read_raw_messages
+    from spas_control.tools import replay
+
+    full = (recorded_run / "e2e_bag.mcap").read_bytes()
+    cut_dir = tmp_path / "killed"
+    cut_dir.mkdir()
+    (cut_dir / "killed.mcap").write_bytes(full[:len(full) // 2])
+    with open(recorded_run / "e2e_bag.mcap", "rb") as f:
+        in_file_order = [(c.topic, m.log_time, m.data) for _s, c, m in
+                         NonSeekingReader(f).iter_messages(log_time_order=False)]
+    raw = read_raw_messages(cut_dir)
+    n = len(raw.messages)
+    assert 0 < n < len(in_file_order)
+    assert raw.messages == in_file_order[:n]  # every complete message, nothing invented
+    last_s = max(t for _topic, t, _data in raw.messages) / S
+    assert raw.truncated.startswith(f"bag truncated: read {n} messages up to {last_s:.2f} s; "
+                                    "the rest is lost")
+    bag = read_bag(cut_dir)
+    assert bag.truncated == raw.truncated and len(bag.topics["/clock"]) > 0
+    assert analyze.main([str(cut_dir), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert f"spas-analyze: warning: {cut_dir}: bag truncated: read {n} messages" in captured.err
+    run = json.loads(captured.out)["runs"][0]
+    assert run["truncated"] == raw.truncated
+    assert run["sim_duration_s"] <= last_s
+    messages, _types, _mode, truncated = replay.read_raw(cut_dir)
+    assert truncated == raw.truncated and 0 < len(messages) <= n
+    print(f"\ncut to {len(full) // 2} of {len(full)} bytes: {raw.truncated}")
+
+    (cut_dir / "killed.mcap").write_bytes(full[:40])  # the header only
+    assert analyze.main([str(cut_dir)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "nothing is readable" in err and len(err.splitlines()) == 1, err

@@ -144,10 +144,11 @@ def test_play_publishes_recorded_messages(bag, ros_context):
         context=ros_context, out=open("/dev/null", "w"))))  # noqa: SIM115
     player.start()
     deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline and (player.is_alive() or got_wrench != want_wrench):
+    # until both streams are complete: the last /clock and the last wrench share a stamp, and
+    # whichever was published last may still be in flight when the player returns
+    while time.monotonic() < deadline and (player.is_alive() or got_wrench != want_wrench
+                                           or got_clock != want_clock):
         executor.spin_once(timeout_sec=0.05)
-        if not player.is_alive() and got_wrench == want_wrench and got_clock == want_clock:
-            break
     player.join(timeout=5.0)
     executor.shutdown()
     node.destroy_node()
@@ -215,3 +216,22 @@ def test_play_refuses_bad_input(bag, tmp_path):
         replay.read_raw(bag, ["/nope"])
     with pytest.raises(ValueError, match="does not exist"):
         replay.read_raw(tmp_path / "missing")
+
+
+def test_offline_on_a_bag_cut_short_reads_up_to_the_cut(bag, tmp_path, capsys):
+    """The recorder killed mid-run: no footer, no metadata.yaml; the scenario.yaml it copied
+    at the start is there. --offline re-runs what was recorded, warns how much, exit 0."""
+    import shutil
+
+    cut = tmp_path / "killed"
+    cut.mkdir()
+    shutil.copy(bag / "scenario.yaml", cut / "scenario.yaml")
+    (mcap,) = bag.glob("*.mcap")
+    data = mcap.read_bytes()
+    (cut / mcap.name).write_bytes(data[:len(data) // 2])
+    assert replay.main([str(cut), "--offline", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    assert f"spas-replay: warning: {cut}: bag truncated: read " in captured.err
+    assert "; the rest is lost" in captured.err
+    print(f"\n{captured.err.strip()}")

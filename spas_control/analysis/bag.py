@@ -106,6 +106,7 @@ class Bag:
     custom_data: dict[str, str]
     scenario: dict | None
     scenario_source: str | None
+    truncated: str | None = None  # "bag truncated: read N messages up to T s; ..." or None
 
     def get(self, name: str) -> TopicData | None:
         """The topic's data, or None if the bag has no (decodable) message on it."""
@@ -248,8 +249,13 @@ def _custom_data(path: Path) -> dict[str, str]:
     meta = path / "metadata.yaml"
     if not meta.is_file():
         return {}
-    info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information") or {}
-    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+    try:
+        data = yaml.safe_load(meta.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError):
+        return {}  # unreadable metadata: the messages still are (read_raw_messages)
+    info = (data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None) or {}
+    custom = info.get("custom_data") if isinstance(info, dict) else None
+    return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
 
 
 def load_scenario(path: str | Path) -> dict:
@@ -281,40 +287,202 @@ def _find_scenario(path: Path, custom: dict[str, str], scenario) -> tuple[dict |
     return None, None
 
 
-def read_bag(path: str | Path, topic_names=None, scenario=None) -> Bag:
-    """Read a bag directory (or one .mcap file) into arrays; `topic_names` limits the topics.
+# ----------------------------------------------------------------------------- raw reading
 
-    `scenario` (a path or a dict) overrides the scenario found with the bag.
-    """
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_OP_FOOTER, _OP_CHUNK, _OP_DATA_END = 0x02, 0x06, 0x0F
+_RECORD_HEAD = 9  # opcode u8 + length u64
+
+
+@dataclass
+class RawConnection:
+    """A topic of a bag: its type ("pkg/msg/Type") and message definition (ros2msg text)."""
+
+    topic: str
+    msgtype: str
+    msgdef: str
+
+
+@dataclass
+class RawBag:
+    """A bag's messages undecoded: `messages` [(topic, bag timestamp ns, CDR bytes)] in file
+    order; `truncated` the warning for an MCAP whose end is missing (None when complete)."""
+
+    connections: dict[str, RawConnection]
+    messages: list[tuple[str, int, bytes]]
+    truncated: str | None = None
+
+
+def _mcap_files(path: Path) -> list[Path]:
+    if path.is_dir():
+        return sorted(path.glob("*.mcap"))
+    return [path] if path.suffix == ".mcap" else []
+
+
+def _complete_records(buf: bytes, start: int, stop_at_data_end: bool) -> tuple[int, bool, int]:
+    """(end of the last complete MCAP record from `start`, whether the data section's end
+    (DataEnd/Footer) was reached, offset of a cut record or -1)."""
+    pos = start
+    while pos + _RECORD_HEAD <= len(buf):
+        opcode = buf[pos]
+        end = pos + _RECORD_HEAD + int.from_bytes(buf[pos + 1:pos + _RECORD_HEAD], "little")
+        if end > len(buf):
+            return pos, False, pos
+        if stop_at_data_end and opcode in (_OP_DATA_END, _OP_FOOTER):
+            return pos, True, -1
+        pos = end
+    return pos, False, (pos if pos < len(buf) else -1)
+
+
+def _parse_records(buf: bytes) -> list:
+    """The MCAP records of `buf` (complete records, no magic), chunks broken up."""
+    import io
+
+    from mcap.exceptions import EndOfFile
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    try:
+        for record in StreamReader(io.BytesIO(buf), skip_magic=True,
+                                   validate_crcs=True).records:
+            out.append(record)
+    except EndOfFile:  # no footer: the records end with the buffer
+        pass
+    return out
+
+
+def _partial_chunk_records(buf: bytes, pos: int) -> list:
+    """The complete records at the start of a chunk cut short at `pos` (uncompressed chunks
+    only: a compressed one cannot be read in part)."""
+    head = pos + _RECORD_HEAD + 8 + 8 + 8 + 4  # start, end times, uncompressed size and crc
+    if head + 4 > len(buf):
+        return []
+    n = int.from_bytes(buf[head:head + 4], "little")
+    compression = buf[head + 4:head + 4 + n]
+    records_at = head + 4 + n + 8
+    if compression != b"" or records_at > len(buf):
+        return []
+    inner = buf[records_at:]
+    end, _done, _cut = _complete_records(inner, 0, stop_at_data_end=False)
+    return _parse_records(inner[:end])
+
+
+def read_mcap_tolerant(path: str | Path) -> tuple[list, bool]:
+    """(MCAP records of the file's data section, complete) read front to back without the
+    summary, so a file cut short (a recorder killed mid-run) gives every record written in
+    full, including those at the start of a cut uncompressed chunk. ValueError when the file
+    is not MCAP at all."""
+    path = Path(path)
+    buf = path.read_bytes()
+    if not buf.startswith(MCAP_MAGIC):
+        what = "empty" if not buf else "not an MCAP file (no MCAP magic at its start)"
+        raise ValueError(f"{path}: {what}")
+    end, complete, cut = _complete_records(buf, len(MCAP_MAGIC), stop_at_data_end=True)
+    records = _parse_records(buf[len(MCAP_MAGIC):end])
+    if cut >= 0 and buf[cut] == _OP_CHUNK:
+        records += _partial_chunk_records(buf, cut)
+    return records, complete
+
+
+def _read_mcap_without_summary(path: Path, files: list[Path], wanted) -> RawBag:
+    from mcap.records import Channel, Message, Schema
+
+    connections: dict[str, RawConnection] = {}
+    messages: list[tuple[str, int, bytes]] = []
+    truncated_files = []
+    for f in files:
+        records, complete = read_mcap_tolerant(f)
+        if not complete:
+            truncated_files.append(f.name)
+        schemas, channels = {}, {}
+        for r in records:
+            if isinstance(r, Schema):
+                schemas[r.id] = r
+            elif isinstance(r, Channel):
+                channels[r.id] = r
+            elif isinstance(r, Message) and r.channel_id in channels:
+                ch = channels[r.channel_id]
+                if wanted is not None and ch.topic not in wanted:
+                    continue
+                if ch.topic not in connections:
+                    schema = schemas.get(ch.schema_id)
+                    if schema is None:
+                        continue
+                    connections[ch.topic] = RawConnection(
+                        ch.topic, schema.name, schema.data.decode("utf-8", "replace"))
+                messages.append((ch.topic, int(r.log_time), bytes(r.data)))
+    if not messages:
+        cut = f" ({', '.join(truncated_files)} cut short)" if truncated_files else ""
+        raise ValueError(f"{path}: no complete message in it{cut}: nothing is readable")
+    note = None
+    if truncated_files:
+        last_s = max(t for _topic, t, _raw in messages) / NS_PER_S
+        note = (f"bag truncated: read {len(messages)} messages up to {last_s:.2f} s; the rest "
+                f"is lost ({', '.join(truncated_files)} has no summary/footer: the recorder "
+                f"did not close it)")
+    return RawBag(connections, messages, note)
+
+
+def read_raw_messages(path: str | Path, topic_names=None) -> RawBag:
+    """Every message of a bag directory (or one .mcap file) as CDR bytes; `topic_names` limits
+    the topics. rosbags reads a complete bag; an MCAP that rosbags refuses (its end missing:
+    no summary, no footer, often no metadata.yaml) is read front to back with the `mcap`
+    package up to the cut (`RawBag.truncated` says how far). ValueError with one line when
+    nothing is readable."""
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"bag: {path} does not exist")
-    store = get_typestore(Stores.ROS2_JAZZY)
     wanted = None if topic_names is None else set(topic_names)
-    per_topic: dict[str, tuple[str, list[int], list]] = {}
-    with Reader(path) as reader:
-        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        for c in connections:
-            if c.msgtype not in store.fielddefs:
-                # a type rosbags' Jazzy store lacks: take the bag's own definition
-                from rosbags.typesys import get_types_from_msg
+    try:
+        with Reader(path) as reader:
+            connections = {c.topic: RawConnection(c.topic, c.msgtype, c.msgdef.data)
+                           for c in reader.connections if wanted is None or c.topic in wanted}
+            conns = [c for c in reader.connections if c.topic in connections]
+            messages = [(conn.topic, int(timestamp), bytes(raw))
+                        for conn, timestamp, raw in reader.messages(connections=conns)]
+        return RawBag(connections, messages)
+    except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a bad bag
+        files = _mcap_files(path)
+        if not files:
+            kind = "directory" if path.is_dir() else "file"
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise ValueError(f"{path}: not a readable rosbag2 bag ({kind}; no .mcap file): "
+                             f"{reason}") from None
+        return _read_mcap_without_summary(path, files, wanted)
 
-                store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
-            per_topic.setdefault(c.topic, (c.msgtype, [], []))
-        deserialize = store.deserialize_cdr
-        for conn, timestamp, raw in reader.messages(connections=connections):
-            _type, log, msgs = per_topic[conn.topic]
-            log.append(timestamp)
-            msgs.append(deserialize(raw, conn.msgtype))
+
+def read_bag(path: str | Path, topic_names=None, scenario=None) -> Bag:
+    """Read a bag directory (or one .mcap file) into arrays; `topic_names` limits the topics.
+
+    `scenario` (a path or a dict) overrides the scenario found with the bag. A bag cut short
+    is read up to the cut (`Bag.truncated` says so; read_raw_messages).
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    raw = read_raw_messages(path, topic_names)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    per_topic: dict[str, tuple[str, list[int], list]] = {}
+    for c in raw.connections.values():
+        if c.msgtype not in store.fielddefs:
+            # a type rosbags' Jazzy store lacks: take the bag's own definition
+            from rosbags.typesys import get_types_from_msg
+
+            store.register(get_types_from_msg(c.msgdef, c.msgtype))
+        per_topic.setdefault(c.topic, (c.msgtype, [], []))
+    deserialize = store.deserialize_cdr
+    for topic, timestamp, data in raw.messages:
+        type_name, log, msgs = per_topic[topic]
+        log.append(timestamp)
+        msgs.append(deserialize(data, type_name))
     data = {name: _topic_data(name, type_name, log, msgs)
             for name, (type_name, log, msgs) in sorted(per_topic.items())}
     bag_dir = path if path.is_dir() else path.parent
     custom = _custom_data(bag_dir)
     found, source = _find_scenario(bag_dir, custom, scenario)
-    return Bag(bag_dir, data, custom, found, source)
+    return Bag(bag_dir, data, custom, found, source, raw.truncated)
 
 
 def _plain(value):
@@ -429,5 +597,6 @@ def _progress(total: int):
     return update
 
 
-__all__ = ["Bag", "TopicData", "read_bag", "read_bags", "load_scenario", "verify_with_mcap",
+__all__ = ["Bag", "TopicData", "RawBag", "RawConnection", "read_bag", "read_bags",
+           "read_raw_messages", "read_mcap_tolerant", "load_scenario", "verify_with_mcap",
            "command_latency_topic", "FIELDS", "EVENT_TYPES"]

@@ -94,10 +94,9 @@ def _status(msg):
 
 def analyse_fault_bag(path: str | Path) -> FaultRow:
     """The fault matrix row of one bag (module docstring)."""
-    from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    from spas_control.analysis.bag import read_bag
+    from spas_control.analysis.bag import read_bag, read_raw_messages
 
     path = Path(path)
     row = FaultRow()
@@ -118,21 +117,20 @@ def analyse_fault_bag(path: str | Path) -> FaultRow:
     in_bag: dict[str, int] = {}
     commands = {topics.joint_command(a) for a in arms}
     moving_cmds: dict[str, list[int]] = {}  # command topic -> stamps of non-zero commands
-    with Reader(path) as reader:
-        for c in reader.connections:
-            in_bag[c.topic] = in_bag.get(c.topic, 0) + c.msgcount
-        wanted = [c for c in reader.connections if c.topic in commands
-                  or c.topic == topics.DIAGNOSTICS]
-        for conn, t, raw in reader.messages(connections=wanted):
-            msg = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == topics.DIAGNOSTICS:
+    raw_bag = read_raw_messages(path)  # a bag cut short: up to the cut (bag.truncated)
+    for topic, _t, _raw in raw_bag.messages:
+        in_bag[topic] = in_bag.get(topic, 0) + 1
+    for topic, t, raw in raw_bag.messages:
+        if topic in commands or topic == topics.DIAGNOSTICS:
+            msg = store.deserialize_cdr(raw, raw_bag.connections[topic].msgtype)
+            if topic == topics.DIAGNOSTICS:
                 stamp = int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
                 diag.extend((stamp or t, *s) for s in _status(msg))
             else:
                 row.commands += 1
                 row.nonfinite_commands += int(not all(math.isfinite(v) for v in msg.velocity))
                 if any(v != 0.0 for v in msg.velocity):
-                    moving_cmds.setdefault(conn.topic, []).append(
+                    moving_cmds.setdefault(topic, []).append(
                         int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec))
     if not received:
         row.bag_detail = "no spas.received in the metadata (recorder did not close the bag)"

@@ -46,6 +46,10 @@ reported on `/diagnostics` ("sim_bridge: loop", value `deadline_misses`; null wi
 (`bag.command_latency_topic(N)`, every arm's commands together); null in lockstep, where the bridge
 waits for the commands and sim time says nothing about the loop's speed.
 
+`truncated`: null, or for a bag whose MCAP was cut short (recorder killed) the warning
+"bag truncated: read N messages up to T s; the rest is lost" (bag.read_raw_messages): every
+metric is then of the part that was read.
+
 A metric that does not apply is None (JSON null), never left out.
 """
 
@@ -343,6 +347,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
         "bag": str(bag.path),
         "scenario": bag.scenario_name,
         "sim_duration_s": (t_end - t_start) / NS_PER_S,
+        "truncated": bag.truncated,
         "arms": arms,
         "fused": {"est_error_mm": _error_of(bag, topics.FULCRUM_ESTIMATE, "position", truth,
                                             hold_ns, t_score)},

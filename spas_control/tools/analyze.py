@@ -106,6 +106,8 @@ def main(argv=None) -> int:
         print(f"spas-analyze: {exc}", file=sys.stderr)
         return EXIT_USAGE
     for r in results:
+        if r.bag.truncated:
+            print(f"spas-analyze: warning: {r.bag.path}: {r.bag.truncated}", file=sys.stderr)
         for problem in r.bag.problems:
             print(f"spas-analyze: {r.bag.path}: skipped {problem}", file=sys.stderr)
     text_json = report.to_json(results)

@@ -412,6 +412,7 @@ def offline(bag_path, overrides=(), detector: bool | None = None) -> dict:
         }
     return {
         "bag": str(bag.path),
+        "truncated": bag.truncated,
         "changed": {k: v for k, v in pairs},
         "parameters": {k: (list(v) if isinstance(v, (list, tuple)) else v)
                        for k, v in params.items()},
@@ -464,32 +465,28 @@ def offline_markdown(report: dict) -> str:
 # =================================================================================== play
 
 
-def read_raw(bag_path, topic_names=None) -> tuple[list, dict[str, str], str | None]:
+def read_raw(bag_path, topic_names=None) -> tuple[list, dict[str, str], str | None, str | None]:
     """([(bag timestamp ns, topic, raw CDR bytes)] in timestamp order, {topic: type}, mode of
-    the bag (recorder metadata) or None). The recorder's own channels are left out."""
-    from rosbags.rosbag2 import Reader
-
-    from spas_control.analysis.bag import RECORDER_NAMESPACE, _custom_data
+    the bag (recorder metadata) or None, the warning of a bag cut short or None). The
+    recorder's own channels are left out. A bag whose MCAP end is missing (recorder killed) is
+    read up to the cut (analysis.bag.read_raw_messages)."""
+    from spas_control.analysis.bag import RECORDER_NAMESPACE, _custom_data, read_raw_messages
 
     path = Path(bag_path)
     if not path.exists():
         raise ValueError(f"bag: {path} does not exist")
     wanted = None if not topic_names else set(topic_names)
-    out, types = [], {}
-    with Reader(path) as reader:
-        conns = [c for c in reader.connections
-                 if not c.topic.startswith(RECORDER_NAMESPACE + "/")
-                 and (wanted is None or c.topic in wanted)]
-        for c in conns:
-            types[c.topic] = c.msgtype
-        for conn, timestamp, raw in reader.messages(connections=conns):
-            out.append((int(timestamp), conn.topic, bytes(raw)))
+    raw = read_raw_messages(path, wanted)
+    types = {c.topic: c.msgtype for c in raw.connections.values()
+             if not c.topic.startswith(RECORDER_NAMESPACE + "/")
+             and (wanted is None or c.topic in wanted)}
+    out = [(t, topic, data) for topic, t, data in raw.messages if topic in types]
     if wanted is not None and wanted - set(types):
         raise ValueError(f"bag {path}: no topic(s) {sorted(wanted - set(types))} (it has "
                          f"{sorted(types)})")
     out.sort(key=lambda m: m[0])
     mode = _custom_data(path if path.is_dir() else path.parent).get("spas.mode")
-    return out, types, mode
+    return out, types, mode, raw.truncated
 
 
 def play(bag_path, rate: float = 1.0, topic_names=None, mode: str | None = None,
@@ -505,11 +502,13 @@ def play(bag_path, rate: float = 1.0, topic_names=None, mode: str | None = None,
 
     if not (rate > 0 and np.isfinite(rate)):
         raise ValueError(f"rate: expected a finite number > 0, got {rate}")
-    messages, types, bag_mode = read_raw(bag_path, topic_names)
+    messages, types, bag_mode, truncated = read_raw(bag_path, topic_names)
     mode = mode or bag_mode or qos.REALTIME_MODE
     if mode not in qos.MODES:
         raise ValueError(f"mode: expected one of {qos.MODES}, got {mode!r}")
     stream = out if out is not None else sys.stdout
+    if truncated:
+        print(f"spas-replay: warning: {bag_path}: {truncated}", file=sys.stderr, flush=True)
     node = Node("spas_replay", context=context)
     try:
         pubs = {}
@@ -608,6 +607,8 @@ def main(argv=None) -> int:
         except (ValueError, OSError) as exc:
             print(f"spas-replay: {exc}", file=sys.stderr)
             return EXIT_USAGE
+        if report["truncated"]:
+            print(f"spas-replay: warning: {args.bag}: {report['truncated']}", file=sys.stderr)
         try:
             print(json.dumps(report, indent=2) if args.json else offline_markdown(report))
         except BrokenPipeError:  # `| head`: the reader has what it wanted (Python docs'
@@ -624,7 +625,7 @@ def main(argv=None) -> int:
     try:
         sent = play(args.bag, args.rate, args.topics, args.mode, args.delay)
         print(f"published {sent} messages")
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         print(f"spas-replay: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except (KeyboardInterrupt, ExternalShutdownException):
