@@ -262,8 +262,16 @@ def load_scenario(path: str | Path) -> dict:
     """A scenario YAML file as a dict (ValueError naming the file if it is not a mapping)."""
     import yaml
 
-    text = Path(path).read_text()
-    data = yaml.safe_load(text)
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except IsADirectoryError:
+        raise ValueError(f"scenario {path}: is a directory, not a YAML file") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise ValueError(f"scenario {path}: not YAML{where}: {problem}") from None
     if not isinstance(data, dict):
         raise ValueError(f"scenario {path}: expected a YAML mapping, got {type(data).__name__}")
     return data
@@ -375,7 +383,8 @@ def read_mcap_tolerant(path: str | Path) -> tuple[list, bool]:
     path = Path(path)
     buf = path.read_bytes()
     if not buf.startswith(MCAP_MAGIC):
-        what = "empty" if not buf else "not an MCAP file (no MCAP magic at its start)"
+        what = ("an empty file, not a bag" if not buf
+                else "not an MCAP file (no MCAP magic at its start)")
         raise ValueError(f"{path}: {what}")
     end, complete, cut = _complete_records(buf, len(MCAP_MAGIC), stop_at_data_end=True)
     records = _parse_records(buf[len(MCAP_MAGIC):end])
@@ -446,10 +455,13 @@ def read_raw_messages(path: str | Path, topic_names=None) -> RawBag:
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a bad bag
         files = _mcap_files(path)
         if not files:
-            kind = "directory" if path.is_dir() else "file"
-            reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise ValueError(f"{path}: not a readable rosbag2 bag ({kind}; no .mcap file): "
-                             f"{reason}") from None
+            if path.is_dir() and not (path / "metadata.yaml").exists():
+                reason = "a directory with neither metadata.yaml nor a .mcap file"
+            elif path.is_file() and path.stat().st_size == 0:
+                reason = "an empty file"
+            else:
+                reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise ValueError(f"{path}: not a readable bag: {reason}") from None
         return _read_mcap_without_summary(path, files, wanted)
 
 
@@ -557,9 +569,11 @@ def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
         try:
             bags.append(read_bag(p, scenario=scenario))
         except (OSError, ValueError) as exc:
-            raise ValueError(f"bag {p}: {exc}") from exc
+            text = str(exc)
+            raise ValueError(text if text.startswith((str(p), "bag")) else f"bag {p}: {text}"
+                             ) from exc
         except Exception as exc:  # rosbags' ReaderError and friends
-            raise ValueError(f"bag {p}: cannot read it: {exc}") from exc
+            raise ValueError(f"bag {p}: cannot read it: {' '.join(str(exc).split())}") from exc
         if bar is not None:
             bar(i + 1, p.name)
     if bar is not None:

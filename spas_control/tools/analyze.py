@@ -97,6 +97,11 @@ def main(argv=None) -> int:
         if not Path(p).exists():
             print(f"spas-analyze: bag {p}: no such file or directory", file=sys.stderr)
             return EXIT_USAGE
+    for flag, where in (("--out", args.out), ("--plots", args.plots)):
+        if where is not None and Path(where).exists() and not Path(where).is_dir():
+            print(f"spas-analyze: {flag} {where}: exists and is not a directory",
+                  file=sys.stderr)
+            return EXIT_USAGE
     if args.verify_mcap:
         return _verify(args.bags)
     try:
@@ -117,19 +122,24 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # `spas-analyze ... | head`
         sys.stdout = open(os.devnull, "w")  # nothing more is printed; no error at exit
         return 0
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "report.md").write_text(text_md)
-        (out / "metrics.json").write_text(text_json + "\n")
-        print(f"report: {out / 'report.md'}\nmetrics: {out / 'metrics.json'}", file=sys.stderr)
-    if args.plots:
-        for r, name in zip(results, _plot_names(results)):
-            written = [plots.fig10(r, Path(args.plots) / f"{name}_fig10.png"),
-                       plots.fig9(r, Path(args.plots) / f"{name}_fig9.png")]
-            for path in written:
-                if path is not None:
-                    print(f"figure: {path}", file=sys.stderr)
+    try:
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "report.md").write_text(text_md)
+            (out / "metrics.json").write_text(text_json + "\n")
+            print(f"report: {out / 'report.md'}\nmetrics: {out / 'metrics.json'}",
+                  file=sys.stderr)
+        if args.plots:
+            for r, name in zip(results, _plot_names(results)):
+                written = [plots.fig10(r, Path(args.plots) / f"{name}_fig10.png"),
+                           plots.fig9(r, Path(args.plots) / f"{name}_fig9.png")]
+                for path in written:
+                    if path is not None:
+                        print(f"figure: {path}", file=sys.stderr)
+    except OSError as exc:
+        print(f"spas-analyze: cannot write: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     return 0
 
 
