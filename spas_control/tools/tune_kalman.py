@@ -1,6 +1,8 @@
 """spas-tune-kalman: tune the fulcrum estimator's Q and R offline on simulated runs, as the paper
 did ("the Kalman Filter parameters have been tuned offline simulating the F/T sensors",
-section V.C), and write config/kalman_tuning.yaml, the estimator's defaults.
+section V.C), and write the result as a tuning file (the format of config/kalman_tuning.yaml,
+the estimator's defaults): under runs/ unless `-o FILE` says where; the tracked
+config/kalman_tuning.yaml changes only when given as `-o` explicitly.
 
 Runs: the paper's control experiment (exp4: force feedback and Kalman fusion on, prior error
 35 mm, π/6 about the fulcrum's Y axis in 1.5 s from 0.5 s, 4 s in all, F/T noise 0.05 N /
@@ -33,6 +35,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -226,8 +229,8 @@ def error_figures(rec: Recording, estimates_m: np.ndarray) -> tuple[float, float
 
 
 def run_metrics(rec: Recording) -> dict:
-    """DESIGN.md's metrics of a recording: est_error_mm (fused, per arm), peak and steady
-    (mean of the last 0.5 s) |force|, true and sensor."""
+    """The analysis' metrics (spas_control/analysis/metrics.py) of a recording: est_error_mm
+    (fused, per arm), peak and steady (mean of the last 0.5 s) |force|, true and sensor."""
     end, rms = error_figures(rec, rec.estimate_m)
     steady = rec.t_s >= rec.t_s[-1] - 0.5
     arms = {}
@@ -365,16 +368,33 @@ forces, static, breathing and at other wall stiffnesses. Takes ~2 min with the d
 closed-loop run is ~1 s of wall time per 4 s simulated). Exit code 2 on bad arguments.
 
 Examples:
-  spas-tune-kalman                                      # writes config/kalman_tuning.yaml
+  spas-tune-kalman                                      # writes runs/kalman_tuning-<time>.yaml
+  spas-tune-kalman -o config/kalman_tuning.yaml         # new defaults of the estimator
   spas-tune-kalman --train-seeds 101 --breathing-train-seeds 101 --test-seeds 201 \\
       --breathing-test-seeds 201 --rounds 1 --no-write  # a quick look
   spas-tune-kalman -o /tmp/kalman_tuning.yaml --prior-error 0.055
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from spas_msgs_py.paths import config_path
+def default_output(now: float | None = None) -> Path:
+    """runs/kalman_tuning-<YYYYmmdd-HHMMSS>.yaml in the working directory: never a tracked file."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now))
+    return Path("runs") / f"kalman_tuning-{stamp}.yaml"
 
+
+def check_output(path: Path) -> str | None:
+    """Why `path` cannot be written (checked before the minutes of simulation), or None."""
+    if path.is_dir():
+        return f"{path} is a directory (give a file name)"
+    parent = next((p for p in [path.parent, *path.parent.parents] if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        return f"{parent} is not a directory"
+    if parent is not None and not os.access(parent, os.W_OK):
+        return f"{parent} is not writable"
+    return None
+
+
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="spas-tune-kalman", description=DESCRIPTION,
                                  epilog=EPILOG,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -399,8 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="F/T force noise per axis and sample, N (default 0.05)")
     ap.add_argument("--noise-torque", type=float, default=0.002, metavar="NM",
                     help="F/T torque noise per axis and sample, N*m (default 0.002)")
-    ap.add_argument("-o", "--output", type=Path, default=config_path("kalman_tuning.yaml"),
-                    help="where to write the result (default: config/kalman_tuning.yaml)")
+    ap.add_argument("-o", "--output", type=Path, default=None, metavar="FILE",
+                    help="where to write the result (default: runs/kalman_tuning-<time>.yaml; "
+                    "give config/kalman_tuning.yaml to make it the estimator's defaults)")
     ap.add_argument("--no-write", action="store_true", help="print only")
     return ap
 
@@ -414,6 +435,11 @@ def main(argv=None) -> int:
         overlap = sorted(set(train) & set(test))
         if overlap:
             ap.error(f"{what}: {overlap} are also training seeds")
+    if args.output is None:
+        args.output = default_output()
+    problem = None if args.no_write else check_output(args.output)
+    if problem:
+        ap.error(f"-o/--output: {problem}")
     try:
         start = EstimatorParams(prior_error_m=args.prior_error,
                                 sensor_noise_force_n=args.noise_force,
