@@ -660,7 +660,8 @@ class Supervisor:
             started += batch
             failed = self._wait(lambda b=batch, s=tuple(started): all(self._up(n) for n in b)
                                 and self._matched(s),
-                                f"{', '.join(n.label for n in batch)} to come up and match", t0)
+                                f"{', '.join(n.label for n in batch)} to come up and match", t0,
+                                lambda b=batch, s=tuple(started): self._missing(b, s))
             if failed is not None:
                 return failed
             self.printer.launch(f"up and matched at {time.monotonic() - t0:.2f} s: "
@@ -691,8 +692,9 @@ class Supervisor:
                                     f"{self.probe.sim_time_s})", startup_s=startup,
                                     run_s=time.monotonic() - t_run)
 
-    def _wait(self, ready, what: str, t0: float) -> RunResult | None:
-        """Poll until ready(); a dead child, a signal or the start-up timeout ends the run."""
+    def _wait(self, ready, what: str, t0: float, missing=None) -> RunResult | None:
+        """Poll until ready(); a dead child, a signal or the start-up timeout ends the run (its
+        reason then says what was still `missing()`, when given)."""
         deadline = time.monotonic() + self.startup_timeout_s
         while not ready():
             self.probe.spin(0.05)
@@ -704,9 +706,29 @@ class Supervisor:
                 ended.startup_s = time.monotonic() - t0
                 return ended
             if time.monotonic() > deadline:
+                why = f" (still missing: {missing()})" if missing is not None else ""
                 return self._result(EXIT_FAILED, False, f"timeout: {self.startup_timeout_s:g} s "
-                                    f"waiting for {what}", startup_s=time.monotonic() - t0)
+                                    f"waiting for {what}{why}", startup_s=time.monotonic() - t0)
         return None
+
+    def _missing(self, batch: Sequence[NodeInstance], started: Sequence[NodeInstance]) -> str:
+        """What keeps a start-up stage waiting: nodes not on the graph or not subscribed to
+        their trigger input, and inputs with no publisher."""
+        n = self.plan.scenario.arm_count
+        out = []
+        for node in batch:
+            if node.fqn not in self.probe.names():
+                out.append(f"{node.label} not on the graph")
+            elif not self._up(node):
+                out.append(f"{node.label} not subscribed to {node.inputs(n)[0][0]}")
+        running = {node.kind for node in started}
+        for node in started:
+            subscribed = self.probe.subscriptions(node)
+            for topic, producer in node.inputs(n):
+                if (producer in running and topic in subscribed
+                        and self.probe.publishers(topic) < 1):
+                    out.append(f"{node.label}: no publisher on {topic}")
+        return "; ".join(out) or "nothing (matched just now)"
 
     def _ended(self, startup: float | None, run_s: float) -> RunResult | None:
         """The run's end if a child has exited: the end of the scenario (the experiment, or the
@@ -743,7 +765,13 @@ class Supervisor:
         if node.fqn not in self.probe.names():
             return False
         inputs = node.inputs(self.plan.scenario.arm_count)
-        return not inputs or inputs[0][0] in self.probe.subscriptions(node)
+        if not inputs:
+            return True
+        from spas_control.faults import relay_input
+
+        trigger, subscribed = inputs[0][0], self.probe.subscriptions(node)
+        # the fault injector takes a topic it relays (a frozen /clock) from its relay input
+        return trigger in subscribed or relay_input(trigger) in subscribed
 
     def _settle(self, seconds: float, t0: float) -> RunResult | None:
         """Spin the probe for `seconds`, still watching the children and signals."""
