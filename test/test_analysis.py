@@ -227,7 +227,10 @@ def recorded_run(tmp_path_factory):
 def test_recorded_run_metrics_have_the_contract_shape_and_the_known_errors(recorded_run):
     result = run_metrics(read_bag(recorded_run))
     m = result.metrics
-    assert set(m) == {"bag", "scenario", "sim_duration_s", "truncated", "arms", "fused", "loop"}
+    assert set(m) == {"bag", "scenario", "sim_duration_s", "truncated", "arms", "fused", "loop",
+                      "safety"}
+    assert m["truncated"] is None
+    assert m["safety"] == {"stops": None, "deadline_misses": 0}  # no monitor in this graph
     assert set(m["arms"]) == {"arm1", "arm2"}
     for arm in m["arms"].values():
         assert set(arm) == {"peak_force_n", "steady_force_n", "est_error_mm", "tissue"}
@@ -347,3 +350,82 @@ def test_a_bag_cut_short_is_read_up_to_the_cut(recorded_run, tmp_path, capsys):
     assert analyze.main([str(cut_dir)]) == 2
     err = capsys.readouterr().err.strip()
     assert "nothing is readable" in err and len(err.splitlines()) == 1, err
+
+
+def _table_lines(md: str) -> list[str]:
+    return [line for line in md.splitlines() if line.startswith("|")]
+
+
+def _cells(line: str) -> int:
+    """Cells of a Markdown table row as GitHub splits it: on every `|` not escaped."""
+    import re
+
+    return len(re.findall(r"(?<!\\)\|", line)) - 1
+
+
+def test_markdown_table_cells_escape_the_pipes_of_abs_f_h(recorded_run):
+    result = run_metrics(read_bag(recorded_run, scenario={
+        "scenario": {"name": "exp4"}, "controller": {"force_feedback": True},
+        "estimator": {"kalman": True}}))
+    md = report.markdown([result])
+    tables, width = _table_lines(md), None
+    assert tables
+    for line in tables:
+        if line.startswith("| Exp.") or line.startswith("| metric"):
+            width = _cells(line)
+        assert _cells(line) == width, line  # no cell split by a stray |
+    assert "ours \\|F_H\\| (true)" in md and "peak force sensor \\|F_H\\|, N" in md
+    assert report.md_cell("a|b") == "a\\|b"
+
+
+@pytest.fixture(scope="module")
+def stopped_run(tmp_path_factory):
+    """exp4 in lockstep, composed, with the protective stop's force limit at 0.5 N: the port
+    force passes it at 0.90 s, during the rotation (the real launcher, safety_monitor and
+    recorder)."""
+    from spas_control.launch.compose import run_scenario
+
+    base = tmp_path_factory.mktemp("stopped")
+    result = run_scenario("exp4", ["safety.force_limit_n=0.5"], composed=True, bag=base / "bag",
+                          run_dir=base / "run", quiet=True)
+    assert (base / "bag").is_dir(), result.reason
+    return base / "bag"
+
+
+def test_a_protective_stop_is_reported_with_its_time_and_cause(stopped_run, tmp_path, capsys):
+    assert analyze.main([str(stopped_run), "--json", "--plots", str(tmp_path)]) == 0
+    run = json.loads(capsys.readouterr().out)["runs"][0]
+    (stop,) = run["safety"]["stops"]
+    assert set(stop) == {"t_s", "cause"}
+    assert 0.5 < stop["t_s"] < 2.0  # during the rotation (0.5 s to 2.0 s)
+    assert stop["cause"].startswith("force_limit (/arm")
+    assert "above the limit 0.5 N" in stop["cause"]
+    assert run["safety"]["deadline_misses"] == 0
+    result = run_metrics(read_bag(stopped_run))
+    md = report.markdown([result])
+    row = next(line for line in md.splitlines() if line.startswith("| 4 "))
+    assert f"(stopped at {stop['t_s']:.2f} s: force_limit /arm" in row
+    assert f"**protective stop** at {stop['t_s']:.3f} s: force_limit (/arm" in md
+    (png,) = tmp_path.glob("*_fig10.png")
+    assert png.stat().st_size > 20_000
+    print(f"\n{row}")
+
+
+def test_fig10_draws_each_stop_as_a_labelled_vertical_line(stopped_run):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from spas_control.analysis import plots
+
+    result = run_metrics(read_bag(stopped_run))
+    (stop,) = result.metrics["safety"]["stops"]
+    fig, axes = plt.subplots(2, 1)
+    plots._mark_stops(list(axes), result)
+    for ax in axes:
+        (line,) = ax.lines
+        assert list(line.get_xdata()) == [pytest.approx(stop["t_s"])] * 2
+    (label,) = axes[0].texts
+    assert label.get_text().startswith(f"stop {stop['t_s']:.2f} s: force_limit /arm")
+    plt.close(fig)

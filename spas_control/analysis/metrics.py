@@ -3,7 +3,11 @@ out of a `bag.Bag`). Definitions are part of the contract; the paper's counterpa
 (peak force, steady-state force, steady-state estimation error) and Fig. 10.
 
 Time base. Every stream is keyed by its integer-ns sample stamp. The run spans the bag's `/clock`
-samples [t_start, t_end]; `sim_duration_s` = t_end - t_start. The metrics below are scored up to
+samples [t_start, t_end]; `sim_duration_s` = t_end - t_start: what the bag holds, the one
+duration the report ("s simulated") and the figures' time axes (0 to t_end - t_start) use.
+It can exceed the launcher's "X s simulated", taken when the launcher decided to stop: the
+graph keeps stepping while it shuts down (3.795 s recorded against 3.615 s said, one process
+per node). The metrics below are scored up to
 t_score = t_start + `scenario.duration` when the scenario is known and the recording runs past
 it (the graph keeps stepping while the launcher stops it: 0.45 s more of hold with every node in
 its own process, one sample with --composed), else up to t_end; so "the last 0.5 s" and "the
@@ -46,6 +50,12 @@ reported on `/diagnostics` ("sim_bridge: loop", value `deadline_misses`; null wi
 (`bag.command_latency_topic(N)`, every arm's commands together); null in lockstep, where the bridge
 waits for the commands and sim time says nothing about the loop's speed.
 
+Safety: `stops` = [{"t_s", "cause"}] of every protective stop (`protective_stops`: the
+safety_monitor's "protective stop: <cause>" entry on `/diagnostics`, t = the tripping sample's
+stamp; without the entries, rising edges of the latched `/estop` with cause null), [] for a run
+without one, null when the bag has neither /estop nor the monitor's entries; `deadline_misses`
+as in loop.
+
 `truncated`: null, or for a bag whose MCAP was cut short (recorder killed) the warning
 "bag truncated: read N messages up to T s; the rest is lost" (bag.read_raw_messages): every
 metric is then of the part that was read.
@@ -56,6 +66,7 @@ A metric that does not apply is None (JSON null), never left out.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -219,6 +230,63 @@ def deadline_misses(diagnostics: list) -> int | None:
     return max(counts) if counts else None
 
 
+SAFETY_STATUS = "safety_monitor"
+_STOP = "protective stop: "
+_ACTIVE = "protective stop active since "
+_CAUSE = re.compile(r"^(\w+) \(([^)]*)\)")
+
+
+def _stop_cause(message: str) -> str | None:
+    """The cause of a safety_monitor entry about a stop ("protective stop: C" once, then
+    "protective stop active since T s: C"), None for any other entry."""
+    if message.startswith(_STOP):
+        return message[len(_STOP):]
+    if message.startswith(_ACTIVE) and ": " in message:
+        return message.split(": ", 1)[1]
+    return None
+
+
+def protective_stops(diagnostics: list | None, estop) -> list[dict] | None:
+    """[{"t_s", "cause"}] of every protective stop of a run, in time order: the safety
+    monitor's /diagnostics entries (t = its `since_ns`, the tripping sample; a stop whose first
+    entry is not in the bag is still found from its "active since" repeats), else rising edges
+    of the latched /estop (bag timestamp; cause None). None when the bag has neither the
+    monitor's entries nor /estop (no monitor: nothing to say)."""
+    stops: dict[int, dict] = {}
+    monitor = False
+    for msg in diagnostics or []:
+        stamp = int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+        for status in msg.status:
+            if status.name != SAFETY_STATUS:
+                continue
+            monitor = True
+            cause = _stop_cause(status.message)
+            if cause is None:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                since = int(values.get("since_ns") or stamp)
+            except ValueError:
+                since = stamp
+            stops.setdefault(since, {"t_s": since / NS_PER_S, "cause": cause})
+    if not stops and estop is not None and len(estop):
+        on = np.asarray(estop.values.get("data", []), dtype=bool)
+        rising = on & ~np.concatenate([[False], on[:-1]])
+        for t in estop.log_ns[rising].tolist():
+            stops.setdefault(int(t), {"t_s": int(t) / NS_PER_S, "cause": None})
+    if not monitor and estop is None:
+        return None
+    return [stops[k] for k in sorted(stops)]
+
+
+def short_cause(cause: str | None) -> str:
+    """"force_limit /arm2/ft_sensor/wrench" of "force_limit (/arm2/ft_sensor/wrench): ..."."""
+    if not cause:
+        return "cause not recorded"
+    match = _CAUSE.match(cause)
+    return f"{match.group(1)} {match.group(2)}" if match else cause
+
+
 def hold_start_ns(goal_end_ns, scenario: dict | None, t_start_ns: int) -> int:
     """The latest goal end (recorded goals, and `scenario.motion` start + duration); t_start when
     there is neither (module docstring)."""
@@ -246,6 +314,7 @@ class RunResult:
     t_start_ns: int
     t_end_ns: int
     hold_start_ns: int
+    score_end_ns: int | None = None  # t_score of the module docstring
 
     @property
     def scenario(self) -> dict | None:
@@ -337,6 +406,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
         }
     clock = bag.get(topics.CLOCK)
     diagnostics = bag.get(topics.DIAGNOSTICS)
+    misses = None if diagnostics is None else deadline_misses(diagnostics.messages)
     latencies = [d.values["position"][:, 0] for n in bag.arms
                  if (d := bag.get(command_latency_topic(n))) is not None]
     if bag.mode == "lockstep" or not latencies:
@@ -353,16 +423,21 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
                                             hold_ns, t_score)},
         "loop": {
             "cycles": None if clock is None else int(len(clock)),
-            "deadline_misses": None if diagnostics is None else deadline_misses(
-                diagnostics.messages),
+            "deadline_misses": misses,
             "latency_ms": latency_ms,
         },
+        "safety": {
+            "stops": protective_stops(None if diagnostics is None else diagnostics.messages,
+                                      bag.get(topics.ESTOP)),
+            "deadline_misses": misses,
+        },
     }
-    return RunResult(bag, metrics, t_start, t_end, hold_ns)
+    return RunResult(bag, metrics, t_start, t_end, hold_ns, t_score)
 
 
 __all__ = [
     "magnitudes", "peak", "steady_mean", "held", "estimate_error_m", "error_summary_mm",
     "detection_metrics", "latency_percentiles_ms", "deadline_misses", "hold_start_ns",
     "run_metrics", "estimate_error_series", "score_end_ns", "RunResult", "STEADY_WINDOW_S",
+    "protective_stops", "short_cause",
 ]

@@ -7,12 +7,16 @@ inside the functions).
   with the fulcrum estimation error of that arm's measurement-based estimate and of
   `/fulcrum/estimate` (the fused estimate; with Kalman estimation off, the estimator's mean of the
   arms' pivots) (metrics.py defines both), mm, against simulated time. A dotted line marks the start
-  of the hold (metrics.py).
+  of the hold (metrics.py), a red one each protective stop, labelled with its cause.
 - `fig9(result, path)`: the interaction-with-tissue experiment (section V.B, Fig. 9), one column
   per arm with a tissue detector: tip height z in `world` (mm, FK of `/armN/joint_states` with the
   platform's arm model), |F_H| (N), the Table II observation and the Table I state decoded by the
   HMM, with the true contact intervals (`/sim/armN/tip_contact`) shaded. None if no arm has a
   detector in the bag.
+
+Both: every font at least 9 pt at 100 % (DPI 110), one legend per figure (below the plots), the
+time axis from 0 (the run's first sample) to the bag's last sample, the same span as the
+report's "s simulated".
 """
 
 from __future__ import annotations
@@ -26,6 +30,10 @@ from spas_msgs_py import frames, topics
 from spas_msgs_py.enums import OBSERVATION_ABBREVS, STATE_ABBREVS
 
 DPI = 110
+FONT_PT = 9  # the smallest font anywhere in a figure
+STYLE = {"font.size": FONT_PT, "axes.labelsize": FONT_PT, "axes.titlesize": FONT_PT + 1,
+         "xtick.labelsize": FONT_PT, "ytick.labelsize": FONT_PT, "legend.fontsize": FONT_PT,
+         "figure.titlesize": FONT_PT + 2}
 
 
 def _pyplot():
@@ -35,6 +43,44 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _time_axis(ax, result) -> None:
+    """From 0 (the first sample) to the bag's last sample."""
+    ax.set_xlim(0.0, max((result.t_end_ns - result.t_start_ns) / 1e9, 1e-3))
+
+
+def _mark_stops(axes, result) -> None:
+    """A red vertical line at each protective stop on every axis, its cause on the top one."""
+    from spas_control.analysis.metrics import short_cause
+
+    stops = (result.metrics.get("safety") or {}).get("stops") or []
+    for i, stop in enumerate(stops):
+        t = stop["t_s"] - result.t_start_ns / 1e9
+        for ax in axes:
+            ax.axvline(t, color="tab:red", lw=1.2,
+                       label="protective stop" if (i == 0 and ax is axes[0]) else None)
+        axes[0].annotate(f"stop {stop['t_s']:.2f} s: {short_cause(stop['cause'])}",
+                         xy=(t, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -3),
+                         textcoords="offset points", ha="left", va="top", color="tab:red",
+                         fontsize=FONT_PT)
+
+
+def _figure_legend(fig, axes) -> float:
+    """One legend for the whole figure, below the plots, from every axis's labelled artists
+    (each label once); returns the height fraction it needs (for tight_layout's rect)."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
+    if not handles:
+        return 0.0
+    ncol = min(len(labels), 2)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, frameon=False)
+    rows = -(-len(labels) // ncol)
+    return min(0.3, (rows * FONT_PT * 1.6 + 6) / 72 / fig.get_figheight())
 
 
 def _t(result, stamps_ns) -> np.ndarray:
@@ -57,6 +103,11 @@ def _title(result, figure: str) -> str:
 def fig10(result, path) -> Path:
     """Write Fig. 10 of a run (module docstring); returns the PNG's path."""
     plt = _pyplot()
+    with plt.rc_context(STYLE):
+        return _fig10(plt, result, path)
+
+
+def _fig10(plt, result, path) -> Path:
     bag = result.bag
     arms = bag.arms or [1]
     fig, axes = plt.subplots(2 * len(arms), 1, figsize=(8, 2.1 * 2 * len(arms)), sharex=True,
@@ -68,14 +119,13 @@ def fig10(result, path) -> Path:
         true = bag.get(topics.sim_abdominal_force(n))
         if sensor is not None:
             ax.plot(_t(result, sensor.stamp_ns), metrics.magnitudes(sensor.values["wrench"]),
-                    lw=1, label="|F_H| sensor (compensated)")
+                    lw=1, color="tab:blue", label="|F_H| sensor (compensated)")
         if true is not None:
             ax.plot(_t(result, true.stamp_ns), metrics.magnitudes(true.values["vector"]),
-                    lw=1, ls="--", label="true abdominal force")
+                    lw=1, ls="--", color="tab:orange", label="true abdominal force")
         ax.set_ylabel(f"arm {n}\n|F| (N)")
         ax.ticklabel_format(axis="y", useOffset=False)
         _mark_hold(ax, result)
-        ax.legend(loc="best", fontsize=7)
         ax.grid(alpha=0.3)
     fused = metrics.estimate_error_series(bag, None)
     kalman = ((bag.scenario or {}).get("estimator") or {}).get("kalman")
@@ -85,20 +135,23 @@ def fig10(result, path) -> Path:
         ax = axes[len(arms) + row]
         own = metrics.estimate_error_series(bag, n)
         if own is not None:
-            ax.plot(_t(result, own[0]), own[1] * 1e3, lw=1, label=f"arm {n} measurement-based")
+            ax.plot(_t(result, own[0]), own[1] * 1e3, lw=1, color="tab:green",
+                    label="the arm's measurement-based estimate")
         if fused is not None:
-            ax.plot(_t(result, fused[0]), fused[1] * 1e3, lw=1, ls="--", label=fused_label)
+            ax.plot(_t(result, fused[0]), fused[1] * 1e3, lw=1, ls="--", color="tab:purple",
+                    label=fused_label)
         if own is None and fused is None:
             ax.text(0.5, 0.5, "no fulcrum estimate in the bag", ha="center",
                     transform=ax.transAxes)
         ax.set_ylabel(f"arm {n}\nest. error (mm)")
         _mark_hold(ax, result)
-        ax.legend(loc="best", fontsize=7)
         ax.grid(alpha=0.3)
+    _mark_stops(list(axes), result)
+    _time_axis(axes[-1], result)
     axes[-1].set_xlabel("simulated time (s)")
-    fig.suptitle(_title(result, "Fig. 10: abdominal force and fulcrum estimation error"),
-                 fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(_title(result, "Fig. 10: abdominal force and fulcrum estimation error"))
+    bottom = _figure_legend(fig, axes)
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     return _save(fig, plt, path)
 
 
@@ -147,6 +200,12 @@ def fig9(result, path) -> Path | None:
     if not arms:
         return None
     plt = _pyplot()
+    with plt.rc_context(STYLE):
+        return _fig9(plt, result, path, arms)
+
+
+def _fig9(plt, result, path, arms) -> Path:
+    bag = result.bag
     fig, axes = plt.subplots(4, len(arms), figsize=(7 * len(arms), 8), sharex=True,
                              squeeze=False)
     for col, n in enumerate(arms):
@@ -156,7 +215,7 @@ def fig9(result, path) -> Path | None:
         if z is not None:
             ax_z.plot(_t(result, z[0]), z[1], lw=1)
         ax_z.set_ylabel("tip z (mm)")
-        ax_z.set_title(f"arm {n}", fontsize=9)
+        ax_z.set_title(f"arm {n}")
         wrench = bag.get(topics.wrench(n))
         if wrench is not None:
             ax_f.plot(_t(result, wrench.stamp_ns), metrics.magnitudes(wrench.values["wrench"]),
@@ -169,25 +228,26 @@ def fig9(result, path) -> Path | None:
             ax_o.step(_t(result, observation.stamp_ns),
                       np.argmax(observation.values["position"], axis=1) + 1, where="post", lw=1)
         ax_o.set_yticks(range(1, len(OBSERVATION_ABBREVS) + 1))
-        ax_o.set_yticklabels([f"e{i + 1} {a}" for i, a in enumerate(OBSERVATION_ABBREVS)],
-                             fontsize=6)
+        ax_o.set_yticklabels([f"e{i + 1} {a}" for i, a in enumerate(OBSERVATION_ABBREVS)])
         ax_o.set_ylabel("observation")
         state = bag.get(topics.tissue_state(n))
         ax_s.step(_t(result, state.stamp_ns), np.argmax(state.values["velocity"], axis=1) + 1,
                   where="post", lw=1)
         ax_s.set_yticks(range(1, len(STATE_ABBREVS) + 1))
-        ax_s.set_yticklabels([f"S{i + 1} {a}" for i, a in enumerate(STATE_ABBREVS)], fontsize=7)
+        ax_s.set_yticklabels([f"S{i + 1} {a}" for i, a in enumerate(STATE_ABBREVS)])
         ax_s.set_ylabel("state")
         ax_s.set_xlabel("simulated time (s)")
         for ax in (ax_z, ax_f, ax_o, ax_s):
             for i, (a, b) in enumerate(spans):
                 ax.axvspan(a, b, color="tab:orange", alpha=0.2,
-                           label="true contact" if i == 0 else None)
+                           label="true contact" if i == 0 and ax is ax_z else None)
             ax.grid(alpha=0.3)
-        if spans:
-            ax_z.legend(loc="best", fontsize=7)
-    fig.suptitle(_title(result, "Fig. 9: interaction with tissue"), fontsize=10)
-    fig.tight_layout()
+    flat = list(axes.ravel())
+    _mark_stops(flat, result)
+    _time_axis(flat[0], result)
+    fig.suptitle(_title(result, "Fig. 9: interaction with tissue"))
+    bottom = _figure_legend(fig, flat)
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     return _save(fig, plt, path)
 
 

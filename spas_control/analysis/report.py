@@ -107,11 +107,32 @@ def table_iii_values(result) -> dict:
     }
 
 
-TABLE_III_HEADER = (
-    "| Exp. | Force feedback | Kalman estimation | Peak force: paper | ours |F_H| (true) "
-    "| Steady state force: paper | ours |F_H| (true) | Steady state est. error: paper "
-    "| ours end (RMS hold) |\n"
-    "|---|---|---|---|---|---|---|---|---|")
+def md_cell(value) -> str:
+    """A Markdown table cell's text: `|` escaped as `\\|` (an unescaped one, as in |F_H|,
+    splits the cell on GitHub), line breaks as spaces."""
+    return " ".join(str(value).split()).replace("|", "\\|")
+
+
+def md_row(cells) -> str:
+    """One Markdown table row of `cells`, each escaped (md_cell)."""
+    return "| " + " | ".join(md_cell(c) for c in cells) + " |"
+
+
+TABLE_III_COLUMNS = ("Exp.", "Force feedback", "Kalman estimation", "Peak force: paper",
+                     "ours |F_H| (true)", "Steady state force: paper", "ours |F_H| (true)",
+                     "Steady state est. error: paper", "ours end (RMS hold)")
+TABLE_III_HEADER = md_row(TABLE_III_COLUMNS) + "\n|" + "---|" * len(TABLE_III_COLUMNS)
+
+
+def stop_text(result) -> str | None:
+    """"stopped at 0.90 s: force_limit /arm2/ft_sensor/wrench" (each stop, "; "-joined), None
+    for a run without a protective stop."""
+    from spas_control.analysis.metrics import short_cause
+
+    stops = (result.metrics.get("safety") or {}).get("stops") or []
+    if not stops:
+        return None
+    return "; ".join(f"stopped at {s['t_s']:.2f} s: {short_cause(s['cause'])}" for s in stops)
 
 
 def table_iii_row(result) -> str | None:
@@ -125,13 +146,15 @@ def table_iii_row(result) -> str | None:
     on = {True: "Enabled", False: "Disabled"}
     note = "" if given else " (paper's; no scenario)"
     error_of = f", {ours['error_of']}" if ours["error_of"] else ""
-    return (f"| {exp[3:]} | {on[ff]}{note} | {on[kalman]}{note} "
-            f"| {paper.peak_force_n:g} N | {_n(ours['peak_sensor'])} N "
-            f"({_n(ours['peak_true'])} N) "
-            f"| {paper.steady_text} N | {_n(ours['steady_sensor'])} N "
-            f"({_n(ours['steady_true'])} N) "
-            f"| {paper.est_error_mm:g} mm | {_n(ours['error_end'], 1)} mm "
-            f"({_n(ours['error_rms_hold'], 1)} mm{error_of}) |")
+    stopped = stop_text(result)
+    return md_row([
+        exp[3:] + (f" ({stopped})" if stopped else ""), on[ff] + note, on[kalman] + note,
+        f"{paper.peak_force_n:g} N",
+        f"{_n(ours['peak_sensor'])} N ({_n(ours['peak_true'])} N)",
+        f"{paper.steady_text} N",
+        f"{_n(ours['steady_sensor'])} N ({_n(ours['steady_true'])} N)",
+        f"{paper.est_error_mm:g} mm",
+        f"{_n(ours['error_end'], 1)} mm ({_n(ours['error_rms_hold'], 1)} mm{error_of})"])
 
 
 def table_iii_markdown(results) -> str | None:
@@ -154,19 +177,29 @@ def run_markdown(result) -> str:
     arm_names = list(m["arms"])
     cols = [*arm_names, "fused"]
     hold_s = (result.hold_start_ns - result.t_start_ns) / 1e9
+    score = result.score_end_ns if result.score_end_ns is not None else result.t_end_ns
+    scored = ("" if score >= result.t_end_ns else
+              f", scored up to t = {score / 1e9:.3f} s (scenario.duration)")
     lines = [f"### {m['bag']}",
              "",
              f"scenario {m['scenario'] or NA}, mode {result.bag.mode or NA}, "
-             f"{m['sim_duration_s']:.3f} s simulated, hold from "
-             f"t = {result.hold_start_ns / 1e9:.3f} s ({hold_s:.3f} s after the first sample)",
-             "",
-             "| metric | " + " | ".join(cols) + " |",
-             "|---|" + "---|" * len(cols)]
+             f"{m['sim_duration_s']:.3f} s simulated (the bag's /clock, first to last sample)"
+             f"{scored}, hold from t = {result.hold_start_ns / 1e9:.3f} s ({hold_s:.3f} s after "
+             f"the first sample)"]
+    stops = (m.get("safety") or {}).get("stops")
+    if stops:
+        lines += [""] + [f"**protective stop** at {s['t_s']:.3f} s: {s['cause'] or NA}"
+                         for s in stops]
+    elif stops is None:
+        lines += ["", "no safety monitor in the bag (no /estop): stops unknown"]
+    if m.get("truncated"):
+        lines += ["", f"**{m['truncated']}**"]
+    lines += ["", md_row(["metric", *cols]), "|---|" + "---|" * len(cols)]
 
     def row(label, get, digits=2, fused=None):
         cells = [_n(get(m["arms"][a]), digits) for a in arm_names]
         cells.append(NA if fused is None else _n(fused, digits))
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(md_row([label, *cells]))
 
     row("peak force true, N", lambda a: a["peak_force_n"]["true"])
     row("peak force sensor |F_H|, N", lambda a: a["peak_force_n"]["sensor"])
@@ -208,4 +241,5 @@ def to_json(results, indent: int | None = 2) -> str:
 
 
 __all__ = ["PAPER_TABLE_III", "PaperRow", "experiment_id", "table_iii_values", "table_iii_row",
-           "table_iii_markdown", "run_markdown", "markdown", "to_json"]
+           "table_iii_markdown", "run_markdown", "markdown", "to_json", "md_cell", "md_row",
+           "stop_text"]

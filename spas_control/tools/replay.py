@@ -432,6 +432,8 @@ def _mm(v) -> str:
 
 def offline_markdown(report: dict) -> str:
     """The offline comparison as text: the difference line and a Markdown table."""
+    from spas_control.analysis.report import md_row
+
     changed = ", ".join(f"{k}={v}" for k, v in report["changed"].items()) or "none (the run's)"
     diff = report["max_diff_m"]
     lines = [
@@ -447,8 +449,8 @@ def offline_markdown(report: dict) -> str:
     ]
     rec, off = report["est_error_mm"]["recorded"], report["est_error_mm"]["offline"]
     for key in rec:
-        lines.append(f"| {key} | {_mm(rec[key]['end'])} | {_mm(rec[key]['rms_hold'])} | "
-                     f"{_mm(off[key]['end'])} | {_mm(off[key]['rms_hold'])} |")
+        lines.append(md_row([key, _mm(rec[key]["end"]), _mm(rec[key]["rms_hold"]),
+                             _mm(off[key]["end"]), _mm(off[key]["rms_hold"])]))
     if "detector" in report:
         lines += ["", "tissue detector re-run: " + ", ".join(
             f"{arm} {d['states_differing']} of {d['samples']} states differ from the recorded"
@@ -457,8 +459,8 @@ def offline_markdown(report: dict) -> str:
             "|---|---|---|---|---|"]
         t_rec, t_off = report["tissue"]["recorded"], report["tissue"]["offline"]
         for arm in t_rec:
-            lines.append(f"| {arm} | {_mm(t_rec[arm]['accuracy'])} | {_mm(t_rec[arm]['f1'])} | "
-                         f"{_mm(t_off[arm]['accuracy'])} | {_mm(t_off[arm]['f1'])} |")
+            lines.append(md_row([arm, _mm(t_rec[arm]["accuracy"]), _mm(t_rec[arm]["f1"]),
+                                 _mm(t_off[arm]["accuracy"]), _mm(t_off[arm]["f1"])]))
     return "\n".join(lines)
 
 
