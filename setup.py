@@ -6,7 +6,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = "spas"
 
-# Node executables carry the node's name (DESIGN.md); tools are spas-*.
+# Node executables carry the node's name (docs/ARCHITECTURE.md); tools are spas-*.
 # Only what exists is listed: an entry point is added with its module.
 NODES = {
     "sim_bridge": "spas_sim.bridge_node:main",

@@ -1,4 +1,4 @@
-# Robot platform (issue 3, items 1-2): the two arms' models, where their bases stand, the
+# Robot platform: the two arms' models, where their bases stand, the
 # instruments' nominal values and the start configuration of the paper's experiment.
 #
 # Frames: `world` = the paper's {B0}, z up, gravity -z. Positions in m, angles in rad.

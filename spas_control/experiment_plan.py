@@ -1,5 +1,5 @@
 """Experiment plan: a scenario's timed actions as trajectory goals and gripper commands, and the
-logic that sequences them on simulated time (issue 4 item 4; docs/CONVENTIONS.md "Scenario
+logic that sequences them on simulated time (docs/CONVENTIONS.md "Scenario
 files"). Pure: no rclpy; the `experiment` node feeds it stamps and references and publishes
 what it returns.
 

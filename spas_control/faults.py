@@ -1,4 +1,4 @@
-"""Fault injection plans (issue 8 item 4), pure of rclpy: what a scenario's `faults:` list may say,
+"""Fault injection plans, pure of rclpy: what a scenario's `faults:` list may say,
 its validation, and which topics the fault_injector node must relay to corrupt them.
 
 A scenario names its faults as a list, each at a simulated time (s):

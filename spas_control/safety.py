@@ -1,4 +1,4 @@
-"""Protective stop logic (issue 8), pure of rclpy: input validity, bursts, stream liveness and the
+"""Protective stop logic, pure of rclpy: input validity, bursts, stream liveness and the
 latched stop with its reset rule. The safety_monitor node (spas_control/nodes/safety_monitor.py)
 feeds it messages and publishes what it decides on `/estop` and `/diagnostics`.
 

@@ -1,8 +1,9 @@
-"""Scoring a tissue-contact detector against the simulator's true contact (issue 5, "Must show"):
+"""Scoring a tissue-contact detector against the simulator's true contact ("Must show"):
 frame accuracy, precision / recall / F1 of the touching class, onset and release latency per
 contact, and false touching on runs without contact.
 
-The definitions are DESIGN.md's "Metrics" (spas_control.analysis.metrics.detection_metrics),
+The definitions are docs/ARCHITECTURE.md "Metrics"
+(spas_control.analysis.metrics.detection_metrics),
 kept per contact edge here so that they can be pooled over many runs and reported as medians:
 
 - onset latency of a true onset (contact rises at cycle i): cycles from i to the first cycle

@@ -1,4 +1,4 @@
-"""Table II quantizer inputs from the graph's signals (issue 5 item 1): per control cycle k, the
+"""Table II quantizer inputs from the graph's signals: per control cycle k, the
 compensated wrench w_k (N, N·m, `armN_ft_sensor`), the joint state (q_k rad, q̇_k rad/s) and the
 gripper command (0 open … 1 closed) become (v_axial, v_lateral, F_v, F_h, F_t, gripper event),
 the arguments of `tissue_hmm.quantize` / `quantize_array`.

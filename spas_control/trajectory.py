@@ -13,7 +13,7 @@ limit forbids it, the nearest feasible one (longer cruise if v_max binds, longer
 triangular if a_max binds). A duration below the minimum is refused (ValueError, with why).
 
 Motion about the fulcrum (`FulcrumMove`, `FulcrumTrajectory`): a reference is the tip pose in
-the `fulcrum` frame (axes parallel to `world`, origin at the fulcrum; DESIGN.md "Goals"): its
+the `fulcrum` frame (axes parallel to `world`, origin at the fulcrum; spas_msgs_py.convert): its
 rotation R gives the shaft direction z = R[:, 2] (into the body) and its translation is the
 insertion depth along that z, p = depth·z. A move from A to B rotates about the fixed axis of
 R_B·R_Aᵀ (angle-axis, angle ∈ [0, π]) with a trapezoid in the angle, and changes the depth with

@@ -1,6 +1,6 @@
 """Bias and gravity compensation of a 6-axis F/T sensor, and the least-squares calibration of
 bias, instrument mass and centre of mass from static poses (the paper's "gravity filter", ref.
-[21], section V.A; issue 3 item 6).
+[21], section V.A).
 
 Sign convention (docs/CONVENTIONS.md): a raw reading w = [F; M] is the wrench the instrument
 exerts ON the sensor, expressed in the sensor frame `armN_ft_sensor`, moment about the sensor

@@ -1,4 +1,4 @@
-"""Conversions between the contract's ROS messages and numpy (DESIGN.md "Message contract").
+"""Conversions between the contract's ROS messages and numpy (docs/ARCHITECTURE.md "The graph").
 
 Numbers are SI and float64: poses are 4x4 homogeneous transforms, wrenches 6-vectors
 [Fx, Fy, Fz, Mx, My, Mz] (N, N*m), points and forces 3-vectors (m, N), covariances m^2. Stamps are

@@ -1,4 +1,4 @@
-"""Frame ids and joint names (docs/CONVENTIONS.md, DESIGN.md "Message contract").
+"""Frame ids and joint names (docs/CONVENTIONS.md, docs/ARCHITECTURE.md "The graph").
 
 Frames (REP-105 style, no leading slash):
 - `world`: the paper's {B0}; z up.

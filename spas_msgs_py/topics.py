@@ -1,4 +1,4 @@
-"""Topic and service names of the spas graph (DESIGN.md "Nodes"), with their types and QoS roles.
+"""Topic and service names of the spas graph (README "The graph"), with their types and QoS roles.
 
 An arm is named by its 1-based index (`1`), its name (`"arm1"`) or its namespace (`"/arm1"`);
 every per-arm function accepts any of the three. Arms run from 1 to N (two in the paper).

@@ -1,4 +1,4 @@
-"""What the sim_bridge decides each cycle, without ROS (DESIGN.md "Time"; issue 3 item 7).
+"""What the sim_bridge decides each cycle, without ROS (docs/ARCHITECTURE.md, "Time").
 
 `CommandGate` holds, per arm, the joint velocity command that the next physics cycle applies:
 

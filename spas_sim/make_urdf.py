@@ -1,4 +1,4 @@
-"""Generate the two arm models `spas_sim/urdf/arm1.urdf`, `arm2.urdf` (issue 3, item 1).
+"""Generate the two arm models `spas_sim/urdf/arm1.urdf`, `arm2.urdf`.
 
 Run `python -m spas_sim.make_urdf` after changing a number here; the URDFs are committed.
 

@@ -217,7 +217,7 @@ def load_platform(path=None) -> Platform:
 
 def write_turned_copies(out_dir, path=None) -> Path:
     """A platform of twice the arms, for studies of how the stack grows with the arm count
-    (issue 7 item 5): arms 1 … N of the platform (`path`, or the one in use) unchanged, and arm
+   : arms 1 … N of the platform (`path`, or the one in use) unchanged, and arm
     N + i a copy of arm i with its base turned by π about the vertical through the fulcrum F, at
     the same start joints. Each copy's instrument therefore passes through F as its original's
     does (mirrored about F's vertical), with the same instrument; there are no collision
@@ -517,7 +517,7 @@ def _rot_z(yaw: float) -> np.ndarray:
 
 
 _CONFIG_HEADER = """\
-# Robot platform (issue 3, items 1-2): the two arms' models, where their bases stand, the
+# Robot platform: the two arms' models, where their bases stand, the
 # instruments' nominal values and the start configuration of the paper's experiment.
 #
 # Frames: `world` = the paper's {B0}, z up, gravity -z. Positions in m, angles in rad.

@@ -1,7 +1,7 @@
-"""The PyBullet scene of the single-port platform (DESIGN.md "Simulation model"; issue 3 items
-3–5): two (or `arm_count`) PowerCube-like arms under joint speed control, each with an F/T
-sensor and an instrument through one port on a compliant abdominal wall (eq. 2), and a tissue
-surface inside the abdomen. Pure of rclpy; `spas_sim.bridge_node` puts it on the graph.
+"""The PyBullet scene of the single-port platform (docs/ARCHITECTURE.md "The simulation"): two (or
+`arm_count`) PowerCube-like arms under joint speed control, each with an F/T sensor and an
+instrument through one port on a compliant abdominal wall (eq. 2), and a tissue surface inside the
+abdomen. Pure of rclpy; `spas_sim.bridge_node` puts it on the graph.
 
 Physics: PyBullet in its own client (p.DIRECT, or p.GUI on request; every call carries the
 client id, so several scenes coexist in one process), gravity (0, 0, −9.81), fixed bases at
@@ -151,8 +151,8 @@ def _array(field, value, shape):
 
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
-    """Scene parameters; the scenario key of each field is in `SceneConfig.KEYS` (DESIGN.md
-    "Experiments"). Defaults run the paper's set-up: fulcrum F, K_a = 350 N/m, 0.5 mm
+    """Scene parameters; the scenario key of each field is in `SceneConfig.KEYS` (README
+    "Scenario keys"). Defaults run the paper's set-up: fulcrum F, K_a = 350 N/m, 0.5 mm
     clearance, tissue 0.15 m below F, no bias, no noise, breathing off. Invalid values raise
     ValueError naming the scenario key."""
 
@@ -357,7 +357,7 @@ def _c_stdout_silenced():
 def _platform_defaults(arm_count: int, fulcrum_m, with_start: bool = True):
     """Base poses and start joint angles per arm from config/platform.yaml (spas_sim.platform).
     When `fulcrum_m` is not the platform's F, the start flange poses keep their pose relative
-    to the fulcrum (DESIGN.md, `scenario.fulcrum`) and the start joints come from IK."""
+    to the fulcrum (`scenario.fulcrum`) and the start joints come from IK."""
     from spas_sim.platform import load_platform, paper_start_flange_poses
 
     plat = load_platform()
@@ -713,7 +713,7 @@ class SpasScene:
     # -- stepping ------------------------------------------------------------------------
     def shift_fulcrum(self, offset_m) -> None:
         """Move the true fulcrum by `offset_m` (3, m, world) from now on: the patient moves on
-        the table (fault injection, issue 8). The port spring then pulls the instruments."""
+        the table (fault injection). The port spring then pulls the instruments."""
         d = np.asarray(offset_m, dtype=float)
         if d.shape != (3,) or not np.all(np.isfinite(d)):
             raise ValueError(f"offset_m: expected 3 finite numbers (m), got {offset_m!r}")

@@ -1,4 +1,4 @@
-"""The analytic parts of the simulated scene (issue 3 items 3–5): joint speed servo, port on the
+"""The analytic parts of the simulated scene: joint speed servo, port on the
 abdominal wall (eq. 2), tissue surface with grasping, and the F/T sensor's signal chain.
 
 Pure numpy, no pybullet and no rclpy: `spas_sim.scene` feeds these models with the link states

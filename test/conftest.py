@@ -1,4 +1,4 @@
-"""Test isolation for graph tests (AGENTS: a fresh ROS_DOMAIN_ID per session, ROS_LOG_DIR in a
+"""Test isolation for graph tests (a fresh ROS_DOMAIN_ID per session, ROS_LOG_DIR in a
 temp dir, localhost-only discovery, a per-test rclpy Context)."""
 
 import os

@@ -1,6 +1,6 @@
-"""The metrics of DESIGN.md on arrays a reader can check by hand, then end to end: a run of the real
-sim_bridge and wrench compensators recorded by the recorder in a real graph, analysed from the bag
-(JSON of the contract, Markdown, Figs. 9 and 10 as PNG).
+"""The metrics (docs/ARCHITECTURE.md) on arrays a reader can check by hand, then end to end: a run
+of the real sim_bridge and wrench compensators recorded by the recorder in a real graph, analysed
+from the bag (JSON of the contract, Markdown, Figs. 9 and 10 as PNG).
 """
 
 import json

@@ -1,4 +1,4 @@
-"""The composed launcher's executor choice (issue 7: the lockstep benchmark compares rclpy's
+"""The composed launcher's executor choice (the lockstep benchmark compares rclpy's
 EventsExecutor with the SingleThreadedExecutor): the same scenario completes on either, and an
 unknown executor is refused naming the choices."""
 

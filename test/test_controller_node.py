@@ -1,4 +1,4 @@
-"""Graph tests of the force_position_controller node (issue 4 item 3) with real rclpy nodes:
+"""Graph tests of the force_position_controller node with real rclpy nodes:
 
 - a large reference error saturates the arm at its URDF joint velocity limits, never beyond;
 - a non-finite input answers its sample with an explicit zero command and a /diagnostics WARN

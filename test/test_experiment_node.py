@@ -1,4 +1,4 @@
-"""Graph tests of the experiment node (issue 4 item 4) with real rclpy nodes: it runs a plan on
+"""Graph tests of the experiment node with real rclpy nodes: it runs a plan on
 simulated time against the real trajectory_generator nodes — the scenario.motion goal of every
 arm starts on the first sample at or after its start, the generators accept it and their
 references reach it; the gripper command goes out on its sample — and at scenario.duration it

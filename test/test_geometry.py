@@ -179,7 +179,7 @@ def test_bad_input_raises_value_error_naming_the_argument(call, name):
 
 
 def test_cross3_gives_the_bits_of_np_cross_and_det3_the_determinant():
-    """cross3 replaces np.cross on the per-sample path (issue 7): the lockstep results stay
+    """cross3 replaces np.cross on the per-sample path: the lockstep results stay
     bit-identical only if every product and difference is the same, signed zeros included."""
     rng = np.random.default_rng(7)
     vectors = np.vstack([rng.normal(size=(500, 3)) * 10.0 ** rng.integers(-6, 4, (500, 1)),

@@ -1,4 +1,4 @@
-"""The package installs both ways (issue 2, item 1): `colcon build` as on a ROS 2 Jazzy machine,
+"""The package installs both ways: `colcon build` as on a ROS 2 Jazzy machine,
 and `pip install .` into a clean virtualenv. Both are built from a copy of the source tree."""
 
 import os

@@ -1,4 +1,4 @@
-"""The package installs as DESIGN.md says: data files resolvable, package.xml well-formed."""
+"""The package installs as documented: data files resolvable, package.xml well-formed."""
 
 import xml.etree.ElementTree as ET
 

@@ -1,4 +1,4 @@
-"""spas-replay (issue 6 item 3) on a short recorded exp4 run (1 s lockstep, composed, 67 cycles):
+"""spas-replay on a short recorded exp4 run (1 s lockstep, composed, 67 cycles):
 
 - `--offline` with the run's parameters reproduces the recorded /fulcrum/estimate of eqs.
   (6)-(7) within 1e-9 m (same inputs, same parameters, same code: the difference is 0);

@@ -151,7 +151,7 @@ def test_a_bad_fault_plan_names_the_entry_and_key(item, message):
     assert message in str(err.value)
 
 
-# -- configuration errors (issue 8 item 5): one line naming the file and key, exit 2 ----------
+# -- configuration errors: one line naming the file and key, exit 2 ----------
 
 
 def _launch_refuses(tmp_path, capsys, args):

@@ -1,4 +1,4 @@
-"""Graph tests of the protective stop (issue 8 item 3) with real rclpy nodes:
+"""Graph tests of the protective stop with real rclpy nodes:
 
 - the safety_monitor latches /estop (transient local: a subscriber that joins later still reads
   true) when |F| of a compensated wrench exceeds 10 N, names the cause on /diagnostics, refuses

@@ -1,4 +1,4 @@
-"""Scenario files (docs/CONVENTIONS.md "Scenario files", DESIGN.md "Experiments"): every shipped
+"""Scenario files (docs/CONVENTIONS.md "Scenario files", README "Scenario keys"): every shipped
 file validates and gives every node its parameters; exp1-exp4 are Table III's four switch
 combinations of the paper's experiment; a wrong key, a wrong type or an out-of-range value is
 refused naming the key and where it came from, and the CLI exits 2 before starting anything;

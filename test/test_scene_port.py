@@ -1,4 +1,4 @@
-"""Port and abdomen (eq. 2, issue 3 item 3), and the scene's basics the port physics rests on:
+"""Port and abdomen (eq. 2), and the scene's basics the port physics rests on:
 configuration, the integer clock and the PowerCube-like joint speed control.
 
 Claims checked with numbers a reader can redo by hand:

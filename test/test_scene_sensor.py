@@ -1,4 +1,4 @@
-"""F/T sensors (issue 3 item 5): PyBullet's joint reaction turned into the convention of
+"""F/T sensors: PyBullet's joint reaction turned into the convention of
 docs/CONVENTIONS.md (instrument ON sensor, in `armN_ft_sensor`, moment about the sensor origin),
 then the sensor's own low-pass, bias and noise; plus determinism and the cost of a step.
 

@@ -1,4 +1,4 @@
-"""Tissue inside the abdomen (issue 3 item 4): a compliant surface with damping and friction
+"""Tissue inside the abdomen: a compliant surface with damping and friction
 that the tip can push, and grasping.
 
 Claims, with numbers to redo by hand (k_t = 300 N/m unless said otherwise):

@@ -1,4 +1,4 @@
-"""spas-tissue-dataset (issue 5): the run plan is fixed, the held-out split uses other seeds and
+"""spas-tissue-dataset: the run plan is fixed, the held-out split uses other seeds and
 other parameter intervals than the training split, every planned run is a valid scenario, and
 the detector scores (spas_control.tissue_evaluation) on hand-made contact sequences.
 

@@ -1,4 +1,4 @@
-"""Graph test of the tissue_detector node (issue 5 item 4) with real rclpy publishers and
+"""Graph test of the tissue_detector node with real rclpy publishers and
 subscribers: a synthetic push and a synthetic grasp, sample by sample as the cycle protocol
 sends them, come out as one `tissue/observation` and one `tissue/state` per sample with the
 sample's stamp — the same symbols and states as the offline chain (tissue_features +

@@ -1,4 +1,4 @@
-"""The incremental windowed Viterbi (issue 7 item 6) is the windowed Viterbi of eq. (5): on random
+"""The incremental windowed Viterbi is the windowed Viterbi of eq. (5): on random
 ring models and random symbols it gives the same state at every push as re-decoding the window
 (`WindowedViterbi`), and the same log δ and posteriors up to rounding (the matrix products of
 the window are associated differently)."""

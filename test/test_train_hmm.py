@@ -1,4 +1,4 @@
-"""spas-train-hmm (issue 5 item 3): bags in, a circular HMM of Fig. 4 out, trained from the true
+"""spas-train-hmm: bags in, a circular HMM of Fig. 4 out, trained from the true
 contact of `/sim/armN/tip_contact` and carrying its provenance.
 
 The bags here are written by this module with rosbags, with the message types of the graph

@@ -1,4 +1,4 @@
-"""Acceptance of the F/T compensation on the simulated platform (issue 3, "Sensing" and
+"""Acceptance of the F/T compensation on the simulated platform ("Sensing" and
 "Calibration"): the scene's raw sensor readings, compensated with spas_control.wrench and the
 pinocchio FK of the measured joints, against the simulator's ground truth.
 

@@ -1,13 +1,14 @@
 # Table III, experiment 3: force feedback ENABLED, Kalman estimation DISABLED.
 #
 # The paper's control experiment (section V.C): start poses H1, H2 (config/platform.yaml: the
-# paper's eq. (1) tuples, H2 re-aimed at F), true fulcrum F = (433, 63.4, -415.3) mm, a pi/6 rotation
-# about the fulcrum's world Y axis in 1.5 s, no tissue, 15 ms control cycle. The rotation starts
-# at 0.5 s and ends at 2.0 s; the run holds until 3.5 s (1.5 s of hold, DESIGN.md metrics use the
-# last 0.5 s). Sensor noise on (0.05 N, 0.002 N*m per sample); bias zero, because the wrench
-# compensator runs on the nominal instrument mass/COM with zero bias (no calibration is given to
-# it). The fulcrum prior is 35 mm off along each start shaft (the paper's exp. 1/3 error).
-# Run: spas-launch exp3 [--bag runs]   Table III: exp1..exp4 (the same file, other switches).
+# paper's eq. (1) tuples, H2 re-aimed at F), true fulcrum F = (433, 63.4, -415.3) mm, a pi/6
+# rotation about the fulcrum's world Y axis in 1.5 s, no tissue, 15 ms control cycle. The rotation
+# starts at 0.5 s and ends at 2.0 s; the run holds until 3.5 s (1.5 s of hold, the metrics
+# (docs/ARCHITECTURE.md) use the last 0.5 s). Sensor noise on (0.05 N, 0.002 N*m per sample); bias
+# zero, because the wrench compensator runs on the nominal instrument mass/COM with zero bias (no
+# calibration is given to it). The fulcrum prior is 35 mm off along each start shaft (the paper's
+# exp. 1/3 error). Run: spas-launch exp3 [--bag runs]   Table III: exp1..exp4 (the same file, other
+# switches).
 scenario:
   name: exp3
   description: "Table III exp. 3: force feedback on, Kalman fusion off"

@@ -1,9 +1,10 @@
-"""`spas-launch`: run a scenario on the spas graph, each node its own process (or composed).
+"""`spas-launch`: run a scenario on the spas graph, its nodes grouped by `--layout`.
 
 The launcher reads the scenario (a name in config/experiments/ or a path), applies `--set`,
 validates everything (exit 2, naming the key, before any process starts), writes the run
-directory (scenario.yaml, params/<node>.yaml, logs/<node>.log) and runs the nodes of DESIGN.md's
-table: spas_control.launch.supervisor (processes) or spas_control.launch.compose (one process).
+directory (scenario.yaml, params/<node>.yaml, logs/<node>.log) and runs the nodes of the
+README's node table: spas_control.launch.supervisor (the stack and isolated layouts: processes)
+or spas_control.launch.compose (one process); docs/ARCHITECTURE.md "Deployment layouts".
 """
 
 from __future__ import annotations

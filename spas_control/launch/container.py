@@ -1,6 +1,6 @@
 """A process running several nodes of a run on one executor: the `stack` of
-`spas-launch --stack-composed` (the supervisor starts it; DESIGN.md: the nodes are "also
-composable").
+`spas-launch --layout stack`, the default layout (the supervisor starts it;
+docs/ARCHITECTURE.md "Deployment layouts").
 
     python -m spas_control.launch.container --node SPEC [--node SPEC ...]
 
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m spas_control.launch.container",
         description="Run several spas nodes in one process on one EventsExecutor (the stack "
-        "of `spas-launch --stack-composed`).")
+        "of `spas-launch --layout stack`).")
     p.add_argument("--node", dest="nodes", metavar="SPEC", action="append", required=True,
                    type=json.loads, help="one node as JSON: module, name, namespace, "
                    "params_file, remaps (repeat, in start-up order)")

@@ -1,7 +1,7 @@
 """Scenario files: loading, `--set` overrides, validation and per-node parameters.
 
-A scenario (config/experiments/NAME.yaml; docs/CONVENTIONS.md "Scenario files", DESIGN.md
-"Experiments") has the sections `scenario`, `sim`, `sensor`, `tissue`, `estimator`,
+A scenario (config/experiments/NAME.yaml; docs/CONVENTIONS.md "Scenario files", README
+"Scenario keys") has the sections `scenario`, `sim`, `sensor`, `tissue`, `estimator`,
 `controller`, `detector`, `trajectory` and `actions`. `load_scenario()` reads one (by name or
 path, or a dict), applies `--set key=value` overrides (`parse_set`: dotted key, value parsed as
 YAML; a mapping is merged into a mapping, anything else replaces), and validates EVERYTHING
@@ -30,8 +30,8 @@ Units: `scenario.duration` s, `scenario.fulcrum` m (world), `scenario.motion` {a
 vector, angle: rad, duration: s, start: s}, `estimator.prior_error` m; the others as their
 owners document (SceneConfig, ControllerParams, the nodes' ParamSpecs).
 
-Per-node parameters (`node_parameters`): every node of DESIGN.md's table gets a dict built from
-`ROUTES` (the ONE table mapping scenario keys and derived values to node parameters; fix it
+Per-node parameters (`node_parameters`): every node of the README's node table gets a dict built
+from `ROUTES` (the ONE table mapping scenario keys and derived values to node parameters; fix it
 there when a node renames a parameter) plus its section's keys under their own names, with
 every value coerced to the parameter's declared type (an integer given for a float parameter is
 written as a float: a ROS parameter file is typed by its literals). `write_params_files` writes
@@ -95,7 +95,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class NodeKind:
-    """One row of DESIGN.md's node table as the launcher runs it.
+    """One row of the README's node table as the launcher runs it.
 
     name: node name = console-script name; module: Python module with `main()` and the Node
     class; params: attributes of the module holding its `ParamSpec`s (a callable is called);
@@ -256,8 +256,8 @@ class LauncherKey:
 LAUNCHER_KEYS = {
     "scenario.name": LauncherKey("str", "scenario name (default: the file's stem)"),
     "scenario.description": LauncherKey("str", "one line on what the run shows", ""),
-    "scenario.mode": LauncherKey("choice", "lockstep or realtime (DESIGN.md Time)", "lockstep",
-                                 choices=MODES),
+    "scenario.mode": LauncherKey("choice", "lockstep or realtime (docs/ARCHITECTURE.md, Time)",
+                                 "lockstep", choices=MODES),
     "scenario.duration": LauncherKey("float", "simulated duration of the run, s", None,
                                      minimum=0.0, minimum_open=True),
     "detector.enabled": LauncherKey("bool", "run a tissue_detector per arm", False),
@@ -654,7 +654,7 @@ def load_scenario(scenario: str | Path | Mapping, overrides: Iterable = (), *,
     """Read (a name, a path or a dict), override and validate a scenario (module docstring).
 
     overrides: `"key=value"` strings or (key, value) pairs, applied in order. nodes: the node
-    kinds that will run (default: all of DESIGN.md's table); keys of a section whose node is
+    kinds that will run (default: all of the README's node table); keys of a section whose node is
     not installed are refused unless that node is left out.
     """
     if isinstance(scenario, Mapping):

@@ -1,6 +1,6 @@
 """What every spas node shares: declared-and-validated parameters and the Jazzy main loop.
 
-Parameters (STYLE.md, after ros2_controllers' generate_parameter_library): each node lists its
+Parameters (after ros2_controllers' generate_parameter_library): each node lists its
 parameters once as `ParamSpec`s (name, default, description, range or choices); `declare_all`
 declares them with a typed `ParameterDescriptor` and validates every value before the first
 cycle. A bad value raises `ConfigError` naming the parameter and the allowed range, and

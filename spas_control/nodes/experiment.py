@@ -1,4 +1,4 @@
-"""experiment: runs a scenario's plan on simulated time (issue 4 item 4) — the timed goals and
+"""experiment: runs a scenario's plan on simulated time — the timed goals and
 gripper commands of `actions`, the `scenario.motion` rotation of every arm about the fulcrum —
 and ends the run after `scenario.duration`. The sequencing is spas_control.experiment_plan's
 (pure, unit-tested); this node only turns stamps and references into its calls and its

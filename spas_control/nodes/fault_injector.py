@@ -1,5 +1,5 @@
 """fault_injector (one for the graph, only in runs whose scenario has `faults:`): carries out the
-scenario's fault plan (spas_control.faults, issue 8 item 4) at the given simulated times.
+scenario's fault plan (spas_control.faults) at the given simulated times.
 
 Topic faults are made in flight: the launcher remaps the producer of each relayed topic to
 `/_faults<topic>` and this node republishes every message on `<topic>` with the same QoS,

@@ -1,5 +1,5 @@
 """recorder: every topic of a run, as the serialized CDR the publishers sent, into a rosbag2 bag
-in MCAP (the Jazzy default storage), written with rosbags (DESIGN.md "Nodes"; issue 6 item 2).
+in MCAP (the Jazzy default storage), written with rosbags (README "The graph").
 
 The bag is what `ros2 bag record -s mcap` would write: one directory `output_dir` holding
 `<name>.mcap` and `metadata.yaml` (rosbag2 version 9), each topic with its type, its message

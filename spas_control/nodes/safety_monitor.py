@@ -1,4 +1,4 @@
-"""safety_monitor (one for the graph): owns the protective stop `/estop` (issue 8 item 3).
+"""safety_monitor (one for the graph): owns the protective stop `/estop`.
 
 A thin adapter over spas_control.safety: it watches, per arm, `ft_sensor/wrench_raw` (validity:
 non-finite or beyond the sensor's rated range), `ft_sensor/wrench` (the force limit),
