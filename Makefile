@@ -28,7 +28,7 @@ lint: $(STAMP)
 test: $(STAMP) lint
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# The paper's control experiment (Table III, exp. 4) in lockstep, every node in its own process,
+# The paper's control experiment (Table III, exp. 4) in lockstep, in the default layout,
 # recorded under runs/demo; prints our exp4 row beside the paper's.
 DEMO := runs/demo
 demo: $(STAMP)
@@ -49,7 +49,7 @@ experiments: $(STAMP)
 	  $(EXPERIMENTS)/exp4 $(EXPERIMENTS)/grasp --plots $(EXPERIMENTS) --out $(EXPERIMENTS)
 	@echo "report: $(EXPERIMENTS)/report.md, figures: $(EXPERIMENTS)/*_fig10.png, grasp_fig9.png"
 
-# Benchmarks (issue 7; not part of make test): bench/README.md. BENCH_ARGS=--quick: smoke run.
+# Benchmarks (not part of make test): bench/README.md. BENCH_ARGS=--quick: smoke run.
 bench: $(STAMP)
 	$(PY) -m bench.run $(BENCH_ARGS)
 
