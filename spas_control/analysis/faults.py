@@ -1,4 +1,5 @@
-"""One row of the fault matrix (issue 8) from the bag of a run with an injected fault.
+"""One row of the fault matrix (docs/SAFETY.md, "The fault matrix") from the bag of a run with
+an injected fault.
 
 Everything is measured from what the graph published, as recorded:
 - the fault: the fault_injector's `/diagnostics` entry "injected ..." (its `start_ns` is the first

@@ -1,4 +1,4 @@
-"""The metrics of DESIGN.md "Metrics", computed from arrays (pure numpy; `run_metrics` reads them
+"""The metrics of a recorded run, computed from arrays (pure numpy; `run_metrics` reads them
 out of a `bag.Bag`). Definitions are part of the contract; the paper's counterparts are Table III
 (peak force, steady-state force, steady-state estimation error) and Fig. 10.
 
@@ -306,8 +306,8 @@ def hold_start_ns(goal_end_ns, scenario: dict | None, t_start_ns: int) -> int:
 
 @dataclass
 class RunResult:
-    """The metrics of one bag (`metrics` has DESIGN.md's JSON shape) and what they were taken
-    over."""
+    """The metrics of one bag (`metrics`: the object `spas-analyze --json` prints per run) and
+    what they were taken over."""
 
     bag: object  # bag.Bag
     metrics: dict
@@ -374,7 +374,7 @@ def estimate_error_series(bag, arm: int | None) -> tuple[np.ndarray, np.ndarray]
 
 
 def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
-    """Every metric of DESIGN.md for one bag (module docstring)."""
+    """Every metric of one bag (module docstring)."""
     t_start, t_end = _run_span(bag)
     goals = [d.values["end_ns"] for n in bag.arms
              if (d := bag.get(topics.trajectory_goal(n))) is not None]

@@ -1,5 +1,5 @@
 """Reports of analysed runs: Table III of the paper with its values beside ours (Markdown), a
-per-run metrics table (Markdown) and DESIGN.md's JSON.
+per-run metrics table (Markdown) and the JSON of `spas-analyze --json`.
 
 Table III (the paper's control experiment, section V.C): four runs of the same π/6 rotation about
 the fulcrum, with force feedback and Kalman estimation switched on and off. Its columns, and what
@@ -236,7 +236,7 @@ def markdown(results) -> str:
 
 
 def to_json(results, indent: int | None = 2) -> str:
-    """DESIGN.md's JSON: {"runs": [one metrics object per run]}; null where nothing applies."""
+    """{"runs": [one metrics object per run]}; null where nothing applies."""
     return json.dumps({"runs": [r.metrics for r in results]}, indent=indent, allow_nan=False)
 
 

@@ -1,11 +1,12 @@
-"""spas-analyze: the metrics of DESIGN.md for recorded runs, as Markdown (Table III with the
-paper's values beside ours when the runs are exp1-exp4, then every run) or as the JSON of the
-contract, and Figs. 9 and 10 as PNG.
+"""spas-analyze: the metrics of recorded runs (docs/ARCHITECTURE.md "Metrics"; computed in
+spas_control/analysis/metrics.py), as Markdown (Table III with the paper's values beside ours
+when the runs are exp1-exp4, then every run) or as JSON, and Figs. 9 and 10 as PNG.
 
     spas-analyze BAG... [--json] [--plots DIR] [--out DIR] [--scenario FILE] [--hold-start S]
 
 Each BAG is a rosbag2 directory (the recorder's, or `ros2 bag record -s mcap`'s) or an .mcap file.
-Exit code 0; 2 when a bag cannot be read or a scenario file is unusable (the message names it).
+Exit code 0 (also for a bag cut short: read up to the cut, with a warning); 2 when a bag cannot
+be read or a scenario file is unusable (the message names it).
 """
 
 from __future__ import annotations
@@ -21,14 +22,17 @@ EXIT_USAGE = 2
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="spas-analyze",
-        description="Metrics of recorded spas runs (DESIGN.md 'Metrics'): Table III beside the "
-                    "paper's, per-run tables or JSON, and Figs. 9/10 as PNG.",
+        description="Metrics of recorded spas runs (docs/ARCHITECTURE.md 'Metrics'): "
+                    "Table III beside the paper's, per-run tables or JSON, and Figs. 9/10 as "
+                    "PNG. A protective stop (docs/SAFETY.md) is named in the run's row; a bag cut "
+                    "short is read up to the cut.",
         epilog="The run's scenario comes from the bag (recorder metadata, or scenario.yaml in "
                "the bag directory or its parent) unless --scenario is given. The hold (for RMS "
                "errors) starts when the last goal ends, unless --hold-start is given.")
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
     parser.add_argument("--json", action="store_true",
-                        help="print DESIGN.md's JSON ({\"runs\": [...]}) instead of Markdown")
+                        help="print JSON ({\"runs\": [...]}, one object per bag; a field "
+                             "that does not apply is null) instead of Markdown")
     parser.add_argument("--plots", metavar="DIR",
                         help="write <bag>_fig10.png for every run and <bag>_fig9.png for runs "
                              "with a tissue detector into DIR")

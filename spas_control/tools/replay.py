@@ -1,5 +1,5 @@
 """spas-replay: re-run the fulcrum estimator and the tissue detector on a recorded bag offline,
-or play a bag back onto the graph (issue 6 item 3).
+or play a bag back onto the graph (README "Running, watching, recording, analysing").
 
     spas-replay BAG --offline [--set estimator.KEY=VALUE ...] [--set detector.KEY=VALUE ...]
                 [--detector | --no-detector] [--json]
@@ -21,10 +21,10 @@ Q, R, the gate) + the scenario stored with the bag, routed as the launcher route
 `--set detector.KEY=VALUE` (scenario overrides, parsed as YAML; `1e-6` is read as a number).
 
 Printed: the max |offline − recorded `/fulcrum/estimate`| over the run (m, Euclidean, on the
-stamps both have; 0 with the run's parameters and code), the metrics of DESIGN.md
-(`est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the recorded run beside
-the offline re-run's, and with the detector how many decoded states differ from the recorded
-ones and the detection accuracy/F1 of both. `--json`: the same as JSON.
+stamps both have; 0 with the run's parameters and code), the metrics (docs/ARCHITECTURE.md
+"Metrics"; `est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the recorded
+run beside the offline re-run's, and with the detector how many decoded states differ from the
+recorded ones and the detection accuracy/F1 of both. `--json`: the same as JSON.
 
 Exactness: a lockstep bag is reproduced bit for bit (every sample complete, processed in stamp
 order). A realtime bag is fed in bag-timestamp order, which is only close to the order the
