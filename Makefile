@@ -36,7 +36,7 @@ demo: $(STAMP)
 	$(VENV)/bin/spas-launch exp4 --lockstep --run-dir $(DEMO)/run --bag $(DEMO)/exp4
 	@$(VENV)/bin/spas-analyze $(DEMO)/exp4 --plots $(DEMO) --out $(DEMO) --no-progress \
 	  | sed -n '/^| Exp/,/^$$/p'
-	@echo "report: $(DEMO)/report.md   Fig. 10: $(DEMO)/exp4_fig10.png   bag: $(DEMO)/exp4"
+	@echo "bag: $(DEMO)/exp4"
 
 # All of Table III (exp1-exp4) and the grasp run of Fig. 9, recorded under runs/experiments.
 EXPERIMENTS := runs/experiments

@@ -4,8 +4,7 @@ a bag, an empty file, a garbage file named .mcap, bad flag values) exits 1 or 2 
 message on stderr and no "Traceback". Nodes get bad `--ros-args` (a parameters file that does
 not exist, an empty one, garbage, a value of the wrong type).
 
-Cases that fail in tools this test's owner does not maintain are marked xfail with what
-happens, so the suite stays green and the list of what is left stays visible.
+A known failure would be listed in `NOT_OURS` (marked xfail with what happens); it is empty.
 """
 
 from __future__ import annotations
@@ -38,6 +37,10 @@ def _console_scripts() -> dict[str, str]:
 SCRIPTS = _console_scripts()
 TOOLS = sorted(n for n in SCRIPTS if n.startswith("spas-"))
 NODES = sorted(n for n in SCRIPTS if not n.startswith("spas-"))
+NODE_SAMPLE = [n for n in ("sim_bridge", "wrench_compensator", "recorder") if n in NODES]
+"""Every node's main is `spas_control.nodes._common.run_node` (the bridge's too), which turns
+rcl's and rclpy's refusals into one line and exit 2: a node from each package, and the recorder
+(it opens a bag), stand for the rest."""
 
 
 def _tiny_bag(path: Path) -> Path:
@@ -141,19 +144,8 @@ NODE_CASES = [  # (an empty parameters file is no error: most nodes then run on 
     ("params_garbage", ["--ros-args", "--params-file", "{garbage_yaml}"]),
     ("use_sim_time_word", ["--ros-args", "-p", "use_sim_time:=sometimes"]),
 ]
-NODE_FAILURE = {
-    "params_missing": "rclpy.init raises RCLError \"Couldn't parse params file\": a traceback "
-    "(the node mains do not catch it)",
-    "params_garbage": "rclpy.init raises RCLError \"Couldn't parse params file\": a traceback",
-    "use_sim_time_word": "Node() raises InvalidParameterTypeException: a traceback",
-}
-
 #: Known failures in tools not maintained with this test: (script, case) -> what happens.
-NOT_OURS: dict[tuple[str, str], str] = {
-    ("spas-train-hmm", "garbage_bag"): "spas_control/tools/train_hmm.py lists the topics with "
-    "rosbags' Reader itself and prints its multi-line YAML error (5 lines); a bag cut short "
-    "fails there too (analysis.bag.read_raw_messages reads both)",
-}
+NOT_OURS: dict[tuple[str, str], str] = {}
 
 
 def _run(script: str, argv: list[str], corpus: dict[str, Path],
@@ -220,9 +212,7 @@ def test_a_bad_input_is_one_short_message_and_exit_1_or_2(script, case, argv, co
 
 
 @pytest.mark.parametrize(("script", "case", "argv"), [
-    pytest.param(n, c, a, id=f"{n}-{c}", marks=pytest.mark.xfail(
-        reason=f"nodes are not maintained with this test: {NODE_FAILURE[c]}", strict=False))
-    for n in NODES for c, a in NODE_CASES])
+    pytest.param(n, c, a, id=f"{n}-{c}") for n in NODE_SAMPLE for c, a in NODE_CASES])
 def test_a_node_given_bad_ros_args_exits_without_a_traceback(script, case, argv, corpus):
     _check(script, case, _run(script, argv, corpus, guard_s=20.0))
 

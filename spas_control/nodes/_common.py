@@ -24,13 +24,16 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from spas_control.params import ConfigurationError
 from spas_msgs_py.enums import DiagnosticLevel
 
 EXIT_CONFIG = 2
+RCLError = _rclpy.RCLError
 
 
 class ConfigError(ConfigurationError):
@@ -183,7 +186,13 @@ def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:  # a --ros-args the rcl parser refuses (a params file that is
+        for sig, handler in previous.items():  # missing or not YAML): one line, exit 2
+            signal.signal(sig, handler)
+        print(f"[{name}] configuration error: {_rcl_message(exc)}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG
     nodes: list[Any] = []
     try:
         for make_node in makers:
@@ -196,7 +205,8 @@ def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None
         for node in nodes:
             if stop and hasattr(node, "messages_taken"):
                 drain(executor, node)
-    except ConfigurationError as exc:  # ConfigError, or a platform/model file's own error
+    except (ConfigurationError, ParameterException) as exc:  # ours, a model file's, or
+        # rclpy's (a --ros-args/params-file value of the wrong type for a declared parameter)
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -208,6 +218,12 @@ def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def _rcl_message(exc: Exception) -> str:
+    """rcl's error without its C source locations ("..., at /project/src/parse.c:841")."""
+    text = " ".join(str(exc).split())
+    return text.split(", at /")[0].removeprefix("failed to initialize rcl: ")
 
 
 def drain(executor, node, quiet_s: float = 0.15, limit_s: float = 2.0) -> None:

@@ -114,25 +114,21 @@ def read_bag(path, arms=None) -> BagRecording:
     """A rosbag2 bag → per-arm arrays, through spas_control.analysis.bag (rosbags, Jazzy
     types; the first message of each stamp). Arms: those with a compensated wrench topic, or
     `arms`; an arm lacking a topic or a common sample raises BadInput."""
-    from rosbags.rosbag2 import Reader
-
     from spas_control.analysis.bag import read_bag as read_arrays
 
     path = Path(path)
-    try:
-        with Reader(path) as reader:
-            names = {c.topic for c in reader.connections}
+    try:  # analysis.bag reads a bag cut short too, and says so in one line when it cannot
+        bag = read_arrays(path)
+        names = set(bag.topics)
         found = sorted(int(m.group(1)) for m in map(_WRENCH_TOPIC.match, names) if m)
         wanted = found if arms is None else list(arms)
         if not wanted:
             raise BadInput(f"bag {path}: no /armN/ft_sensor/wrench topic")
-        bag = read_arrays(path, [name for arm in wanted for name in (
-            topics.wrench(arm), topics.joint_states(arm), topics.sim_tip_contact(arm),
-            topics.gripper_command(arm))])
     except BadInput:
         raise
     except Exception as exc:  # rosbags raises several types for a bad bag
-        raise BadInput(f"bag {path}: cannot be read: {exc}") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BadInput(f"bag {path}: cannot be read: {first}") from None
     section = (bag.scenario or {}).get("scenario") or {}
     recording = BagRecording(path, bag.scenario_name, section.get("seed"))
     for arm in wanted:
