@@ -721,13 +721,8 @@ class Supervisor:
                 out.append(f"{node.label} not on the graph")
             elif not self._up(node):
                 out.append(f"{node.label} not subscribed to {node.inputs(n)[0][0]}")
-        running = {node.kind for node in started}
-        for node in started:
-            subscribed = self.probe.subscriptions(node)
-            for topic, producer in node.inputs(n):
-                if (producer in running and topic in subscribed
-                        and self.probe.publishers(topic) < 1):
-                    out.append(f"{node.label}: no publisher on {topic}")
+        out += [f"{node.label}: no publisher on {topic}"
+                for node, topic in self._unmatched(started)]
         return "; ".join(out) or "nothing (matched just now)"
 
     def _ended(self, startup: float | None, run_s: float) -> RunResult | None:
@@ -780,6 +775,11 @@ class Supervisor:
 
     def _matched(self, nodes: Sequence[NodeInstance]) -> bool:
         """Every input a node subscribes, whose producer has started, has a publisher."""
+        return next(self._unmatched(nodes), None) is None
+
+    def _unmatched(self, nodes: Sequence[NodeInstance]):
+        """(node, topic) of each input a node subscribes, whose producer has started, that has
+        no publisher yet."""
         n = self.plan.scenario.arm_count
         running = {node.kind for node in nodes}
         for node in nodes:
@@ -787,8 +787,7 @@ class Supervisor:
             for topic, producer in node.inputs(n):
                 if (producer in running and topic in subscribed
                         and self.probe.publishers(topic) < 1):
-                    return False
-        return True
+                    yield node, topic
 
     # -- shutdown ----------------------------------------------------------------------------
     def _stop_all(self) -> None:
