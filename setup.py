@@ -48,13 +48,14 @@ def tree(src, dst):
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["spas_msgs_py*", "spas_control*", "spas_sim*"]),
-    package_data={"spas_sim": ["urdf/*.urdf"]},
+    packages=find_packages(include=["spas_msgs_py*", "spas_node*", "spas_description*",
+                                    "spas_control*", "spas_sim*"]),
+    package_data={"spas_description": ["urdf/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         *tree("config", "config"),
-        *tree("spas_sim/urdf", "urdf"),
+        *tree("spas_description/urdf", "urdf"),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

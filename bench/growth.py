@@ -17,7 +17,7 @@ shafts out of the port: zero port force, the port's contact branch never runs, a
 cost would be understated.) There are no collision shapes, so overlapping arms do not
 interact. That platform file and the URDFs `arm3.urdf` (10 mm instrument, as arm 1) and
 `arm4.urdf` (5 mm, as arm 2) are written into a temporary directory by
-`spas_sim.platform.write_turned_copies` and given to the scene as `SPAS_PLATFORM` (the shipped
+`write_turned_copies` of the platform module and given to the scene as `SPAS_PLATFORM` (the shipped
 files are not touched); bench.lockstep runs the whole graph on the same platform. The check
 that make_urdf still generates the shipped arm1.urdf byte for byte is reported.
 
@@ -47,6 +47,7 @@ from bench.harness import (
     fmt_spread,
     group_parser,
     peak_rss_mib,
+    platform_module,
     summaries,
     summary,
     target_text,
@@ -66,7 +67,7 @@ def _settings(quick: bool) -> dict:
 def platform_config(arm_count: int) -> dict:
     """Scene config of the first `arm_count` arms of the platform in use, bases and start
     joints given explicitly (the scene's defaults, so every arm count builds the same way)."""
-    from spas_sim.platform import load_platform
+    load_platform = platform_module().load_platform
 
     arms = list(load_platform().arms.values())[:arm_count]
     return {"sim": {"arm_count": arm_count,
@@ -77,7 +78,8 @@ def platform_config(arm_count: int) -> dict:
 def four_arm_platform(out_dir: Path) -> tuple[Path, dict]:
     """(platform file of 4 arms written into out_dir, facts for the report)."""
     from spas_sim import make_urdf
-    from spas_sim.platform import load_platform, write_turned_copies
+    load_platform = platform_module().load_platform
+    write_turned_copies = platform_module().write_turned_copies
     from spas_sim.scene import URDF_DIR
 
     path = write_turned_copies(out_dir)
@@ -94,7 +96,7 @@ def run_case(arm_count: int, quick: bool) -> dict:
 
     from bench.physics import measure
     from spas_sim import scene as scene_module
-    from spas_sim.platform import PLATFORM_ENV
+    PLATFORM_ENV = platform_module().PLATFORM_ENV
 
     s = _settings(quick)
     rss0 = peak_rss_mib()

@@ -203,7 +203,7 @@ def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
     controllers and trajectory generators as `fulcrum_prior_m`: the fused prior x0 for every
     arm with `kalman`, else each arm's own prior point. Shaft axes from FK of the platform's
     start configuration (config/platform.yaml) or of `start_q` (one 6-vector per arm)."""
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     setups = list(load_platform().arms.values())
     qs = [s.q_start for s in setups] if start_q is None else start_q
@@ -229,7 +229,7 @@ class EstimatorArm:
 
     @classmethod
     def from_setup(cls, setup) -> EstimatorArm:
-        """From a `spas_sim.platform.ArmSetup`."""
+        """From a `spas_description.platform.ArmSetup`."""
         inst = setup.instrument
         return cls(setup.model, float(inst.mass_kg), float(inst.com_m[2]),
                    float(inst.tip_distance_m), np.asarray(setup.q_start, dtype=float))

@@ -13,7 +13,7 @@ import numpy as np
 
 class ConfigurationError(ValueError):
     """A configuration file (parameters, platform, model) that must not be run: its message names
-    the file and the key. Node mains turn it into one line and exit code 2 (nodes/_common)."""
+    the file and the key. Node mains turn it into one line and exit code 2 (spas_node.runtime)."""
 
 
 def validate_ranged_fields(params) -> None:

@@ -45,7 +45,7 @@ def urdf_path(name: str) -> Path:
     path = share / "urdf" / name
     if path.exists():
         return path
-    return _SOURCE_ROOT / "spas_sim" / "urdf" / name
+    return _SOURCE_ROOT / "spas_description" / "urdf" / name
 
 
 __all__ = ["share_dir", "config_path", "urdf_path", "PACKAGE"]

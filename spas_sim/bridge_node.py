@@ -55,12 +55,12 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import cdr, convert, frames, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.qos import MODES, profile_for
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 from spas_sim.bridge_logic import CommandGate
-from spas_sim.scene import SceneConfig, SpasScene
+from spas_sim.scene_config import SceneConfig
 
 _NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
 _SCENE_DESCRIPTIONS = {
@@ -143,6 +143,8 @@ class SimBridge(Node):
         super().__init__("sim_bridge", **kwargs)
         p = declare_all(self, BRIDGE_PARAMETERS + _scene_specs())
         self.mode = p["mode"]
+        from spas_sim.scene import SpasScene  # PyBullet: imported where the scene is built
+
         self.scene = SpasScene(self._scene_config(p), gui=p["gui"])
         self.n_arms = self.scene.arm_count
         steps = p["control_period_s"] / self.scene.dt_s

@@ -38,7 +38,7 @@ SCRIPTS = _console_scripts()
 TOOLS = sorted(n for n in SCRIPTS if n.startswith("spas-"))
 NODES = sorted(n for n in SCRIPTS if not n.startswith("spas-"))
 NODE_SAMPLE = [n for n in ("sim_bridge", "wrench_compensator", "recorder") if n in NODES]
-"""Every node's main is `spas_control.nodes._common.run_node` (the bridge's too), which turns
+"""Every node's main is `spas_node.runtime.run_node` (the bridge's too), which turns
 rcl's and rclpy's refusals into one line and exit 2: a node from each package, and the recorder
 (it opens a bag), stand for the rest."""
 

@@ -21,13 +21,13 @@ from rclpy.parameter import Parameter
 
 from spas_control.force_position import rotation_log
 from spas_control.geometry import axis_point_distance, rotation_about_axis
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.force_position_controller import ForcePositionControllerNode
 from spas_control.trajectory import fulcrum_tip_pose
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 PERIOD_NS = 15_000_000
 PLATFORM = load_platform()

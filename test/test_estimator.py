@@ -17,8 +17,8 @@ from spas_control.estimator import (
     start_pivots,
 )
 from spas_control.fulcrum import measure_fulcrum
+from spas_description.platform import load_platform
 from spas_msgs_py.enums import FusionCase
-from spas_sim.platform import load_platform
 
 PERIOD_NS = 15_000_000
 Z = np.array([0.0, 0.0, 1.0])

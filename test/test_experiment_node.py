@@ -18,12 +18,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.geometry import rotation_about_axis
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.experiment import Experiment
 from spas_control.nodes.trajectory_generator import TrajectoryGenerator
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 K = 15_000_000  # one 15 ms cycle, ns
 PLATFORM = load_platform()

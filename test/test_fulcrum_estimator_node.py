@@ -10,12 +10,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel, FusionCase, TissueState
 from spas_msgs_py.msg_types import message_class
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 PERIOD_NS = 15_000_000
 ARMS = (1, 2)

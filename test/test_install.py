@@ -25,6 +25,13 @@ def shipped_config():
                   if p.is_file())
 
 
+def shipped_urdf():
+    """The robot models of the description layer (spas_description/urdf)."""
+    names = sorted(p.name for p in (ROOT / "spas_description" / "urdf").glob("*.urdf"))
+    assert names, "no URDF in spas_description/urdf"
+    return names
+
+
 @pytest.fixture
 def source_copy(tmp_path):
     src = tmp_path / "ws" / "src" / "spas"
@@ -47,6 +54,10 @@ def test_colcon_build_installs_executables_and_share(source_copy):
     assert (share / "package.xml").is_file()
     for rel in shipped_config():
         assert (share / "config" / rel).is_file(), f"config/{rel} not installed"
+    for name in shipped_urdf():
+        assert (share / "urdf" / name).is_file(), f"urdf/{name} not installed under share"
+        assert list((ws / "install" / "spas" / "lib").glob(
+            f"python3*/site-packages/spas_description/urdf/{name}")), f"{name}: no package data"
     assert (ws / "install" / "share" / "ament_index" / "resource_index" / "packages" /
             "spas").exists() or (ws / "install" / "spas" / "share" / "ament_index" /
                                  "resource_index" / "packages" / "spas").exists()
@@ -69,3 +80,11 @@ def test_pip_install_puts_scripts_on_path_and_share_files(source_copy, tmp_path)
     assert (share / "spas" / "package.xml").is_file()
     for rel in shipped_config():
         assert (share / "spas" / "config" / rel).is_file(), f"share/spas/config/{rel} missing"
+    for name in shipped_urdf():
+        assert (share / "spas" / "urdf" / name).is_file(), f"share/spas/urdf/{name} missing"
+    # paths.py needs nothing but the standard library: the installed copy finds the models
+    found = subprocess.run([str(venv / "bin" / "python"), "-c", "from spas_msgs_py.paths "
+                            "import urdf_path; print(urdf_path('arm1.urdf'))"], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=60)
+    assert found.returncode == 0, found.stderr
+    assert Path(found.stdout.strip()) == share / "spas" / "urdf" / "arm1.urdf", found.stdout

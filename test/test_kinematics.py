@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from spas_control.kinematics import ArmModel, manipulability
-from spas_sim.platform import load_platform, paper_start_flange_poses
+from spas_description.platform import load_platform, paper_start_flange_poses
 
 N_RANDOM = 1000
 

@@ -215,11 +215,11 @@ def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
 @pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_four_arms_of_a_platform_file_of_ones_own_run_the_whole_graph(tmp_path, monkeypatch):
     """The nodes take the arm count as a parameter: with SPAS_PLATFORM naming a
-    platform of four arms (spas_sim.platform.write_turned_copies) and sim.arm_count 4, exp4
+    platform of four arms (spas_description.platform.write_turned_copies) and sim.arm_count 4, exp4
     starts every per-arm node four times and each arm follows its goal to the end."""
     from spas_control.analysis.bag import read_bag
     from spas_control.launch import run_scenario
-    from spas_sim.platform import PLATFORM_ENV, write_turned_copies
+    from spas_description.platform import PLATFORM_ENV, write_turned_copies
 
     monkeypatch.setenv(PLATFORM_ENV, str(write_turned_copies(tmp_path / "platform")))
     bag = tmp_path / "bag"

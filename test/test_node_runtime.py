@@ -1,4 +1,4 @@
-"""How a node process runs (spas_control.nodes._common.run_node): what it does before it spins."""
+"""How a node process runs (spas_node.runtime.run_node): what it does before it spins."""
 
 import os
 import subprocess
@@ -12,7 +12,7 @@ _NODE = textwrap.dedent("""
     import gc
     import rclpy
     from rclpy.node import Node
-    from spas_control.nodes._common import run_node
+    from spas_node.runtime import run_node
 
     class Probe(Node):
         def __init__(self):

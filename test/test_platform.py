@@ -1,6 +1,6 @@
-"""spas_sim.platform and the arm models: the paper's start poses (section V) are placed, H2 is
-re-aimed at the fulcrum, the URDFs are what the generator writes and what CONVENTIONS names,
-and the π/6 rotation about the fulcrum of the control experiment stays reachable.
+"""spas_description (platform, placement, the arm models): the paper's start poses (section V)
+are placed, H2 is re-aimed at the fulcrum, the URDFs are what the generator writes and what
+CONVENTIONS names, and the π/6 rotation about the fulcrum of the control experiment stays reachable.
 
 Run with -s to see the placement figures.
 """
@@ -11,15 +11,14 @@ import numpy as np
 import pytest
 
 from spas_control.geometry import axis_point_distance, pose_mm_zyz_to_transform
-from spas_sim import make_urdf
-from spas_sim.platform import (
+from spas_description import make_urdf
+from spas_description.placement import (
     MOTION_ANGLE_RAD,
     MOTION_AXES,
     check_motion,
-    load_platform,
-    paper_start_flange_poses,
     placement_report,
 )
+from spas_description.platform import load_platform, paper_start_flange_poses
 
 F_PAPER_M = np.array([0.433, 0.0634, -0.4153])
 H1_PAPER = (532.1, -72.6, -307.2, 2.2, 2.142, -1.745)
@@ -189,7 +188,7 @@ def test_turned_copies_double_the_platform_and_spas_platform_selects_it(tmp_path
     the same way and their shafts pass as close to F; SPAS_PLATFORM makes it the platform of
     every load_platform() call (the nodes inherit it from the launcher)."""
     from spas_control.geometry import rotate_about_axis_through_point
-    from spas_sim.platform import PLATFORM_ENV, platform_file, write_turned_copies
+    from spas_description.platform import PLATFORM_ENV, platform_file, write_turned_copies
 
     path = write_turned_copies(tmp_path)
     monkeypatch.setenv(PLATFORM_ENV, str(path))

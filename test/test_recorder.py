@@ -19,10 +19,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.analysis.bag import command_latency_topic, read_bag
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.recorder import Recorder
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError
 
 pytestmark = pytest.mark.graph
 

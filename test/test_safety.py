@@ -185,8 +185,8 @@ def test_a_missing_urdf_is_a_configuration_error_naming_the_platform_file_and_ke
     import yaml
 
     from spas_control.params import ConfigurationError
+    from spas_description.platform import load_platform
     from spas_msgs_py.paths import config_path
-    from spas_sim.platform import load_platform
 
     data = yaml.safe_load(config_path("platform.yaml").read_text())
     data["arms"]["arm2"]["urdf"] = "arm9.urdf"

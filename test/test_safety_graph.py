@@ -189,7 +189,7 @@ def test_a_controller_under_the_stop_commands_zero_and_resumes_after_it(ros_cont
 
 
 def test_a_joint_beyond_its_urdf_limit_trips_the_stop(ros_context):
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     rig = MonitorRig(ros_context)
     js_pub = rig.peer.create_publisher(message_class(topics.JOINT_STATE_TYPE),

@@ -250,7 +250,7 @@ def test_set_reads_an_exponent_without_a_dot_as_a_float():
 
 
 def test_a_platform_file_that_is_not_there_is_refused_naming_it(tmp_path, monkeypatch):
-    from spas_sim.platform import PLATFORM_ENV
+    from spas_description.platform import PLATFORM_ENV
 
     monkeypatch.setenv(PLATFORM_ENV, str(tmp_path / "mine.yaml"))
     assert refused() == f"platform file {tmp_path / 'mine.yaml'} (SPAS_PLATFORM): no such file"

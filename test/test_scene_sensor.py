@@ -19,8 +19,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from spas_sim.platform import load_platform
-from spas_sim.scene import SceneConfig, SpasScene, _quat_to_matrix
+from spas_description.platform import load_platform
+from spas_sim.scene import SpasScene, _quat_to_matrix
+from spas_sim.scene_config import SceneConfig
 from spas_sim.scene_models import FTSensorModel, ft_wrench_map
 
 G = np.array([0.0, 0.0, -9.81])

@@ -14,8 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from spas_sim.platform import load_platform
-from spas_sim.scene import SceneConfig, SpasScene
+from spas_description.platform import load_platform
+from spas_sim.scene import SpasScene
+from spas_sim.scene_config import SceneConfig
 from spas_sim.scene_models import TissueContact
 
 K_T = 300.0

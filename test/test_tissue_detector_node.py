@@ -20,13 +20,13 @@ from rclpy.parameter import Parameter
 from test_train_hmm import synthetic_run
 
 from spas_control import tissue_hmm as th
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.tissue_detector import TissueDetector
 from spas_control.tissue_features import observation_symbols
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 ARM = 1
 NS = "/arm1"

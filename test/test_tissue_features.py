@@ -16,7 +16,7 @@ from spas_control.tissue_features import (
     table_ii_inputs,
     tip_motion,
 )
-from spas_sim.platform import load_platform
+from spas_description.platform import load_platform
 
 DT_NS = 15_000_000
 

@@ -44,7 +44,7 @@ def synthetic_run(seed: int, action: str, arm: int = 1):
     rest. grasp: the gripper closes 3 cycles into the hold and opens 2–5 mm above the surface on
     the way out; the tissue pulls (grasp spring 300–600 N/m) until then. free_motion: the same
     in/out without tissue and two sideways moves with 1–3 N. Returns a dict of arrays."""
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     rng = np.random.default_rng(seed)
     platform = load_platform()
@@ -265,7 +265,7 @@ def test_two_state_writes_the_baseline_model(bags, tmp_path, capsys):
 
 def test_the_difference_tip_velocity_is_the_jacobian_one_a_sample_later(bags):
     from spas_control.tissue_features import tip_motion
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     model = load_platform().arms["arm1"].model
     rec = train_hmm.read_bag(bags[0][0]).arms[1]
@@ -335,7 +335,7 @@ def test_the_shipped_model_detects_a_held_out_synthetic_push_and_grasp(tmp_path)
         rec = train_hmm.read_bag(path)
         (arm, r), = rec.arms.items()
         from spas_control.tissue_features import observation_symbols
-        from spas_sim.platform import load_platform
+        from spas_description.platform import load_platform
 
         kin = load_platform().arms[topics.arm_name(arm)].model
         s = observation_symbols(kin, r.q, r.qd, r.wrench, r.closure, r.stamps_ns,

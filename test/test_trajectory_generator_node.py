@@ -12,18 +12,18 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.geometry import rotation_about_axis, transform
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.trajectory_generator import (
     PAPER_FULCRUM_M,
     TrajectoryGenerator,
     cone_angle_rad,
 )
 from spas_control.trajectory import fulcrum_tip_pose, insertion_depth
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 ARM = 1
 NS = "/arm1"

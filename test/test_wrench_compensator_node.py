@@ -11,12 +11,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spas_control.nodes._common import ConfigError
 from spas_control.nodes.wrench_compensator import WrenchCompensator
 from spas_control.wrench import CompensationParams, gravity_wrench
+from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_sim.platform import load_platform
+from spas_node.runtime import ConfigError
 
 ARM = 1
 NS = "/arm1"

@@ -16,7 +16,7 @@ import pytest
 from spas_control.fulcrum import measure_fulcrum
 from spas_control.tools import calibrate_ft
 from spas_control.wrench import CompensationParams, compensate
-from spas_sim.platform import load_platform
+from spas_description.platform import load_platform
 from spas_sim.scene import SpasScene
 
 CYCLE = 15  # physics steps per control cycle

@@ -185,7 +185,7 @@ def _tip_z_mm(bag, n: int):
     joints = bag.get(topics.joint_states(n))
     if joints is None:
         return None
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     model = load_platform().arms[topics.arm_name(n)].model
     index = [joints.names.index(j) for j in frames.arm_joint_names(n)]

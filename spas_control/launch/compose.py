@@ -95,8 +95,8 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
-    from spas_control.nodes._common import freeze_start_up_objects
     from spas_control.params import ConfigurationError as ConfigError
+    from spas_node.runtime import freeze_start_up_objects
 
     if executor not in EXECUTORS:
         raise ValueError(f"executor: one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -209,8 +209,8 @@ class _Stop(Exception):
 def _drain(executor, nodes: dict) -> None:
     """The bridge has finished: what is queued still runs (the last sample's answers on their
     way to the recorder) until the recorder took nothing new for a moment
-    (`_common.drain`); without a recorder, one more pass over what is ready."""
-    from spas_control.nodes._common import drain
+    (`spas_node.runtime.drain`); without a recorder, one more pass over what is ready."""
+    from spas_node.runtime import drain
 
     recorder = nodes.get("recorder")
     if recorder is not None and hasattr(recorder, "messages_taken"):

@@ -9,8 +9,8 @@ SPEC is JSON: {"module": "spas_control.nodes.experiment", "name": "experiment",
 Each node gets its name, namespace, remaps and parameters file as its own node arguments (the
 same the supervisor gives a node process), so its parameters, names and topics are those of the
 one-process-per-node run. Nodes are constructed in the order given (the supervisor's start-up
-order) and destroyed in reverse; `_common.run_nodes` runs them: SIGINT/SIGTERM end the spin
-between callbacks, a configuration error exits 2 naming the node, and a node shutting the
+order) and destroyed in reverse; `spas_node.runtime.run_nodes` runs them: SIGINT/SIGTERM end
+the spin between callbacks, a configuration error exits 2 naming the node, and a node shutting the
 context down (the experiment at the end of the scenario) ends the process with 0.
 """
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
                    type=json.loads, help="one node as JSON: module, name, namespace, "
                    "params_file, remaps (repeat, in start-up order)")
     args = p.parse_args(argv)
-    from spas_control.nodes._common import run_nodes
+    from spas_node.runtime import run_nodes
 
     return run_nodes([_maker(s) for s in args.nodes], None, name="container")
 

@@ -11,10 +11,12 @@ exits with code 2.
 
 Who validates what (no range table is repeated here):
 - scene keys (`scenario.fulcrum`, `scenario.abdomen_stiffness`, `tissue.*`, `sensor.*`,
-  `sim.physics_dt_s`, …): `spas_sim.scene.SceneConfig.from_dict`, then `sim_bridge`'s ParamSpecs;
+  `sim.physics_dt_s`, …): `spas_sim.scene_config.SceneConfig.from_dict`, then `sim_bridge`'s
+  ParamSpecs;
 - `controller.*`, `estimator.*`, `trajectory.*`, `detector.*`, the bridge's own `sim.*`: the
-  ParamSpec list of the node that receives them (type, range, choices; `_common.ParamSpec`),
-  and for the controller also `ControllerParams.from_mapping` (cross-field rules);
+  ParamSpec list of the node that receives them (type, range, choices;
+  `spas_node.runtime.ParamSpec`), and for the controller also `ControllerParams.from_mapping`
+  (cross-field rules);
 - `actions` and `scenario.motion`: the experiment's plan parser
   (`spas_control.experiment_plan.plan_from_scenario`), and here that the motion ends in time
   and that every goal point fits the trajectory generator's limits (`trajectory.min_duration`:
@@ -54,14 +56,11 @@ Derived values:
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import importlib
 import importlib.util
 import math
-import os
 import re
-import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,10 +69,11 @@ from typing import Any
 import yaml
 
 EXIT_CONFIG = 2
+"""Exit code of `spas-launch` for a scenario that does not validate (as
+`spas_node.runtime.EXIT_CONFIG`)."""
 LAYOUTS = ("stack", "isolated", "composed")
 """`spas-launch --layout`: how the nodes are grouped into processes (docs/ARCHITECTURE.md
 "Deployment layouts"); the first is the default."""
-"""Exit code of `spas-launch` for a scenario that does not validate (as `_common.EXIT_CONFIG`)."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
             "trajectory", "safety", "actions", "faults")
@@ -401,40 +401,10 @@ def _flatten(data: dict, source_of: Callable[[str], str]) -> dict[str, Any]:
 _SPEC_CACHE: dict[str, Any] = {}
 
 
-@contextlib.contextmanager
-def _c_output_dropped():
-    """What C code writes to fd 1 and fd 2 during the block is dropped: pybullet's build-time
-    banner (stderr) on import. Python errors still propagate as exceptions."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        saved = [os.dup(1), os.dup(2)]
-    except (OSError, ValueError, AttributeError):
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        with contextlib.suppress(OSError, ValueError):
-            sys.stdout.flush()
-            sys.stderr.flush()
-        libc.fflush(None)
-        for fd, copy_fd in zip((1, 2), saved):
-            os.dup2(copy_fd, fd)
-            os.close(copy_fd)
-        os.close(devnull)
-
-
 def _scene_config_class():
-    """spas_sim.scene.SceneConfig (imported quietly: pybullet prints a banner on import)."""
-    with _c_output_dropped():
-        from spas_sim.scene import SceneConfig
+    """spas_sim.scene_config.SceneConfig (no PyBullet: validating a scenario builds no scene)."""
+    from spas_sim.scene_config import SceneConfig
+
     return SceneConfig
 
 
@@ -453,8 +423,7 @@ def node_specs(kind: str) -> dict[str, Any] | None:
     k = KIND[kind]
     specs = None
     if node_available(kind):
-        with _c_output_dropped():  # pybullet prints its build time on import
-            module = importlib.import_module(k.module)
+        module = importlib.import_module(k.module)
         found = []
         for attr in k.params:
             value = getattr(module, attr, None)
@@ -559,7 +528,7 @@ class Scenario:
     values: dict[str, Any]
     source: str
     overrides: list[tuple[str, Any]] = field(default_factory=list)
-    scene: Any = None  # spas_sim.scene.SceneConfig
+    scene: Any = None  # spas_sim.scene_config.SceneConfig
     node_values: dict[str, dict[str, Any]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -1022,12 +991,12 @@ def selected_kinds(scenario: Scenario, *, bag: bool, nodes: Sequence[str] | None
 
 def start_configuration(scenario: Scenario) -> list:
     """Per-arm start joint angles (6, rad) the scene will use: the platform's start, moved with
-    scenario.fulcrum (spas_sim.scene does the same IK); ScenarioError if unreachable."""
-    from spas_sim import scene as scene_module
+    scenario.fulcrum (spas_description.platform.platform_defaults, as the scene moves them);
+    ScenarioError if unreachable."""
+    from spas_description.platform import platform_defaults
 
     try:
-        _bases, starts = scene_module._platform_defaults(scenario.arm_count,
-                                                         tuple(scenario.scene.fulcrum_m))
+        _bases, starts = platform_defaults(scenario.arm_count, tuple(scenario.scene.fulcrum_m))
     except ValueError as exc:  # names sim.arm_count or scenario.fulcrum, or the platform file
         key, _, text = str(exc).partition(": ")
         if key not in ("sim.arm_count", "scenario.fulcrum"):

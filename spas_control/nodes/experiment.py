@@ -29,10 +29,10 @@ from pathlib import Path
 from rclpy.node import Node
 
 from spas_control.experiment_plan import PlanRunner, load_plan
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 PARAMS = (
     ParamSpec("plan_file", "", "scenario YAML (scenario.duration, scenario.motion, actions) with "

@@ -31,10 +31,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from spas_control import faults as fl
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 PARAMS = (
     ParamSpec("plan_file", "", "scenario YAML whose `faults:` list is carried out"),

@@ -74,11 +74,11 @@ from spas_control.force_position import (
     reference_rates,
 )
 from spas_control.geometry import axis_point_distance
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.trajectory import insertion_depth
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 #: The paper's fulcrum F (config/platform.yaml), the prior when none is given.
 PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
@@ -134,7 +134,7 @@ class ForcePositionControllerNode(Node):
         if prior.shape != (3,) or not np.isfinite(prior).all():
             raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] finite in m, "
                               f"got {p['fulcrum_prior_m']}")
-        from spas_sim.platform import load_platform
+        from spas_description.platform import load_platform
 
         platform = load_platform()
         self.arm = p["arm"]

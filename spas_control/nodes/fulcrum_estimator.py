@@ -60,11 +60,11 @@ from spas_control.estimator import (
     FulcrumEstimator,
     parameter_spec,
 )
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.nodes.trajectory_generator import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 NODE_PARAMS = (
     ParamSpec("arm_count", 2, "number of arms (/arm1 ... /armN)", min=1, max=64),
@@ -99,7 +99,7 @@ class FulcrumEstimatorNode(Node):
                 {s.name: p[s.name] for s in parameter_spec()})
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from exc
-        from spas_sim.platform import load_platform
+        from spas_description.platform import load_platform
 
         platform = load_platform()
         n = p["arm_count"]

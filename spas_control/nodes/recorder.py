@@ -29,8 +29,8 @@ finer, but rclpy's EventsExecutor does not deliver it on these wheels.)
 Finalised (MCAP summary and index, then metadata.yaml) on every end: the node's context shutting
 down, `destroy_node()` (the composed launcher), and SIGINT / SIGTERM, whose handlers `main()`
 installs: they only set a flag, the spin loop sees it within 0.1 s, then takes what has already
-arrived until nothing new comes for 0.15 s (at most 2 s: `_common.drain`), and the writer is
-closed outside any callback, so a signal can never cut a record in half nor drop what was
+arrived until nothing new comes for 0.15 s (at most 2 s: `spas_node.runtime.drain`), and the
+writer is closed outside any callback, so a signal can never cut a record in half nor drop what was
 already delivered. SIGKILL loses the bag.
 
 At close the bag metadata's custom_data gets `spas.received`: a JSON object {topic: messages this
@@ -69,9 +69,9 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 
 from spas_control.analysis.bag import LATENCY_NAME, command_latency_topic
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_msgs_py import convert, qos, topics
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 ALL_TOPICS = "all"
 BAG_VERSION = 9
@@ -320,8 +320,8 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    """`_common.run_node`: SIGINT/SIGTERM end the spin loop, so the bag is closed outside any
-    callback (module docstring)."""
+    """`spas_node.runtime.run_node`: SIGINT/SIGTERM end the spin loop, so the bag is closed
+    outside any callback (module docstring)."""
     return run_node(Recorder, args, name="recorder")
 
 

@@ -33,7 +33,6 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.safety import (
     RATED_FORCE_N,
     RATED_TORQUE_NM,
@@ -47,6 +46,7 @@ from spas_control.safety import (
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 PARAMS = (
     ParamSpec("arm_count", 2, "number of arms watched (/arm1 ... /armN)", min=1, max=64),
@@ -83,7 +83,7 @@ class SafetyMonitor(Node):
     def __init__(self, **kwargs):
         super().__init__("safety_monitor", **kwargs)
         p = declare_all(self, PARAMS)
-        from spas_sim.platform import load_platform
+        from spas_description.platform import load_platform
 
         platform = load_platform()
         self.n_arms, self.mode = p["arm_count"], p["mode"]

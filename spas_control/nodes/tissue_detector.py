@@ -41,13 +41,6 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from spas_control.nodes._common import (
-    BurstRejects,
-    ConfigError,
-    ParamSpec,
-    declare_all,
-    run_node,
-)
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import (
     DECODERS,
@@ -55,10 +48,17 @@ from spas_control.tissue_hmm import (
     STILL_FORCES,
     CircularHMM,
 )
+from spas_description.platform import load_platform
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
-from spas_sim.platform import load_platform
+from spas_node.runtime import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 BUFFER = 11
 """Samples kept per input stream while waiting for the other half of a pair: the protocol's

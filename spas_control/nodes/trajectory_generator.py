@@ -61,7 +61,6 @@ import numpy as np
 from rclpy.node import Node
 
 from spas_control.geometry import aim_z_at, transform
-from spas_control.nodes._common import ConfigError, ParamSpec, declare_all, run_node
 from spas_control.trajectory import (
     FulcrumTrajectory,
     MotionLimits,
@@ -71,6 +70,7 @@ from spas_control.trajectory import (
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
+from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
 PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
 """The paper's F (docs/CONVENTIONS.md), the default of `fulcrum_prior_m`."""
@@ -193,7 +193,7 @@ class TrajectoryGenerator(Node):
         if prior.shape != (3,) or not np.all(np.isfinite(prior)):
             raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] in m, got "
                               f"{p['fulcrum_prior_m']}")
-        from spas_sim.platform import load_platform
+        from spas_description.platform import load_platform
 
         platform = load_platform()
         self.setup = platform.arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)

@@ -34,18 +34,18 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from spas_control.nodes._common import (
+from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
+from spas_control.wrench import CompensationParams, compensate
+from spas_msgs_py import cdr, convert, frames, qos, topics
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+from spas_node.runtime import (
     BurstRejects,
     ConfigError,
     ParamSpec,
     declare_all,
     run_node,
 )
-from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
-from spas_control.wrench import CompensationParams, compensate
-from spas_msgs_py import cdr, convert, frames, qos, topics
-from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm this compensator serves (namespace /armN)",
@@ -72,7 +72,7 @@ def resolve_calibration_file(value: str) -> Path:
 
 def load_arm(arm: int, calibration_file: str):
     """(ArmModel, CompensationParams, where the parameters came from) of one arm."""
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     platform = load_platform()
     setup = platform.arm(arm, f"parameter 'arm' = {arm}", ConfigError)

@@ -331,7 +331,7 @@ def _resting_force(arm: SimArm, model, params: CompensationParams, settle_s, n) 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     platform = load_platform()
     name = f"arm{args.arm}"

@@ -127,9 +127,9 @@ def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
     from spas_control.nodes.tissue_detector import load_model
     from spas_control.tissue_features import OnlineTableIIInputs
     from spas_control.tissue_hmm import DECODERS
+    from spas_description.platform import load_platform
     from spas_msgs_py import frames, topics
     from spas_msgs_py.enums import TissueState
-    from spas_sim.platform import load_platform
 
     p = parameters
     model = load_model(p)  # ConfigError is a ValueError naming the parameter
@@ -207,8 +207,8 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
         parameter_spec,
     )
     from spas_control.nodes.fulcrum_estimator import JOINT_STATE, TISSUE, WRENCH
+    from spas_description.platform import load_platform
     from spas_msgs_py import frames, qos, topics
-    from spas_sim.platform import load_platform
 
     p = parameters
     params = EstimatorParams.from_mapping({s.name: p[s.name] for s in parameter_spec()})

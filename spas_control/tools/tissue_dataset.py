@@ -350,8 +350,8 @@ def load_runs(bags, thresholds, method) -> list:
     from spas_control.analysis.bag import read_bag as read_arrays
     from spas_control.tissue_features import observation_symbols
     from spas_control.tools.train_hmm import read_bag
+    from spas_description.platform import load_platform
     from spas_msgs_py import topics
-    from spas_sim.platform import load_platform
 
     arms = load_platform().arms
     out = []

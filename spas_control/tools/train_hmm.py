@@ -304,7 +304,7 @@ def main(argv=None) -> int:
 
 def run(args, argv: list) -> int:
     from spas_control.tissue_baselines import train_two_state_hmm
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     try:
         thresholds = th.QuantizerThresholds(args.F_min_n, args.F_max_n, args.v_min_m_s,

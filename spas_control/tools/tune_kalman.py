@@ -125,7 +125,7 @@ class Recording:
 
 
 def estimator_arms():
-    from spas_sim.platform import load_platform
+    from spas_description.platform import load_platform
 
     setups = list(load_platform().arms.values())
     return setups, [EstimatorArm.from_setup(s) for s in setups]

@@ -1,50 +1,35 @@
-"""The two-arm platform of the paper's experiment (section V, Fig. 7): arm models, base
-placement {B1}, {B2} in `world` = {B0}, instruments, and the start configuration.
+"""Where the platform's bases stand and what the arms reach from there: the placement report
+and the base-placement search (offline tools over `spas_description.platform`).
 
-`config/platform.yaml` is the source of the numbers (or the file named by the environment
-variable `SPAS_PLATFORM`: a platform of one's own, read by every node and tool of the run, since
-they inherit the launcher's environment; `platform_file()`); `load_platform()` turns it into one
-`ArmSetup` per arm (pinocchio `ArmModel` placed at its base, start joint angles, instrument's
-nominal values). `paper_start_flange_poses()` gives the paper's start poses H1, H2 (eq. (1)
-tuples), with H2 re-aimed at the fulcrum: the paper's H2 shaft misses F by 21 mm (6.4°), so the
-platform keeps H2's position and roll and turns its z axis onto F (`geometry.aim_z_at`).
-
-Placement check: the control experiment rotates both flanges together about an axis through
-the fulcrum, T(α) = Rot_F(axis, α)·T0, α from 0 to π/6 in 1.5 s (Table III runs: the world Y
-axis). `check_motion()` follows that path by IK and reports, per arm, the minimum
-manipulability (Yoshikawa, flange Jacobian), the minimum joint-limit margin, the peak joint
-speed as a fraction of the velocity limit, and the clearance between the arms.
-`python -m spas_sim.platform` prints it for ±π/6 about Y, X and the horizontal diagonals;
-`--optimise` reruns the base-placement search (scipy; offline only) and `--write` stores it.
+The control experiment rotates both flanges together about an axis through the fulcrum,
+T(α) = Rot_F(axis, α)·T0, α from 0 to π/6 in 1.5 s (Table III runs: the world Y axis).
+`check_motion()` follows that path by IK and reports, per arm, the minimum manipulability
+(Yoshikawa, flange Jacobian), the minimum joint-limit margin, the peak joint speed as a fraction
+of the velocity limit, and the clearance between the arms. `python -m spas_description.placement`
+prints it for ±π/6 about Y, X and the horizontal diagonals; `--optimise` reruns the
+base-placement search (scipy; offline only) and `--write` stores it in config/platform.yaml.
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
 import math
-import os
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from spas_control.geometry import (
-    aim_z_at,
-    pose_mm_zyz_to_transform,
-    rotate_about_axis_through_point,
-    transform,
-    transform_to_pose_mm_zyz,
-)
+from spas_control.geometry import rotate_about_axis_through_point, transform
 from spas_control.kinematics import ArmModel, manipulability
-from spas_control.params import ConfigurationError
-from spas_msgs_py.paths import config_path, urdf_path
+from spas_description.platform import (
+    CONFIG_NAME,
+    Platform,
+    _read_config,
+    load_platform,
+    paper_start_flange_poses,
+)
 
-CONFIG_NAME = "platform.yaml"
-PLATFORM_ENV = "SPAS_PLATFORM"
-"""Environment variable: path of a platform file to use instead of config/platform.yaml."""
 #: The control experiment's motion (section V): π/6 about the fulcrum in 1.5 s.
 MOTION_ANGLE_RAD = math.pi / 6
 MOTION_DURATION_S = 1.5
@@ -60,232 +45,6 @@ MOTION_AXES = {
     "-(X-Y)": (-1.0, 1.0, 0.0),
 }
 
-
-@dataclass(frozen=True)
-class Instrument:
-    """Nominal values of everything distal to `armN_ft_joint` (as in the URDF)."""
-
-    mass_kg: float
-    com_m: np.ndarray  # COM in armN_ft_sensor
-    shaft_diameter_m: float
-    tip_distance_m: float  # sensor origin to armN_tip along the sensor z axis
-    sensor_offset_m: float  # flange to sensor origin along the flange z axis
-    gripper_closed_rad: float  # jaw angle of a closed gripper (command 1)
-
-
-@dataclass
-class ArmSetup:
-    """One arm of the platform."""
-
-    name: str  # "arm1"
-    urdf_path: Path
-    model: ArmModel  # placed at T_world_base
-    T_world_base: np.ndarray  # 4x4, armN_base in world
-    base_position_m: np.ndarray
-    base_orientation_xyzw: np.ndarray  # unit quaternion (x, y, z, w), PyBullet's order
-    instrument: Instrument
-    paper_pose_mm_zyz: np.ndarray  # the paper's start pose of the flange (eq. 1)
-    aim_at_fulcrum: bool
-    q_start: np.ndarray  # (6,) rad, arm joints at the start pose
-
-
-@dataclass
-class Platform:
-    fulcrum_m: np.ndarray  # the paper's F in world
-    arms: dict  # name -> ArmSetup, in arm order
-    source: Path  # the platform file it was read from
-
-    def arm(self, arm, what: str, error=ConfigurationError) -> ArmSetup:
-        """The setup of `arm` (number 1… or name "armN"). If the platform has no such arm:
-        `error` (a ConfigurationError class) whose message starts with `what` (e.g.
-        "parameter 'arm' = 3") and names the platform file."""
-        return self._named([arm if isinstance(arm, str) else f"arm{arm}"], what, error)[0]
-
-    def arms_up_to(self, count: int, what: str, error=ConfigurationError) -> list:
-        """The setups of arms 1 … count (`error` as in `arm` if one is missing)."""
-        return self._named([f"arm{n}" for n in range(1, int(count) + 1)], what, error)
-
-    def _named(self, names, what: str, error) -> list:
-        missing = [n for n in names if n not in self.arms]
-        if missing:
-            raise error(f"{what}: {self.source} has no {missing} (its arms: "
-                        f"{list(self.arms)})")
-        return [self.arms[n] for n in names]
-
-
-def _finite(value, shape, name: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected {shape} finite numbers, got {value!r}")
-    return a
-
-
-def quaternion_xyzw_to_matrix(q_xyzw) -> np.ndarray:
-    """3x3 rotation of a quaternion (x, y, z, w), normalised first."""
-    import pinocchio as pin
-
-    q = _finite(q_xyzw, (4,), "orientation_xyzw")
-    n = np.linalg.norm(q)
-    if n < 1e-9:
-        raise ValueError(f"orientation_xyzw: zero quaternion {q_xyzw!r}")
-    x, y, z, w = q / n
-    return pin.Quaternion(w, x, y, z).toRotationMatrix()
-
-
-@lru_cache(maxsize=4)
-def _read_config(path: str) -> dict:
-    with open(path) as f:
-        return yaml.safe_load(f)
-
-
-def platform_file() -> Path:
-    """The platform file in use: $SPAS_PLATFORM when set, else the package's
-    config/platform.yaml."""
-    env = os.environ.get(PLATFORM_ENV, "")
-    return Path(env).expanduser().resolve() if env else config_path(CONFIG_NAME)
-
-
-def _source(path=None) -> Path:
-    """`path`, or the platform file in use."""
-    return Path(path) if path is not None else platform_file()
-
-
-def _config(path=None) -> dict:
-    source = _source(path)
-    if not source.is_file():
-        origin = f" ({PLATFORM_ENV})" if path is None and os.environ.get(PLATFORM_ENV) else ""
-        raise ConfigurationError(f"platform file {source}{origin}: no such file")
-    return _read_config(str(source))
-
-
-def _urdf_of(source: Path, name: str) -> Path:
-    """An arm's `urdf` entry: beside the platform file when it is there (a platform of one's
-    own brings its models), else a model shipped with the package."""
-    beside = source.parent / name
-    return beside if beside.is_file() else urdf_path(name)
-
-
-def arm_urdf_file(n: int, path=None) -> Path | None:
-    """The URDF of arm `n` named by the platform file in use (None if it has no arm n);
-    reads the YAML only (no kinematic models are built)."""
-    source = _source(path)
-    entry = (_config(path).get("arms") or {}).get(f"arm{n}")
-    return _urdf_of(source, entry["urdf"]) if entry else None
-
-
-def load_platform(path=None) -> Platform:
-    """The platform of the platform file in use (`platform_file()`, or `path`): each arm's
-    model placed at its base, its instrument and its start joint angles."""
-    cfg, source = _config(path), _source(path)
-    fulcrum = _finite(cfg.get("fulcrum_m"), (3,), "fulcrum_m")
-    arms = {}
-    for name, a in cfg["arms"].items():
-        base = a["base"]
-        p = _finite(base["position_m"], (3,), f"arms.{name}.base.position_m")
-        quat = _finite(base["orientation_xyzw"], (4,), f"arms.{name}.base.orientation_xyzw")
-        quat = quat / np.linalg.norm(quat)
-        T_wb = transform(quaternion_xyzw_to_matrix(quat), p)
-        inst = a["instrument"]
-        instrument = Instrument(
-            mass_kg=float(inst["mass_kg"]),
-            com_m=_finite(inst["com_m"], (3,), f"arms.{name}.instrument.com_m"),
-            shaft_diameter_m=float(inst["shaft_diameter_m"]),
-            tip_distance_m=float(inst["tip_distance_m"]),
-            sensor_offset_m=float(inst["sensor_offset_m"]),
-            gripper_closed_rad=float(inst["gripper_closed_rad"]),
-        )
-        path_urdf = _urdf_of(source, a["urdf"])
-        if not path_urdf.is_file():
-            raise ConfigurationError(f"{source}: arms.{name}.urdf: "
-                                     f"{a['urdf']!r} not found ({path_urdf})")
-        start = a["start"]
-        arms[name] = ArmSetup(
-            name=name,
-            urdf_path=path_urdf,
-            model=ArmModel(path_urdf, T_wb),
-            T_world_base=T_wb,
-            base_position_m=p,
-            base_orientation_xyzw=quat,
-            instrument=instrument,
-            paper_pose_mm_zyz=_finite(start["paper_pose_mm_zyz"], (6,),
-                                      f"arms.{name}.start.paper_pose_mm_zyz"),
-            aim_at_fulcrum=bool(start["aim_at_fulcrum"]),
-            q_start=_finite(start["q_rad"], (6,), f"arms.{name}.start.q_rad"),
-        )
-    return Platform(fulcrum_m=fulcrum, arms=arms, source=source)
-
-
-def write_turned_copies(out_dir, path=None) -> Path:
-    """A platform of twice the arms, for studies of how the stack grows with the arm count
-   : arms 1 … N of the platform (`path`, or the one in use) unchanged, and arm
-    N + i a copy of arm i with its base turned by π about the vertical through the fulcrum F, at
-    the same start joints. Each copy's instrument therefore passes through F as its original's
-    does (mirrored about F's vertical), with the same instrument; there are no collision
-    shapes, so overlapping arms do not interact. The copies' URDFs (`spas_sim.make_urdf`) and
-    the file `platform.yaml` are written into `out_dir`; returns the file's path, to be used as
-    `SPAS_PLATFORM` (or `load_platform(path)`)."""
-    from spas_sim import make_urdf
-
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cfg, source = _config(path), _source(path)
-    F = _finite(cfg["fulcrum_m"], (3,), "fulcrum_m")
-    starts = paper_start_flange_poses(path=source)
-    arms = {name: {**copy.deepcopy(a), "urdf": str(_urdf_of(source, a["urdf"]))}
-            for name, a in cfg["arms"].items()}
-    count = len(arms)
-    for i, (name, a) in enumerate(cfg["arms"].items(), start=1):
-        n = count + i
-        urdf = out_dir / f"arm{n}.urdf"
-        urdf.write_text(make_urdf.arm_urdf(n, like=int(name.removeprefix("arm"))))
-        T_wb = rotate_about_axis_through_point(
-            transform(quaternion_xyzw_to_matrix(a["base"]["orientation_xyzw"]),
-                      a["base"]["position_m"]), [0.0, 0.0, 1.0], math.pi, F)
-        H = rotate_about_axis_through_point(starts[name], [0.0, 0.0, 1.0], math.pi, F)
-        arms[f"arm{n}"] = {
-            "urdf": urdf.name,
-            "base": {"position_m": T_wb[:3, 3].tolist(),
-                     "orientation_xyzw": _matrix_to_xyzw(T_wb[:3, :3])},
-            "instrument": copy.deepcopy(a["instrument"]),
-            "start": {"paper_pose_mm_zyz": transform_to_pose_mm_zyz(H).tolist(),
-                      "aim_at_fulcrum": False, "q_rad": list(a["start"]["q_rad"])}}
-    out = out_dir / CONFIG_NAME
-    out.write_text(f"# {2 * count} arms: {source}'s {count} and their copies turned by pi "
-                   "about the\n# vertical through fulcrum_m (spas_sim.platform."
-                   "write_turned_copies).\n"
-                   + yaml.safe_dump({"fulcrum_m": F.tolist(), "arms": arms}, sort_keys=False,
-                                    default_flow_style=None))
-    return out
-
-
-def _matrix_to_xyzw(R) -> list:
-    import pinocchio as pin
-
-    q = pin.Quaternion(np.asarray(R, dtype=float))
-    return [float(q.x), float(q.y), float(q.z), float(q.w)]
-
-
-def paper_start_flange_poses(fulcrum_m=None, path=None) -> dict:
-    """The start flange poses {H1}, {H2} in `world` (4x4, m), from the paper's eq. (1) tuples;
-    arms marked `aim_at_fulcrum` (H2) keep position and roll and have z re-aimed at F.
-
-    With `fulcrum_m` different from the paper's F, both poses keep their pose relative to the
-    fulcrum: they are translated by fulcrum_m − F.
-    """
-    cfg = _config(path)
-    F = _finite(cfg["fulcrum_m"], (3,), "fulcrum_m")
-    shift = np.zeros(3) if fulcrum_m is None else _finite(fulcrum_m, (3,), "fulcrum_m") - F
-    poses = {}
-    for name, a in cfg["arms"].items():
-        T = pose_mm_zyz_to_transform(a["start"]["paper_pose_mm_zyz"])
-        if a["start"]["aim_at_fulcrum"]:
-            T = aim_z_at(T, F)
-        T[:3, 3] += shift
-        poses[name] = T
-    return poses
-
-
-# -- placement check -----------------------------------------------------------------------
 
 def motion_flange_poses(T0, axis, angle_rad: float, fulcrum_m, steps: int) -> list:
     """T(α) = Rot_F(axis, α)·T0 for α = 0 … angle_rad in `steps` equal steps."""
@@ -531,10 +290,10 @@ _CONFIG_HEADER = """\
 # start: the paper's start pose H (section V, mm + ZYZ rad, eq. 1) of the flange. H2's shaft
 #   misses the fulcrum by 21 mm (6.4 deg); with aim_at_fulcrum the platform keeps H2's position
 #   and roll and re-aims its z axis at fulcrum_m (spas_control.geometry.aim_z_at). q_rad: the
-#   arm joints (armN_joint1..6) that put the flange there (pinocchio IK, spas_sim.platform).
-# Generated by `python -m spas_sim.platform --optimise --write` (base placement search, ~5 min;
-# bases upright, arm 1 on the -y side, arm 2 on the +y side); check with
-# `python -m spas_sim.platform` (placement report).
+#   arm joints (armN_joint1..6) that put the flange there (pinocchio IK).
+# Generated by `python -m spas_description.placement --optimise --write` (base placement
+# search, ~5 min; bases upright, arm 1 on the -y side, arm 2 on the +y side); check with
+# `python -m spas_description.placement` (placement report).
 """
 
 
@@ -545,7 +304,7 @@ def _list(values, digits: int) -> str:
 
 def _urdf_instrument(n: int) -> dict:
     """The instrument block of arm n as the URDF generator builds it."""
-    from spas_sim import make_urdf
+    from spas_description import make_urdf
 
     tool = make_urdf.INSTRUMENTS[n]
     mass, com = tool.nominal_mass_com()
@@ -587,7 +346,7 @@ def write_config(placement: dict, path=None) -> Path:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(
-        prog="python -m spas_sim.platform",
+        prog="python -m spas_description.placement",
         description="Print the placement report of config/platform.yaml (start poses and the "
                     "pi/6 rotations about the fulcrum); optionally rerun the base search.")
     parser.add_argument("--optimise", action="store_true",

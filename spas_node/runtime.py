@@ -1,4 +1,5 @@
-"""What every spas node shares: declared-and-validated parameters and the Jazzy main loop.
+"""What every spas node shares (the control nodes and the simulator's bridge alike):
+declared-and-validated parameters and the Jazzy main loop.
 
 Parameters (after ros2_controllers' generate_parameter_library): each node lists its
 parameters once as `ParamSpec`s (name, default, description, range or choices); `declare_all`
