@@ -1,4 +1,4 @@
-"""spas benchmarks (issue 7): how fast the stack runs and how its cost grows. Not tests: they
+"""spas benchmarks: how fast the stack runs and how its cost grows. Not tests: they
 print figures and ratios against baselines measured in the same run, and never assert timing.
 
 `GROUPS` is the registry `bench.run` (and `make bench`) walks, in order. Each built group is a
@@ -18,32 +18,41 @@ class Group(NamedTuple):
     module: str | None  # None: planned, not built yet
     measures: str
     issue_items: str
+    """Which targets the group's figures serve."""
     waits_for: str = ""
 
 
 GROUPS = (
     Group("components", "bench.components",
           "µs per call of each per-cycle algorithm (no ROS), the windowed Viterbi against the "
-          "window n, and every contract message conversion both ways", "4, 5 (HMM window)"),
+          "window n, and every contract message conversion both ways",
+          "per-component cost, HMM window"),
     Group("physics", "bench.physics",
           "the physics ceiling: simulated seconds per wall second of the scene alone (two arms, "
-          "1 kHz, port and tissue, 15 steps per cycle, no ROS), with a profile", "2 (ceiling)"),
+          "1 kHz, port and tissue, 15 steps per cycle, no ROS), the engine alone, with a "
+          "profile", "the ceilings"),
     Group("growth", "bench.growth",
-          "scene step cost with 1, 2 and 4 arms (one process per arm count)", "5 (arms)"),
+          "scene step cost with 1, 2 and 4 arms (one process per arm count)", "arms"),
     Group("lockstep", "bench.lockstep",
-          "real-time factor of exp4 in lockstep: composed on EventsExecutor, composed on "
-          "SingleThreadedExecutor, one process per node; the graph's peak RSS; 1 and 2 arms; "
-          "a cProfile of the composed run", "2, 5 (arms), RSS"),
+          "real-time factor and CPU of exp4 in lockstep, recording, in the three layouts "
+          "(stack, isolated, composed) against the scene and engine-only ceilings; CPU per "
+          "process; peak RSS against the budgets; the bags compared to the end; 1, 2, 4 "
+          "arms; a cProfile of the composed run", "lockstep, CPU, RSS, determinism"),
     Group("realtime", "bench.realtime",
-          "realtime mode at 15 ms and 2 ms cycles: deadline misses, jitter, sensor-to-command "
-          "latency p50/p99/max from stamps, separate processes and composed", "3"),
+          "realtime mode, default layout recording, at 15 ms (three runs), 5 ms and 2 ms: "
+          "deadline misses, jitter, sample -> command latency p50/p99/max (a probe and the "
+          "launcher's own loop report)", "realtime"),
     Group("recording", "bench.recording",
           "per-cycle cost against the number of recorded topics (exp4 lockstep composed with "
-          "a recorder of 0, 1, 8 and all topics)", "5 (topics)"),
+          "a recorder of 0, 1, 8 and all topics)", "topics"),
     Group("wakeups", "bench.wakeups",
-          "where the separate-process graph's time goes: CPU per thread wake-up on this "
-          "machine, per cross-process message, and per node process of exp4 lockstep (CPU and "
-          "wake-ups per cycle)", "2, 6 (profile of the missed 3× target)"),
+          "where a graph of several processes spends its time: CPU per thread wake-up on this "
+          "machine, per cross-process message, and per process of exp4 lockstep recording in "
+          "the stack and isolated layouts (CPU and wake-ups per cycle)", "wake-ups"),
+    Group("levers", "bench.levers",
+          "what each speed lever bought: exp4 lockstep recording on clean snapshots of the "
+          "commits where the levers landed, CPU per cycle, real-time factor, deliveries and "
+          "wake-ups per cycle against the baseline commit", "levers, deliveries"),
 )
 
 

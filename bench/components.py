@@ -1,5 +1,5 @@
-"""Per-component cost, µs per call, no ROS (issue 7 item 4), and the windowed Viterbi's growth
-with the window n (item 5).
+"""Per-component cost, µs per call, no ROS, and the windowed Viterbi's growth
+with the window n.
 
 Each row times one call of what a node does once per control cycle, on inputs of the paper's
 set-up (arm 1 at its start configuration, fulcrum F, a lateral abdominal force of ~1 N):
@@ -25,7 +25,7 @@ set-up (arm 1 at its start configuration, fulcrum F, a lateral abdominal force o
 
 Baselines in the same run: an empty Python function call (the loop and closure overhead every
 row carries) and a numpy call on 3-vectors (`np.add(a, b, out=c)`); each row shows its median
-in numpy calls. Target: issue 7's "every per-component step ≤ 100 µs", judged on the median
+in numpy calls. Target: "every per-component step ≤ 100 µs", judged on the median
 CPU time per call. All rows of the three tables are timed in one interleaved pool
 (bench.harness: a batch of each row in turn, `repeats` rounds), CPU and wall clocks.
 
@@ -46,13 +46,14 @@ from bench.harness import (
     fmt_plus,
     fmt_spread,
     group_main,
+    platform_module,
     summaries,
     target_text,
     time_interleaved,
 )
 
 WINDOWS = (10, 20, 50, 100, 200)
-"""Windowed Viterbi sizes n of issue 7 items 4–5 (previous observations in the window)."""
+"""Windowed Viterbi sizes n (previous observations in the window)."""
 PRIORS = ("pi", "filtered")
 # A ring model of Fig. 4 (the unit tests' numbers): the cost does not depend on the values.
 A_RING = [[0.95, 0.05, 0.00, 0.00], [0.00, 0.80, 0.20, 0.00], [0.00, 0.00, 0.90, 0.10],
@@ -79,7 +80,7 @@ class _Setup:
 
     def __init__(self):
         from spas_control.geometry import rotation_about_axis
-        from spas_sim.platform import load_platform
+        load_platform = platform_module().load_platform
 
         plat = load_platform()
         arm = plat.arms["arm1"]
@@ -313,7 +314,7 @@ def _component_table(grp: GroupRun, rows: list, st: dict, s: dict, np_us: float)
         wmed, _, wrng = fmt_spread(wall)
         target = "—" if key.startswith("baseline") else target_text(cpu["median"])
         out.append([label, med, iqr, wmed, wrng, fmt(cpu["median"] / np_us), target])
-    grp.table("Per-component cost, µs per call (item 4)",
+    grp.table("Per-component cost, µs per call",
               ["component", "CPU µs median", "CPU IQR", "wall µs median", "wall min–max",
                "× numpy call", f"≤ {TARGET_STEP_US:g} µs"], out,
               f"{s['repeats']} interleaved batches of ~{s['batch_s'] * 1e3:g} ms per row (every "
@@ -342,7 +343,7 @@ def _viterbi_table(grp: GroupRun, st: dict, np_us: float) -> None:
     grp.data["viterbi_fit"] = fits
     f, g = fits["pi"], fits["filtered"]
     grp.table("Windowed Viterbi of eq. (5): `WindowedViterbi.push` on a full window of n + 1 "
-              "symbols, CPU µs per push (items 4, 5)",
+              "symbols, CPU µs per push",
               ["n", "prior pi: median µs", "IQR µs", "µs per symbol", "≤ 100 µs",
                "prior filtered: median µs", "IQR µs", "µs per symbol", "≤ 100 µs"], rows,
               f"Linear fit of the medians against n + 1, prior pi: {fmt(f['us_per_symbol'])} µs "
@@ -352,7 +353,7 @@ def _viterbi_table(grp: GroupRun, st: dict, np_us: float) -> None:
               "the whole window (O(n·S²)); each symbol makes 5 numpy calls (δ: add, max, add; "
               "α: dot, multiply; a normalisation every 8), "
               f"{fmt(f['numpy_calls_per_symbol'])} numpy calls' worth in this run (one numpy "
-              f"call = {fmt(np_us)} µs). Issue 7 item 6's incremental Viterbi removes the O(n) "
+              f"call = {fmt(np_us)} µs). The incremental Viterbi (next table) removes the O(n) "
               "re-decode.")
 
 
@@ -369,7 +370,7 @@ def _incremental_table(grp: GroupRun, st: dict) -> None:
             row += [fmt(full), med, iqr, fmt(full / x["median"]), target_text(x["median"])]
         row.append(fmt(rebuild[n]))
         rows.append(row)
-    grp.table("Incremental windowed Viterbi (item 6): `IncrementalWindowedViterbi.push` beside "
+    grp.table("Incremental windowed Viterbi: `IncrementalWindowedViterbi.push` beside "
               "the re-decoding `WindowedViterbi.push`, CPU µs per push",
               ["n", "prior pi: re-decode µs", "incremental µs", "IQR µs", "speed-up",
                "≤ 100 µs", "prior filtered: re-decode µs", "incremental µs", "IQR µs",
@@ -392,7 +393,7 @@ def _conversion_table(grp: GroupRun, st: dict, np_us: float, rows: list) -> None
         out.append([label, fmt(to["median"]), f"{fmt(to['q1'])}–{fmt(to['q3'])}",
                     fmt(fr["median"]), f"{fmt(fr['q1'])}–{fmt(fr['q3'])}", fmt(both),
                     fmt(both / np_us), target_text(both)])
-    grp.table("Message conversion, CPU µs per call (`spas_msgs_py.convert`, item 4)",
+    grp.table("Message conversion, CPU µs per call (`spas_msgs_py.convert`)",
               ["message (topic)", "to_msg median µs", "IQR µs", "from_msg median µs",
                "IQR µs", "both µs", "× numpy call", "both ≤ 100 µs"], out,
               "to_msg includes the message constructor and validation; from_msg the "

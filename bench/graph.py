@@ -1,21 +1,30 @@
-"""What the graph benchmarks (bench.lockstep, bench.realtime) share: one scenario run of the
-launcher in a worker process of its own, measured from outside the nodes.
+"""What the graph benchmarks (bench.lockstep, bench.realtime, bench.wakeups) share: one scenario
+run of the launcher in a worker process of its own, measured from outside the nodes.
 
 A case runs as `python -m bench.<group> --case JSON --case-output PATH` (so its peak RSS, its
 import cost and its executor are its own and the previous run leaves nothing behind); the worker
-calls `spas_control.launch.compose.run_scenario` (composed, on the executor the case names, or
-one process per node) with a run directory in a temporary directory, and writes a JSON record:
+calls `spas_control.launch.compose.run_scenario` with the case's `layout` ("stack", the
+launcher's default: the bridge alone and every other node, the recorder included, in one
+process; "isolated": one process per node; "composed": one process), a run directory in a
+temporary directory and, with `record`, a bag (the recorder on) in it or at the case's `bag`
+path, and writes a JSON record:
 
 - the launcher's RunResult: completed, exit code, simulated time of the run phase
   (`sim_time_s - sim_start_s`), `run_s` (wall s from "all nodes up" to the end), start-up s;
-  real-time factor = simulated s of the run phase / run_s (the launcher's own figure);
+  real-time factor = simulated s of the run phase / run_s (the launcher's own figure); its
+  LoopReport (cycles, deadline misses, stalls, protective stops, sample -> command latency
+  percentiles as the launcher received them);
 - CPU s of the run phase: the worker's own CPU time (time.process_time) plus, with separate
-  processes, every descendant's user + system time (/proc/PID/stat) from the launcher's line
-  "all N nodes up and matched" to the end (children reaped: getrusage(RUSAGE_CHILDREN));
+  processes, every descendant's user + system time (/proc/PID/stat), polled every 0.1 s, from
+  the launcher's line "all N nodes up and matched" (or "constructed") to the end of the
+  scenario (that line's time + the launcher's run_s), each interpolated between the polls
+  around it: start-up and shutdown (the recorder closing its bag, the nodes' teardown) are
+  not in it; per process beside it; and the CPU to the processes' exit (shutdown included,
+  children reaped: getrusage(RUSAGE_CHILDREN)) as `cpu_to_exit_s`;
 - peak RSS: composed, the worker's ru_maxrss (every node is in it); separate processes, each
   descendant's VmHWM (/proc/PID/status, polled every 0.1 s; the peak so far, so the last reading
-  before exit is its peak) summed over the node processes, and the worker (the launcher and its
-  graph probe) beside it;
+  before exit is its peak) per process and summed, and the worker (the launcher and its graph
+  probe) beside it;
 - the load average before and after.
 
 The run-phase start is the launcher's own line ("all N nodes constructed" composed, "all N
@@ -117,6 +126,10 @@ class RssPoller:
         self.period_s = period_s
         self.peak: dict[int, tuple[str, float]] = {}
         self.cpu_at_mark: float | None = None
+        self.cpu_mark: dict[int, float] = {}  # per pid, at mark()
+        self.cpu_last: dict[int, float] = {}  # per pid, the last reading
+        self.series: list[tuple[float, float, dict]] = []  # (monotonic, own CPU, {pid: CPU})
+        self.t_mark: float | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._loop, daemon=True)
@@ -127,8 +140,15 @@ class RssPoller:
             self.poll()
 
     def poll(self) -> None:
+        sample: dict[int, float] = {}
         for pid in descendants(os.getpid()):
             st = proc_status(pid)
+            cpu = proc_cpu_s(pid)
+            if cpu is not None:
+                sample[pid] = cpu
+            if cpu is not None and self.cpu_at_mark is not None:
+                with self._lock:
+                    self.cpu_last[pid] = max(cpu, self.cpu_last.get(pid, 0.0))
             if st is not None:
                 with self._lock:
                     old = self.peak.get(pid)
@@ -136,6 +156,9 @@ class RssPoller:
                     # shows the launcher's command line and memory), and exec resets VmHWM
                     if old is None or old[0] != st[0] or st[1] > old[1]:
                         self.peak[pid] = st
+        if self.t_mark is not None:
+            with self._lock:
+                self.series.append((time.monotonic(), time.process_time(), sample))
 
     def mark(self) -> None:
         """Record the descendants' CPU s now (their CPU before the run phase)."""
@@ -143,15 +166,53 @@ class RssPoller:
         for pid in descendants(os.getpid()):
             c = proc_cpu_s(pid)
             total += c or 0.0
+            if c is not None:
+                self.cpu_mark[pid] = c
         self.cpu_at_mark = total
+        self.t_mark = time.monotonic()
+        with self._lock:
+            self.series.append((self.t_mark, time.process_time(), dict(self.cpu_mark)))
+
+    def cpu_until(self, t_end: float) -> tuple[float, dict]:
+        """CPU s from mark() to `t_end` (monotonic): the worker's own plus every descendant's
+        (per label beside), each interpolated linearly between the polls around `t_end`."""
+        with self._lock:
+            series = list(self.series)
+        if len(series) < 2:
+            return float("nan"), {}
+
+        def at(get) -> float:
+            prev = None
+            for t, own, per in series:
+                v = get(own, per)
+                if v is None:
+                    continue
+                if t >= t_end:
+                    if prev is None:
+                        return v
+                    (t0, v0) = prev
+                    return v0 + (v - v0) * (t_end - t0) / (t - t0) if t > t0 else v
+                prev = (t, v)
+            return prev[1] if prev else 0.0
+
+        own = at(lambda o, _p: o) - series[0][1]
+        per = {}
+        for pid, c0 in self.cpu_mark.items():
+            per[self.peak.get(pid, (str(pid),))[0]] = at(lambda _o, p, pid=pid: p.get(pid)) - c0
+        return own + sum(per.values()), per
 
     def stop(self) -> dict:
         self._stop.set()
         self._thread.join(timeout=1.0)
         with self._lock:
             rows = sorted(self.peak.values(), key=lambda r: -r[1])
+            cpu = {self.peak[pid][0]: self.cpu_last[pid] - c0
+                   for pid, c0 in self.cpu_mark.items()
+                   if pid in self.cpu_last and pid in self.peak}
         return {"processes": len(rows), "sum_mib": round(sum(r[1] for r in rows), 1),
-                "per_process_mib": [[n, round(m, 1)] for n, m in rows]}
+                "per_process_mib": [[n, round(m, 1)] for n, m in rows],
+                "per_process_cpu_s": sorted(([n, round(c, 3)] for n, c in cpu.items()),
+                                            key=lambda r: -r[1])}
 
 
 class LaunchWatch:
@@ -184,43 +245,69 @@ class LaunchWatch:
 # ------------------------------------------------------------------------------ the worker
 
 
+def case_layout(case: dict) -> str:
+    """The case's layout: `layout`, else the older keys composed (bool) / stack (bool)."""
+    if case.get("layout"):
+        return case["layout"]
+    if case.get("composed"):
+        return "composed"
+    return "stack" if case.get("stack") else "isolated"
+
+
+def loop_record(loop) -> dict | None:
+    """The launcher's LoopReport as JSON: counts, stops and latency percentiles (ms)."""
+    if loop is None:
+        return None
+    out = {"mode": loop.mode, "cycles": loop.cycles, "deadline_misses": loop.deadline_misses,
+           "stalls": loop.stalls, "stops": [[t, c] for t, c in loop.stops],
+           "latency_n": len(loop.latency_s)}
+    if loop.latency_s:
+        out["latency_ms"] = {"p50": loop.percentile_ms(50), "p99": loop.percentile_ms(99),
+                             "max": 1e3 * max(loop.latency_s)}
+    return out
+
+
 def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
     """One scenario run of the launcher in this process (the worker side; module docstring).
 
-    case: scenario, composed (bool), stack (bool: separate processes with the stack composed,
-    `--stack-composed`), executor ("events"/"single"), mode, duration (s or None), overrides
-    ([[key, value], ...]), env (set by `spawn`, not read here). on_start(nodes, executor): the
-    composed launcher's hook; on_run_start(): called at the start of the run phase (the
-    launcher's line).
+    case: scenario, layout ("stack", "isolated", "composed"; or the older composed/stack
+    booleans), executor ("events"/"single", composed only), mode, duration (s or None),
+    overrides ([[key, value], ...]), record (bool: the recorder on, a bag in the run's
+    temporary directory), bag (a path: record there, kept), timeout_s, env (set by `spawn`,
+    not read here). on_start(nodes, executor): the composed launcher's hook; on_run_start():
+    called at the start of the run phase (the launcher's line).
     """
     from spas_control.launch.compose import run_scenario
 
-    composed = bool(case["composed"])
-    poller = None if composed else RssPoller()
+    layout = case_layout(case)
+    composed = layout == "composed"
+    poller = RssPoller()
     mark: dict = {}
 
     def run_start() -> None:
         mark["cpu_self"] = time.process_time()
         mark["wall"] = time.monotonic()
-        if poller is not None:
-            poller.mark()
+        poller.mark()
         if on_run_start is not None:
             on_run_start()
 
     watch = LaunchWatch(run_start)
     load_before = load_average()
     with tempfile.TemporaryDirectory(prefix="spas-bench-run-") as tmp:
+        bag = case.get("bag") or (str(Path(tmp) / "bag") if case.get("record") else None)
         result = run_scenario(case["scenario"], [tuple(kv) for kv in case.get("overrides", [])],
-                              composed=composed, mode=case.get("mode"),
+                              layout=layout, mode=case.get("mode"),
                               duration=case.get("duration"), run_dir=Path(tmp) / "run",
                               out=watch, on_start=on_start if composed else None,
                               executor=case.get("executor", "events"),
-                              timeout_s=case.get("timeout_s"), bag=case.get("bag"),
-                              stack=bool(case.get("stack")))
+                              timeout_s=case.get("timeout_s"), bag=bag)
+        bag_bytes = (sum(f.stat().st_size for f in Path(bag).rglob("*") if f.is_file())
+                     if bag and Path(bag).exists() else None)
     cpu_self = time.process_time() - mark.get("cpu_self", 0.0)
     rss_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out = {
         "case": case,
+        "layout": layout,
         "completed": bool(result.completed),
         "exit_code": int(result.exit_code),
         "reason": result.reason.splitlines()[0] if result.reason else "",
@@ -230,20 +317,29 @@ def run_case(case: dict, on_start=None, on_run_start=None) -> dict:
         "load_before": load_before,
         "load_after": load_average(),
         "launch_lines": watch.lines[-3:],
+        "loop": loop_record(getattr(result, "loop", None)),
+        "bag_bytes": bag_bytes,
     }
     out["rtf"] = (out["sim_s"] / result.run_s) if out["sim_s"] and result.run_s > 0 else None
+    rss = poller.stop()
+    # CPU of the run phase: from the launcher's line to the end of the scenario (run_s after
+    # it), shutdown excluded; and to the processes' exit (shutdown included) beside it
+    run_cpu, run_per = poller.cpu_until(mark.get("wall", 0.0) + result.run_s)
     if composed:
-        out["cpu_s"] = cpu_self
+        out["cpu_to_exit_s"] = cpu_self
         out["rss"] = {"processes": 1, "sum_mib": round(rss_self, 1),
-                      "per_process_mib": [["composed", round(rss_self, 1)]]}
+                      "per_process_mib": [["composed", round(rss_self, 1)]],
+                      "per_process_cpu_s": [["composed", round(run_cpu, 3)]]}
     else:
-        rss = poller.stop()
         ru = resource.getrusage(resource.RUSAGE_CHILDREN)
         children_cpu = ru.ru_utime + ru.ru_stime - (poller.cpu_at_mark or 0.0)
-        out["cpu_s"] = cpu_self + children_cpu
-        out["cpu_children_s"] = children_cpu
+        out["cpu_to_exit_s"] = cpu_self + children_cpu
+        rss["per_process_cpu_s"] = sorted(([n, round(c, 3)] for n, c in run_per.items()),
+                                          key=lambda r: -r[1])
         out["rss"] = rss
         out["rss_launcher_mib"] = round(rss_self, 1)
+        out["cpu_launcher_s"] = run_cpu - sum(run_per.values())
+    out["cpu_s"] = run_cpu
     out["cpu_per_sim_s"] = (out["cpu_s"] / out["sim_s"]) if out["sim_s"] else None
     return out
 
@@ -257,17 +353,18 @@ LAUNCH_TOPICS = ("/sim/start",)
 /sim/start to separate processes only (the composed graph starts without it)."""
 
 
-def bag_differences(path_a, path_b, until_ns: int) -> dict:
+def bag_differences(path_a, path_b, until_ns: int | None = None) -> dict:
     """Decoded fields of two bags compared exactly (spas_control.analysis.bag.read_bag), the
-    messages stamped up to `until_ns` (the scenario's end: the separate processes keep
-    publishing until the launcher has stopped them, the composed graph stops at once): per
-    topic, "identical" or what differs; `WALL_CLOCK_TOPICS`, `LAUNCH_TOPICS` and /recorder/
-    are skipped."""
+    messages stamped up to `until_ns` (None: every message, to the last one; a lockstep run
+    ends on the same sample in every layout): per topic, "identical" or what differs;
+    `WALL_CLOCK_TOPICS`, `LAUNCH_TOPICS` and /recorder/ are skipped."""
     import numpy as np
 
     from spas_control.analysis.bag import read_bag
 
     a, b = read_bag(path_a), read_bag(path_b)
+    if until_ns is None:
+        until_ns = 2**63 - 1
     out: dict = {}
     for name in sorted(set(a.topics) | set(b.topics)):
         if name in WALL_CLOCK_TOPICS + LAUNCH_TOPICS or name.startswith("/recorder/"):

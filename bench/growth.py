@@ -1,4 +1,4 @@
-"""Growth with the number of arms (issue 7 item 5): the scene's step cost with 1, 2 and 4 arms,
+"""Growth with the number of arms: the scene's step cost with 1, 2 and 4 arms,
 each arm count in its own process (so the peak RSS is per arm count), no ROS.
 
 Per arm count: the physics ceiling's cycle of bench.physics (command every arm, `step(15)`,
@@ -21,7 +21,7 @@ interact. That platform file and the URDFs `arm3.urdf` (10 mm instrument, as arm
 files are not touched); bench.lockstep runs the whole graph on the same platform. The check
 that make_urdf still generates the shipped arm1.urdf byte for byte is reported.
 
-HMM window growth (item 5) is measured by bench.components (`WindowedViterbi.push` against n).
+HMM window growth is measured by bench.components (`WindowedViterbi.push` against n).
 
 Run alone: `python -m bench.growth [--quick]`.
 """
@@ -200,7 +200,7 @@ def run(quick: bool = False) -> dict:
     grp.data["fit"] = {"us_per_arm": float(slope), "us_fixed": float(intercept),
                        "engine_us_per_arm": float(e_slope), "engine_us_fixed": float(e_intercept)}
     repeats = s["rounds"] * s["repeats_per_round"]
-    grp.table("Scene step cost against the number of arms (item 5), CPU µs per physics step",
+    grp.table("Scene step cost against the number of arms, CPU µs per physics step",
               ["arms", "CPU µs/step median", "CPU IQR", "wall µs/step median", "wall min–max",
                "µs per arm", "× 1 arm", "step ≤ 100 µs", "engine only µs/step",
                "real-time factor (CPU)", "scene build s", "peak RSS MiB"], rows,

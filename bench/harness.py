@@ -44,7 +44,7 @@ BENCH_DIR = Path(__file__).resolve().parent
 RESULTS_JSON = BENCH_DIR / "results.json"
 SCHEMA = 1
 TARGET_STEP_US = 100.0
-"""Issue 7's per-component target: every step ≤ 100 µs."""
+"""The per-component target: every per-cycle step ≤ 100 µs."""
 
 
 # ------------------------------------------------------------------------------------ timing
@@ -130,6 +130,16 @@ def target_text(median_us: float, target_us: float = TARGET_STEP_US) -> str:
 
 
 # ------------------------------------------------------------------------------- environment
+
+
+def platform_module():
+    """The platform module (platform file, SPAS_PLATFORM, turned arm copies): in
+    spas_description, or in spas_sim at the commits before it moved there."""
+    try:
+        from spas_description import platform
+    except ImportError:
+        from spas_sim import platform
+    return platform
 
 
 def peak_rss_mib() -> float:
@@ -364,7 +374,7 @@ def render_markdown(doc: dict) -> str:
     target_rows = targets.rows(groups)
     if target_rows:
         lines += ["## Targets", ""]
-        lines += _md_table({"title": "Issue 7's targets against the figures below "
+        lines += _md_table({"title": "The targets against the figures below "
                             "(bench/targets.py)", "columns": targets.COLUMNS,
                             "rows": target_rows,
                             "notes": "From each group's last full run; the groups may have "
@@ -376,7 +386,7 @@ def render_markdown(doc: dict) -> str:
     planned = [g for g in GROUPS if g.module is None]
     if planned:
         lines += ["## not measured yet", ""]
-        lines += [f"- {g.name} (issue 7 item {g.issue_items}): {g.measures}; waits for "
+        lines += [f"- {g.name} ({g.issue_items}): {g.measures}; waits for "
                   f"{g.waits_for}." for g in planned]
         lines += [""]
     return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""The physics ceiling (issue 7 item 2: "the physics alone is the ceiling"): simulated seconds
+"""The physics ceiling ("the physics alone is the ceiling"): simulated seconds
 per wall second of the scene alone, no ROS.
 
 The scene is the paper's set-up (`SpasScene()` defaults: two arms, physics at 1 kHz, one port
@@ -179,7 +179,7 @@ def run(quick: bool = False) -> dict:
                      fmt(rtf_cpu["median"]), f"{fmt(rtf_cpu['q1'])}–{fmt(rtf_cpu['q3'])}",
                      fmt(rtf_wall["median"]), f"{fmt(rtf_wall['min'])}–{fmt(rtf_wall['max'])}",
                      fmt(rtf_cpu["median"] / TARGET_RTF_COMPOSED)])
-    grp.table("Physics alone, two arms at 1 kHz with port and tissue, 15 steps per cycle (item 2)",
+    grp.table("Physics alone, two arms at 1 kHz with port and tissue, 15 steps per cycle",
               ["variant", "CPU µs/step median", "CPU IQR", "wall µs/step median",
                "wall min–max", "step ≤ 100 µs", "real-time factor (CPU) median", "IQR",
                "real-time factor (wall) median", "wall min–max", "÷ 10× target (CPU)"], rows,
@@ -214,7 +214,7 @@ def run(quick: bool = False) -> dict:
     grp.headlines.append(
         f"PyBullet's stepSimulation is {fmt(engine)} µs ({100 * engine / ceil:.0f} %) of the "
         f"step; the scene's Python around it (servo, readout, port, tissue, sensor) is the "
-        f"other {fmt(glue)} µs, {fmt(glue / engine)}× stepSimulation (issue Speed item 4: "
+        f"other {fmt(glue)} µs, {fmt(glue / engine)}× stepSimulation (the glue target: "
         f"≤ 1×, {'met' if glue <= engine else 'missed'}).")
     grp.notes.append(
         f"PyBullet's stepSimulation is {fmt(engine)} µs of the {fmt(ceil)} µs step "

@@ -1,13 +1,15 @@
-"""Realtime mode (issue 7 item 3): the control experiment (exp4: the π/6 motion about the fulcrum,
-then the hold) paced to the wall clock at the paper's 15 ms cycle and at 2 ms
-(`sim.control_period_s`), with one process per node and composed (EventsExecutor), and at
-15 ms also with `--stack-composed` (the bridge in its own process, every other node in one):
-deadline misses, cycle jitter and sensor-to-command latency.
+"""Realtime mode: the control experiment (exp4: the π/6 motion about the fulcrum, then the hold)
+paced to the wall clock in the launcher's default layout (stack: the bridge alone, every other
+node in one process), recording (the recorder on, a bag per run), at the paper's 15 ms cycle
+(three runs of the window), at 5 ms (200 Hz) and at 2 ms (`sim.control_period_s`); with
+`--isolated`, also one process per node at 15 ms for comparison: deadline misses, cycle jitter
+and sensor-to-command latency.
 
-Each case is one run of `spas-launch exp4 --realtime` in a fresh worker process (bench.graph)
-with a probe node of this benchmark on the same graph: composed, in the launcher's executor
-(`run_composed(on_start=...)`), beside the bridge; with separate processes, in the worker (its
-own Context and executor on a thread, the run's ROS_DOMAIN_ID). The probe subscribes without
+Each case is one run of `spas-launch exp4 --realtime --bag <tmp>` in a fresh worker process
+(bench.graph) with a probe node of this benchmark on the same graph: composed, in the
+launcher's executor (`run_composed(on_start=...)`), beside the bridge; with separate
+processes (stack, isolated), in the worker (its own Context and executor on a thread, the
+run's ROS_DOMAIN_ID). The probe subscribes without
 deserializing (raw CDR, the stamp read from the bytes, as the recorder does) to `/clock` and
 every `/armN/joint_command`, and to `/diagnostics`; it keeps only the run phase (after the
 launcher's "all nodes up" line). From its receipt times (time.monotonic_ns):
@@ -22,6 +24,10 @@ launcher's "all nodes up" line). From its receipt times (time.monotonic_ns):
 - deadline misses: the bridge's own count (`/diagnostics` "sim_bridge: loop"
   `deadline_misses`, the ticks that came a whole period late), its last value in the run phase
   minus its first (composed: read from the bridge node itself at the start and the end);
+- beside them, the launcher's own LoopReport of the run (RunResult.loop, the figures of its
+  "[launch] loop: ..." line): the bridge's deadline misses and late ticks (> 100 ms) over the
+  whole run, start-up included, and the sample -> command latency as the launcher's node
+  received them (in the same worker process as the probe);
 - the real-time factor over the window (simulated s / wall s): a loop that cannot keep up
   falls behind (the bridge skips the missed ticks), so its simulated time runs slow.
 
@@ -29,11 +35,12 @@ Timing of a case: the motion (scenario.motion.start) is moved to `lead` s after 
 starts (the start-up of the separate processes takes several seconds, and the realtime clock
 runs from the bridge's start), and the scenario lasts lead + `window` simulated s; a case that
 cannot keep up is cut at `window` + lead + 10 s of wall time (the launcher's --timeout) and its
-figures are over what it ran. Targets: 15 ms with separate processes, 0 deadline misses; 2 ms
-composed, p99 latency ≤ 1 ms.
+figures are over what it ran. Targets (the probe's run-phase figures): 15 ms, 0 deadline misses
+in 60 s and p99 latency ≤ 3 ms, in each of the three runs; 5 ms, 0 misses and p99 ≤ 2 ms; the
+2 ms figures are reported.
 
-Run alone: `python -m bench.realtime [--quick] [--window S]` (default window 30 s, so that
-`make bench` stays within ~10 min; issue 7's figure is `--window 60`).
+Run alone: `python -m bench.realtime [--quick] [--window S] [--isolated]` (default window 60 s,
+the targets' window; --quick: 2 s).
 """
 
 from __future__ import annotations
@@ -49,24 +56,27 @@ import numpy as np
 from bench import graph
 from bench.harness import GroupRun, finish, fmt, group_parser
 
-TARGET_LATENCY_P99_MS = 1.0
+TARGETS = {0.015: (0, 3.0), 0.005: (0, 2.0)}
+"""Per cycle period: (deadline misses allowed in the window, p99 latency ms), default layout."""
 CASES = (
-    ("p15_processes", 0.015, "processes"), ("p15_stack", 0.015, "stack"),
-    ("p15_composed", 0.015, "composed"),
-    ("p2_processes", 0.002, "processes"), ("p2_composed", 0.002, "composed"),
+    ("p15_stack_1", 0.015, "stack"), ("p15_stack_2", 0.015, "stack"),
+    ("p15_stack_3", 0.015, "stack"),
+    ("p5_stack", 0.005, "stack"), ("p2_stack", 0.002, "stack"),
 )
-LAYOUTS = {"processes": "processes", "stack": "2 processes: bridge + composed stack",
-           "composed": "composed (Events)"}
-"""Graph layouts of the cases: one process per node; `--stack-composed` (the bridge in its own
-process, every other node in one; no recorder here); every node in one process."""
+ISOLATED_CASES = (("p15_isolated", 0.015, "isolated"),)
+LAYOUTS = {"isolated": "isolated (one process per node)",
+           "stack": "stack (default): bridge + every other node", "composed": "composed"}
+"""Graph layouts of the cases (`spas-launch --layout`), every one recording."""
 _STAMP = struct.Struct("<iI")
 _STAMP_BE = struct.Struct(">iI")
 
 
 def _settings(quick: bool, window_s: float | None = None) -> dict:
     if quick:
-        return {"window_s": window_s or 2.0, "lead_processes_s": 12.0, "lead_composed_s": 1.0}
-    return {"window_s": window_s or 30.0, "lead_processes_s": 15.0, "lead_composed_s": 1.0}
+        return {"window_s": window_s or 2.0,
+                "lead_s": {"isolated": 12.0, "stack": 6.0, "composed": 1.0}}
+    return {"window_s": window_s or 60.0,
+            "lead_s": {"isolated": 15.0, "stack": 8.0, "composed": 1.0}}
 
 
 def _stamp(data: bytes) -> int:
@@ -221,70 +231,96 @@ def _worker(case: dict) -> dict:
 
 def _case(key: str, period_s: float, layout: str, s: dict) -> dict:
     composed = layout == "composed"
-    lead = s["lead_composed_s"] if composed else s["lead_processes_s"]
+    lead = s["lead_s"][layout]
     return {"key": key, "scenario": "exp4", "mode": "realtime", "composed": composed,
-            "stack": layout == "stack",
-            "executor": "events", "period_s": period_s, "duration": lead + s["window_s"],
+            "layout": layout, "record": True, "executor": "events", "period_s": period_s,
+            "duration": lead + s["window_s"],
             "timeout_s": s["window_s"] + lead + 10.0,
             "overrides": [["sim.control_period_s", period_s],
                           ["scenario.motion", {"start": lead + 0.5}]]}
 
 
-def run(quick: bool = False, window_s: float | None = None) -> dict:
+def _verdict(period: float, misses, lat: dict) -> str:
+    target = TARGETS.get(period)
+    if target is None:
+        return "—"
+    ok = misses is not None and misses <= target[0] and bool(lat) and lat["p99"] <= target[1]
+    return "met" if ok else "missed"
+
+
+def run(quick: bool = False, window_s: float | None = None, isolated: bool = False) -> dict:
     s = _settings(quick, window_s)
-    grp = GroupRun("realtime", quick, {**s, "scenario": "exp4", "cases": [c[0] for c in CASES]})
+    cases = CASES + (ISOLATED_CASES if isolated else ())
+    grp = GroupRun("realtime", quick, {**s, "scenario": "exp4", "recording": True,
+                                       "cases": [c[0] for c in cases]})
     rows = []
-    for key, period, layout in CASES:
+    nan = float("nan")
+    for key, period, layout in cases:
         rec = graph.spawn("bench.realtime", _case(key, period, layout, s),
                           timeout_s=4 * (s["window_s"] + 60.0))
-        grp.data[key] = rec
         p = rec["probe"]
-        print(f"  realtime {key}: {p.get('samples')} samples, load {rec['load_before']}",
-              file=sys.stderr, flush=True)
         misses = rec.get("bridge_deadline_misses", p.get("deadline_misses_diag"))
         lat = p.get("latency_ms", {})
         jit = p.get("jitter_ms", {})
-        verdict = "—"
-        if key == "p15_processes":
-            verdict = "met" if misses == 0 else "missed"
-        elif key == "p2_composed":
-            verdict = ("met" if lat and lat["p99"] <= TARGET_LATENCY_P99_MS else "missed")
+        loop = rec.get("loop") or {}
+        llat = loop.get("latency_ms") or {}
+        verdict = _verdict(period, misses, lat) if layout == "stack" else "—"
+        rec["verdict"] = verdict
+        rec["deadline_misses"] = misses
+        grp.data[key] = rec
+        print(f"  realtime {key}: {p.get('samples')} samples, {misses} misses, p99 "
+              f"{fmt(lat.get('p99', nan))} ms, load {rec['load_before']}",
+              file=sys.stderr, flush=True)
         rows.append([f"{period * 1e3:g} ms", LAYOUTS[layout],
                      fmt(p.get("window_wall_s", 0.0)), fmt(p.get("rtf", 0.0)),
                      str(p.get("samples", 0)), "n/a" if misses is None else str(misses),
                      str(p.get("sample_gaps", "")),
-                     fmt(jit.get("p50", float("nan"))), fmt(jit.get("p99", float("nan"))),
-                     fmt(jit.get("max", float("nan"))), fmt(jit.get("std", float("nan"))),
-                     fmt(lat.get("p50", float("nan"))), fmt(lat.get("p99", float("nan"))),
-                     fmt(lat.get("max", float("nan"))), str(p.get("unanswered", "")),
+                     fmt(jit.get("p99", nan)), fmt(jit.get("max", nan)),
+                     fmt(lat.get("p50", nan)), fmt(lat.get("p99", nan)),
+                     fmt(lat.get("max", nan)), str(p.get("unanswered", "")),
+                     _n(loop.get("deadline_misses")), _n(loop.get("stalls")),
+                     fmt(llat.get("p50", nan)), fmt(llat.get("p99", nan)),
+                     fmt(llat.get("max", nan)),
+                     fmt((rec.get("cpu_per_sim_s") or nan) * period * 1e3),
                      str(rec["load_before"]), verdict])
-        target = ("0 deadline misses" if key == "p15_processes" else
-                  f"p99 latency ≤ {TARGET_LATENCY_P99_MS:g} ms" if key == "p2_composed" else "")
+        target = TARGETS.get(period)
         grp.headlines.append(
-            f"realtime {period * 1e3:g} ms {LAYOUTS[layout]}: "
+            f"realtime {period * 1e3:g} ms {LAYOUTS[layout]}, recording ({key}): "
             f"{'n/a' if misses is None else misses} deadline misses in "
             f"{fmt(p.get('window_wall_s', 0.0))} s wall ({fmt(p.get('rtf', 0.0))}× real time), "
-            f"jitter p99 {fmt(jit.get('p99', float('nan')))} ms, sample -> command latency "
-            f"p50/p99/max {fmt(lat.get('p50', float('nan')))}/"
-            f"{fmt(lat.get('p99', float('nan')))}/{fmt(lat.get('max', float('nan')))} ms"
-            + (f"; target {target} {verdict}" if target else ""))
-    grp.table(f"Realtime exp4 (motion + hold), {fmt(s['window_s'])} s window per case (item 3)",
-              ["cycle", "graph", "window wall s", "real-time factor", "samples",
-               "deadline misses (bridge)", "skipped samples", "|jitter| p50 ms",
-               "|jitter| p99 ms", "|jitter| max ms", "interval std ms", "latency p50 ms",
-               "latency p99 ms", "latency max ms", "samples without command (both arms)",
-               "load average before", "target"], rows,
-              "Measured by a probe node on the graph, run phase only (module docstring). "
+            f"jitter p99 {fmt(jit.get('p99', nan))} ms, sample -> command latency "
+            f"p50/p99/max {fmt(lat.get('p50', nan))}/{fmt(lat.get('p99', nan))}/"
+            f"{fmt(lat.get('max', nan))} ms (the launcher's: {_n(loop.get('deadline_misses'))} "
+            f"misses over the whole run, p99 {fmt(llat.get('p99', nan))} ms)"
+            + (f"; target {target[0]} misses and p99 ≤ {fmt(target[1])} ms {verdict}"
+               if target and layout == "stack" else ""))
+    grp.table(f"Realtime exp4 (motion + hold), recording, {fmt(s['window_s'])} s window per "
+              "case",
+              ["cycle", "layout", "window wall s", "real-time factor", "samples",
+               "deadline misses (bridge, window)", "skipped samples", "|jitter| p99 ms",
+               "|jitter| max ms", "latency p50 ms", "latency p99 ms", "latency max ms",
+               "samples without command (both arms)", "launcher: deadline misses (whole run)",
+               "launcher: ticks > 100 ms late", "launcher: latency p50 ms",
+               "launcher: latency p99 ms", "launcher: latency max ms",
+               "CPU ms per cycle (whole graph)", "load average before", "target"], rows,
+              "Probe columns: a probe node on the graph, run phase only (module docstring). "
               "Deadline misses: the bridge's count over the window. Skipped samples: gaps in "
               "the sample stamps the probe saw (ticks the bridge skipped, or samples lost). "
               "Latency: first joint_command stamped t_k minus /clock t_k, at the probe, both "
-              "arms. Targets: 15 ms processes 0 misses; 2 ms composed p99 ≤ 1 ms.")
+              "arms. Launcher columns: RunResult.loop of the same run (its `[launch] loop:` "
+              "line): the whole run, start-up included. Targets (default layout, probe "
+              "figures): 15 ms 0 misses and p99 ≤ 3 ms in each run; 5 ms 0 misses and "
+              "p99 ≤ 2 ms; 2 ms reported.")
     grp.notes.append(
         f"each case: scenario.duration = lead + {fmt(s['window_s'])} s, the motion at lead + "
-        f"0.5 s (lead {fmt(s['lead_processes_s'])} s for processes, "
-        f"{fmt(s['lead_composed_s'])} s composed: the realtime clock runs from the bridge's "
-        "start), cut after window + lead + 10 s of wall time if it cannot keep up.")
+        "0.5 s (lead " + ", ".join(f"{k} {fmt(v)} s" for k, v in s["lead_s"].items())
+        + ": the realtime clock runs from the bridge's start), cut after window + lead + 10 s "
+        "of wall time if it cannot keep up.")
     return grp.result()
+
+
+def _n(x) -> str:
+    return "n/a" if x is None else str(x)
 
 
 def main(argv=None) -> int:
@@ -294,12 +330,14 @@ def main(argv=None) -> int:
         return code
     ap = group_parser("realtime", __doc__)
     ap.add_argument("--window", type=float, default=None, metavar="S",
-                    help="measured window per case, s (default 30, so that `make bench` stays "
-                    "within 10 min; issue 7 asks for 60; --quick: 2)")
+                    help="measured window per case, s (default 60, the targets' window; "
+                    "--quick: 2)")
+    ap.add_argument("--isolated", action="store_true",
+                    help="also one process per node at 15 ms, for comparison")
     args = ap.parse_args(argv)
     if args.window is not None and args.window <= 0:
         ap.error("--window: a positive number of seconds")
-    return finish(run(args.quick, args.window), args)
+    return finish(run(args.quick, args.window, args.isolated), args)
 
 
 if __name__ == "__main__":

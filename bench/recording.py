@@ -1,4 +1,4 @@
-"""Growth with the number of recorded topics (issue 7 item 5): exp4 in lockstep, composed on the
+"""Growth with the number of recorded topics: exp4 in lockstep, composed on the
 EventsExecutor (`spas-launch exp4 --lockstep --composed`), with a recorder node of
 spas_control.nodes.recorder recording 0 (no recorder: the baseline of the same run), 1
 (`/clock`), 8 (per arm joint_states, wrench_raw, wrench, joint_command) and all of the
@@ -114,8 +114,7 @@ def run(quick: bool = False) -> dict:
         fit = {"us_per_topic_per_cycle": float(slope * 1e3), "ms_per_cycle_fixed":
                float(intercept)}
         grp.data["fit"] = fit
-    grp.table("exp4 lockstep composed (EventsExecutor) against the number of recorded topics "
-              "(item 5)",
+    grp.table("exp4 lockstep composed (EventsExecutor) against the number of recorded topics",
               ["recorded topics", "real-time factor median", "min–max", "CPU ms per 15 ms cycle",
                "CPU ms per cycle over no recorder", "bag MiB", "runs completed"], rows,
               f"{s['rounds']} rounds, interleaved, {s['duration_s']:g} s simulated each; CPU = "

@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     failed, t0 = [], time.perf_counter()
     for g in chosen:
         if g.module is None:
-            print(f"== {g.name}: not built yet (issue 7 item {g.issue_items}; waits for "
+            print(f"== {g.name}: not built yet ({g.issue_items}; waits for "
                   f"{g.waits_for})\n", flush=True)
             continue
         cmd = [sys.executable, "-m", g.module] + (["--quick"] if args.quick else [])

@@ -1,5 +1,5 @@
-"""Where the time of the one-process-per-node graph goes (issue 7, the profile behind the missed
-3× target): thread wake-ups. Three measurements, each against a baseline of the same run.
+"""Where the time of a graph of several processes goes: thread wake-ups. Four measurements,
+each against a baseline of the same run.
 
 1. A wake-up on this machine, no ROS: CPU µs per iteration of a loop doing ~20 µs of Python
    work, in a tight loop (the baseline) and with a 5 ms sleep per iteration (one wake-up each:
@@ -10,9 +10,11 @@
    subscriber's CPU and its voluntary context switches (all threads: the DDS listener and the
    executor) per message, and the publisher's CPU per publish, paced and in a tight loop (the
    baseline: the same publish without the wake-ups).
-3. exp4 in lockstep, one process per node (`spas-launch exp4 --lockstep`), run phase only: per
-   node process, CPU ms and voluntary context switches per 15 ms cycle (all its threads, from
-   /proc/PID/task/*/status and /proc/PID/stat), and the CPU per wake-up.
+3. exp4 in lockstep, recording, in the default layout (stack: the bridge and one process of
+   every other node) and one process per node (isolated) (`spas-launch exp4 --lockstep --bag
+   <tmp> --layout L`), run phase only: per process, CPU ms and voluntary context switches per
+   15 ms cycle (all its threads, from /proc/PID/task/*/status and /proc/PID/stat), and the CPU
+   per wake-up. bench.levers gives the same graph's wake-ups per cycle at the older commits.
 
 4. A full garbage collection in a node process after its start-up (the fulcrum estimator's
    node built, as `run_node` builds it, in a process of its own): CPU ms of `gc.collect()`
@@ -225,8 +227,12 @@ def full_collection(repeats: int) -> dict:
 # ------------------------------------------------------------ 3. per node, exp4 lockstep
 
 
+LAYOUTS = ("stack", "isolated")
+
+
 def _worker(case: dict) -> dict:
-    """One exp4 lockstep run with one process per node, polled per process (run phase)."""
+    """One exp4 lockstep run, recording, in the case's layout, polled per process (run
+    phase)."""
     from spas_control.launch.compose import run_scenario
 
     last: dict[int, tuple[float, int]] = {}
@@ -247,8 +253,8 @@ def _worker(case: dict) -> dict:
                 old = last.get(pid, (0.0, 0))
                 last[pid] = (max(s[0], old[0]), max(s[1], old[1]))  # exiting threads
                 label = graph.proc_label(pid)
-                if "/" in label or "_" in label:
-                    labels[pid] = label
+                if not label.isdigit() and not label.startswith("python"):
+                    labels[pid] = label  # a node process or the stack's
 
     def on_start() -> None:
         for pid in graph.descendants(os.getpid()):
@@ -259,8 +265,9 @@ def _worker(case: dict) -> dict:
     th = threading.Thread(target=poll, daemon=True)
     th.start()
     with tempfile.TemporaryDirectory(prefix="spas-bench-wake-") as tmp:
-        result = run_scenario("exp4", [], composed=False, mode="lockstep",
-                              duration=case["duration"], run_dir=Path(tmp) / "run",
+        result = run_scenario("exp4", [], layout=case.get("layout", "isolated"),
+                              mode="lockstep", duration=case["duration"],
+                              run_dir=Path(tmp) / "run", bag=Path(tmp) / "bag",
                               out=graph.LaunchWatch(on_start))
     stop.set()
     th.join(timeout=1.0)
@@ -287,7 +294,9 @@ def run(quick: bool = False) -> dict:
         loops.append(wake_loop(s["loop_iterations"]))
         msgs.append(one_message(s["messages"]))
         gcs.append(full_collection(s["gc_repeats"]))
-        graphs.append(graph.spawn("bench.wakeups", {"duration": s["duration_s"]}))
+        for layout in LAYOUTS:
+            graphs.append((layout, graph.spawn("bench.wakeups", {"duration": s["duration_s"],
+                                                                 "layout": layout})))
         print(f"  wakeups round {r + 1}/{s['repeats']}: wake {fmt(loops[-1]['sleep'])} µs, "
               f"message {fmt(msgs[-1]['sub_us'])} µs", file=sys.stderr, flush=True)
 
@@ -325,40 +334,46 @@ def run(quick: bool = False) -> dict:
               f"{s['repeats']} runs of {s['messages']} messages each (publisher and subscriber "
               "in their own processes, a free ROS_DOMAIN_ID, localhost discovery).")
 
-    per_node: dict[str, list[tuple[float, float]]] = {}
-    for g in graphs:
-        for label, v in g["nodes"].items():
-            per_node.setdefault(label, []).append((v["cpu_ms_per_cycle"],
-                                                   v["wakeups_per_cycle"]))
-    rows, tot_cpu, tot_wake = [], 0.0, 0.0
-    for label, vals in sorted(per_node.items(), key=lambda kv: -np.median([v[0] for v in
-                                                                          kv[1]])):
-        cpu = float(np.median([v[0] for v in vals]))
-        wake = float(np.median([v[1] for v in vals]))
-        tot_cpu += cpu
-        tot_wake += wake
-        rows.append([label, fmt(cpu), fmt(wake), fmt(1e3 * cpu / wake) if wake else "—"])
-    rows.append(["all node processes", fmt(tot_cpu), fmt(tot_wake),
-                 fmt(1e3 * tot_cpu / tot_wake) if tot_wake else "—"])
-    grp.data["graph"] = {"per_node": per_node, "cpu_ms_per_cycle": tot_cpu,
-                         "wakeups_per_cycle": tot_wake}
-    grp.table("3. exp4 lockstep, one process per node: CPU and wake-ups per 15 ms cycle (run "
-              "phase, medians over the runs)",
-              ["node process", "CPU ms per cycle", "wake-ups per cycle (voluntary context "
-               "switches, all threads)", "CPU µs per wake-up"], rows,
-              f"{s['repeats']} runs of {s['duration_s']:g} s simulated; the launcher's own "
-              "process is not counted.")
-    grp.data["graph"]["wake_share"] = (wake_us * tot_wake / 1e3 / tot_cpu) if tot_cpu else 0.0
+    rows, grp.data["graph"] = [], {}
+    for layout in LAYOUTS:
+        per_node: dict[str, list[tuple[float, float]]] = {}
+        for lay, g in graphs:
+            if lay != layout:
+                continue
+            for label, v in g["nodes"].items():
+                per_node.setdefault(label, []).append((v["cpu_ms_per_cycle"],
+                                                       v["wakeups_per_cycle"]))
+        tot_cpu, tot_wake = 0.0, 0.0
+        for label, vals in sorted(per_node.items(),
+                                  key=lambda kv: -np.median([v[0] for v in kv[1]])):
+            cpu = float(np.median([v[0] for v in vals]))
+            wake = float(np.median([v[1] for v in vals]))
+            tot_cpu += cpu
+            tot_wake += wake
+            rows.append([layout, label, fmt(cpu), fmt(wake),
+                         fmt(1e3 * cpu / wake) if wake else "—"])
+        rows.append([layout, "all its processes", fmt(tot_cpu), fmt(tot_wake),
+                     fmt(1e3 * tot_cpu / tot_wake) if tot_wake else "—"])
+        grp.data["graph"][layout] = {
+            "per_node": per_node, "cpu_ms_per_cycle": tot_cpu, "wakeups_per_cycle": tot_wake,
+            "wake_share": (wake_us * tot_wake / 1e3 / tot_cpu) if tot_cpu else 0.0}
+    grp.table("3. exp4 lockstep recording: CPU and wake-ups per 15 ms cycle per process, the "
+              "default layout (stack) and one process per node (run phase, medians over the "
+              "runs)",
+              ["layout", "process", "CPU ms per cycle", "wake-ups per cycle (voluntary "
+               "context switches, all threads)", "CPU µs per wake-up"], rows,
+              f"{s['repeats']} runs per layout of {s['duration_s']:g} s simulated; the "
+              "launcher's own process is not counted.")
+    st, iso = grp.data["graph"]["stack"], grp.data["graph"]["isolated"]
     grp.headlines.append(
         f"a message 5 ms after the last costs its subscriber {fmt(m['sub_us']['median'])} µs of "
         f"CPU ({fmt(m['sub_switches']['median'])} wake-ups) and its publisher "
         f"{fmt(m['pub_paced_us']['median'])} µs, against {fmt(m['pub_tight_us']['median'])} µs "
-        f"for the same publish in a tight loop (a bare thread wake-up: {fmt(wake_us)} µs): "
-        "per message, the cost is waking cold threads, not work; exp4 lockstep with one "
-        f"process per node makes {fmt(tot_wake)} wake-ups per 15 ms cycle for {fmt(tot_cpu)} ms "
-        f"of CPU ({fmt(1e3 * tot_cpu / tot_wake) if tot_wake else '—'} µs each), so the way to "
-        "the 3× target is fewer cross-process messages and wake-ups per cycle, not faster node "
-        "Python.")
+        f"for the same publish in a tight loop (a bare thread wake-up: {fmt(wake_us)} µs); "
+        f"exp4 lockstep recording makes {fmt(st['wakeups_per_cycle'])} wake-ups per 15 ms "
+        f"cycle for {fmt(st['cpu_ms_per_cycle'])} ms of CPU in the default layout (stack), "
+        f"{fmt(iso['wakeups_per_cycle'])} for {fmt(iso['cpu_ms_per_cycle'])} ms with one "
+        "process per node.")
     gc_plain = summary([x["plain_ms"] for x in gcs])
     gc_frozen = summary([x["frozen_ms"] for x in gcs])
     grp.data["full_collection"] = {"objects": gcs[-1]["objects"], "plain_ms": gc_plain,
