@@ -6,7 +6,7 @@ each against a baseline of the same run.
    the cost of a timer wake of an idle vCPU). The difference is the CPU a wake-up costs.
 2. One cross-process message, rclpy only: a publisher process sends a 7-joint JointState every
    5 ms (each message a fresh wake-up, as a control cycle's messages are) to a subscriber
-   process spinning an EventsExecutor as every spas node does (`_common.spin`); the
+   process spinning an EventsExecutor as every spas node does (`spas_node.runtime.spin`); the
    subscriber's CPU and its voluntary context switches (all threads: the DDS listener and the
    executor) per message, and the publisher's CPU per publish, paced and in a tight loop (the
    baseline: the same publish without the wake-ups).
@@ -20,7 +20,7 @@ each against a baseline of the same run.
    node built, as `run_node` builds it, in a process of its own): CPU ms of `gc.collect()`
    as the objects of the imports and the construction are (the first full collection of a run
    traverses them all), and after `gc.freeze()` (what `run_node` and the composed launcher do
-   before they spin: `spas_control.nodes._common.freeze_start_up_objects`).
+   before they spin: `spas_node.runtime.freeze_start_up_objects`).
 
 Voluntary context switches count a thread going to sleep and so its next wake-up. The figures
 are CPU time (user + system) of the processes; a virtual machine's vCPU wake-up cost shows up in
