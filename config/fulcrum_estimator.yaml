@@ -5,9 +5,11 @@
 # kalman: Kalman measurement fusion (eqs. 6-7); false = Table III "Kalman estimation disabled",
 #   each arm pivots about its own latest raw measurement.
 # use_tissue_state: gate each arm by /armN/tissue/state (and wait for it every sample).
-# fulcrum_true_m + prior_error_m: the prior. Each arm's prior point is the true fulcrum moved by
-#   prior_error_m along that arm's start shaft axis (+ into the body); the true fulcrum is used
-#   for nothing else.
+# fulcrum_prior_m: the prior fulcrum (where the fusion starts; e.g. the registered port), with
+#   the uncertainty P0 = max(prior_error_m^2, R_floor_m2)*I; start_pivots_m: where each arm
+#   pivots before its first measurement without Kalman (3 numbers per arm, or 3 for all). There
+#   is no true fulcrum here: spas-launch derives both from a scenario (scenario.fulcrum moved by
+#   estimator.prior_error along each start shaft axis, + into the body; x0 their mean).
 # sensor_noise_force_n / sensor_noise_torque_nm: the F/T noise the measurement covariance R is
 #   built from (the simulated sensor's: scenario sensor.noise_force_n / noise_torque_nm).
 # abdomen_stiffness_n_m: the nominal K_a of eq. (2) the fused points are corrected with (the
@@ -22,7 +24,8 @@ fulcrum_estimator:
     mode: lockstep
     kalman: true
     use_tissue_state: false
-    fulcrum_true_m: [0.433, 0.0634, -0.4153]
+    fulcrum_prior_m: [0.433, 0.0634, -0.4153]
+    start_pivots_m: [0.433, 0.0634, -0.4153]
     prior_error_m: 0.035
     sensor_noise_force_n: 0.05
     sensor_noise_torque_nm: 0.002

@@ -56,9 +56,12 @@ adds n·Q before the update, so a stale input inflates the covariance, never the
 Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning
 (`spas-tune-kalman`, config/kalman_tuning.yaml; `EstimatorParams.tuned()`).
 
-Prior (`prior_points`): each arm's prior point is the true fulcrum displaced by `prior_error_m`
-along that arm's start shaft axis (+ = along z, into the body); x0 = their mean, P0 =
-max(prior_error², R_floor)·I. The true fulcrum is used for nothing else.
+Prior: the estimator is given a prior fulcrum x0 (`prior_m`, the fusion's start) and each
+arm's start pivot (`start_pivots_m`, where each arm pivots until its first measurement with
+`kalman: false`), with P0 = max(prior_error², R_floor)·I; it knows no true fulcrum. A launcher
+of a simulated scenario builds them from the scenario's fulcrum (`prior_points`, `start_pivots`):
+each arm's prior point is the true fulcrum displaced by `prior_error_m` along that arm's start
+shaft axis (+ = along z, into the body), x0 their mean.
 """
 
 from __future__ import annotations
@@ -116,8 +119,9 @@ class EstimatorParams:
     abdomen_stiffness_n_m: float = _p(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
                                       "fused point is moved by F_lat/K_a towards the fulcrum "
                                       "(0: no correction)")
-    prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "prior error along each arm's start shaft "
-                              "axis (+: into the body)")
+    prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "size of the prior's error: P0 = "
+                              "max(prior_error², R_floor)·I (a scenario's launcher also moves the "
+                              "prior points by it along each start shaft, +: into the body)")
     control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
 
     def __post_init__(self):
@@ -180,8 +184,9 @@ def load_tuning(path=None) -> dict:
 
 
 def prior_points(fulcrum_true_m, shaft_axes, prior_error_m: float) -> np.ndarray:
-    """(n, 3) prior points (m, world): F_true + prior_error·z_i for each arm's start shaft axis
-    z_i (unit 3-vectors, e.g. `ArmModel.sensor_pose(q_start)[:3, 2]`)."""
+    """(n, 3) prior points (m, world) of a simulated scenario: F_true + prior_error·z_i for each
+    arm's start shaft axis z_i (unit 3-vectors, e.g. `ArmModel.sensor_pose(q_start)[:3, 2]`).
+    For a launcher: the estimator itself is given the points, never the true fulcrum."""
     F = np.asarray(fulcrum_true_m, dtype=float)
     if F.shape != (3,) or not np.all(np.isfinite(F)):
         raise ValueError(f"fulcrum_true_m: expected 3 finite numbers (m), got {fulcrum_true_m!r}")
@@ -197,19 +202,30 @@ def prior_points(fulcrum_true_m, shaft_axes, prior_error_m: float) -> np.ndarray
     return F + e * Z
 
 
-def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
-                 start_q=None) -> np.ndarray:
-    """(n, 3) the point each arm starts pivoting about (m, world) — what a launcher gives the
-    controllers and trajectory generators as `fulcrum_prior_m`: the fused prior x0 for every
-    arm with `kalman`, else each arm's own prior point. Shaft axes from FK of the platform's
-    start configuration (config/platform.yaml) or of `start_q` (one 6-vector per arm)."""
+def start_prior_points(fulcrum_true_m, prior_error_m: float, start_q=None) -> np.ndarray:
+    """(n, 3) `prior_points` with the shaft axes from FK of the platform's start configuration
+    (config/platform.yaml) or of `start_q` (one 6-vector per arm): what a launcher gives the
+    estimator as `start_pivots_m`, and their mean as `fulcrum_prior_m` (`prior_mean`)."""
     from spas_description.platform import load_platform
 
     setups = list(load_platform().arms.values())
     qs = [s.q_start for s in setups] if start_q is None else start_q
     axes = [s.model.sensor_pose(q)[:3, 2] for s, q in zip(setups, qs)]
-    points = prior_points(fulcrum_true_m, axes, prior_error_m)
-    return np.tile(points.mean(axis=0), (len(points), 1)) if kalman else points
+    return prior_points(fulcrum_true_m, axes, prior_error_m)
+
+
+def prior_mean(points) -> np.ndarray:
+    """(3,) x0 of the fusion: the mean of the arms' prior points (n, 3)."""
+    return np.asarray(points, dtype=float).mean(axis=0)
+
+
+def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
+                 start_q=None) -> np.ndarray:
+    """(n, 3) the point each arm starts pivoting about (m, world) — what a launcher gives the
+    controllers and trajectory generators as `fulcrum_prior_m`: the fused prior x0 for every
+    arm with `kalman`, else each arm's own prior point (`start_prior_points`)."""
+    points = start_prior_points(fulcrum_true_m, prior_error_m, start_q)
+    return np.tile(prior_mean(points), (len(points), 1)) if kalman else points
 
 
 # ------------------------------------------------------------------------------- one cycle
@@ -218,21 +234,19 @@ def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
 @dataclass(frozen=True)
 class EstimatorArm:
     """What the estimator needs of one arm: its model (FK, Jacobians), the instrument's mass
-    (kg), COM distance along the shaft from the sensor origin (m), length to the tip (m), and
-    the configured start joint angles (the prior's fallback)."""
+    (kg), COM distance along the shaft from the sensor origin (m) and length to the tip (m)."""
 
     model: Any  # spas_control.kinematics.ArmModel
     mass_kg: float
     com_z_m: float
     length_m: float
-    q_start: np.ndarray
 
     @classmethod
     def from_setup(cls, setup) -> EstimatorArm:
         """From a `spas_description.platform.ArmSetup`."""
         inst = setup.instrument
         return cls(setup.model, float(inst.mass_kg), float(inst.com_m[2]),
-                   float(inst.tip_distance_m), np.asarray(setup.q_start, dtype=float))
+                   float(inst.tip_distance_m))
 
 
 class ArmSample(NamedTuple):
@@ -286,10 +300,12 @@ class FulcrumEstimator:
     """The fulcrum estimator of N arms (module docstring), one `step` per sample.
 
     arms: one `EstimatorArm` per arm (arm i + 1 is arms[i]). params: `EstimatorParams`.
-    fulcrum_true_m: the true fulcrum (m, world), used only to build the prior (`start`).
+    prior_m: the prior fulcrum x0 (m, world), where the fusion starts. start_pivots_m: (n, 3)
+    where each arm pivots before its first measurement with `kalman: false`; None: prior_m.
     """
 
-    def __init__(self, arms: Sequence[EstimatorArm], params: EstimatorParams, fulcrum_true_m):
+    def __init__(self, arms: Sequence[EstimatorArm], params: EstimatorParams, prior_m,
+                 start_pivots_m=None):
         if len(arms) == 0:
             raise ValueError("arms: expected at least one arm")
         if not isinstance(params, EstimatorParams):
@@ -297,36 +313,24 @@ class FulcrumEstimator:
         self.arms = list(arms)
         self.params = params
         self.n = len(self.arms)
-        self.fulcrum_true_m = np.asarray(fulcrum_true_m, dtype=float)
-        if self.fulcrum_true_m.shape != (3,) or not np.all(np.isfinite(self.fulcrum_true_m)):
-            raise ValueError(f"fulcrum_true_m: expected 3 finite numbers (m), got "
-                             f"{fulcrum_true_m!r}")
-        self.fusion: FulcrumFusion | None = None
-        self.priors_m: np.ndarray | None = None
-        self.P0 = max(params.prior_error_m ** 2, params.R_floor_m2) * np.eye(3)
-        self.pivots_m: np.ndarray | None = None
-        self.last_stamp_ns: int | None = None
-        self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
-        self._Q = params.Q_m2 * np.eye(3)
-
-    @property
-    def started(self) -> bool:
-        return self.priors_m is not None
-
-    def start(self, q_per_arm: Sequence) -> np.ndarray:
-        """Build the prior from each arm's start shaft axis (FK of its first joint state; the
-        configured start q when that one is missing). Returns the (n, 3) prior points."""
-        axes = []
-        for arm, q in zip(self.arms, q_per_arm):
-            q = _finite(q, (6,))
-            axes.append(arm.model.sensor_pose(arm.q_start if q is None else q)[:3, 2])
-        p = self.params
-        self.priors_m = prior_points(self.fulcrum_true_m, axes, p.prior_error_m)
-        x0 = self.priors_m.mean(axis=0)
+        x0 = _finite(prior_m, (3,))
+        if x0 is None:
+            raise ValueError(f"prior_m: expected 3 finite numbers (m), got {prior_m!r}")
+        pivots = (np.tile(x0, (self.n, 1)) if start_pivots_m is None
+                  else _finite(start_pivots_m, (self.n, 3)))
+        if pivots is None:
+            raise ValueError(f"start_pivots_m: expected {self.n} points of 3 finite numbers "
+                             f"(m), got {start_pivots_m!r}")
+        self.prior_m = x0.copy()
+        self.start_pivots_m = pivots.copy()
+        p = params
+        self.P0 = max(p.prior_error_m ** 2, p.R_floor_m2) * np.eye(3)
+        self._Q = p.Q_m2 * np.eye(3)
         R0 = (p.R_lateral_m2 + p.R_floor_m2) * np.eye(3)
         self.fusion = FulcrumFusion(x0, self.P0, self._Q, [R0] * self.n, n_arms=self.n)
-        self.pivots_m = self.priors_m.copy() if not p.kalman else np.tile(x0, (self.n, 1))
-        return self.priors_m.copy()
+        self.pivots_m = pivots.copy() if not p.kalman else np.tile(x0, (self.n, 1))
+        self.last_stamp_ns: int | None = None
+        self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
 
     def measurement_covariance(self, z, distance_m: float, lateral_force_n: float,
                                sigma_dyn_f_n: float = 0.0,
@@ -357,7 +361,7 @@ class FulcrumEstimator:
 
     def step(self, stamp_ns: int, samples: Sequence[ArmSample]) -> EstimatorOutput:
         """One cycle for the sample stamped `stamp_ns` (> the previous one), one ArmSample per
-        arm (module docstring). Starts the prior on the first call if `start` was not called."""
+        arm (module docstring)."""
         if len(samples) != self.n:
             raise ValueError(f"samples: expected {self.n} (one per arm), got {len(samples)}")
         stamp_ns = int(stamp_ns)
@@ -365,8 +369,6 @@ class FulcrumEstimator:
             raise ValueError(f"stamp_ns: {stamp_ns} is not after the previous sample "
                              f"{self.last_stamp_ns}")
         qs = [_finite(s.q_rad, (6,)) for s in samples]
-        if not self.started:
-            self.start(qs)
         p = self.params
         gap = 1 if self.last_stamp_ns is None else max(
             1, round((stamp_ns - self.last_stamp_ns) / p.period_ns))

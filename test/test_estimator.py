@@ -13,8 +13,10 @@ from spas_control.estimator import (
     FulcrumEstimator,
     load_tuning,
     noise_corrected_distance,
+    prior_mean,
     prior_points,
     start_pivots,
+    start_prior_points,
 )
 from spas_control.fulcrum import measure_fulcrum
 from spas_description.platform import load_platform
@@ -37,12 +39,17 @@ def platform():
 
 def make(platform, **overrides):
     """An estimator of the two paper arms with hand-checkable parameters (no tuning file; no
-    wall-deflection correction unless asked: these tests' forces are not a wall's)."""
+    wall-deflection correction unless asked: these tests' forces are not a wall's), given the
+    prior a launcher derives (the points 35 mm along the start shafts, x0 their mean). Returns
+    it and the platform's arm setups (model, q_start)."""
     values = dict(Q_m2=1e-8, R_scale=1.0, R_lateral_m2=4e-6, R_floor_m2=1e-8,
                   min_lateral_force_n=0.5, prior_error_m=0.035, abdomen_stiffness_n_m=0.0)
     values.update(overrides)
-    arms = [EstimatorArm.from_setup(s) for s in platform.arms.values()]
-    return FulcrumEstimator(arms, EstimatorParams(**values), platform.fulcrum_m), arms
+    setups = list(platform.arms.values())
+    points = start_prior_points(platform.fulcrum_m, values["prior_error_m"])
+    est = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups],
+                           EstimatorParams(**values), prior_mean(points), points)
+    return est, setups
 
 
 def exact_samples(arms, fulcrum, force_n=1.0, touching=(False, False), d_error_m=(0.0, 0.0)):
@@ -61,18 +68,35 @@ def test_each_prior_point_is_the_true_fulcrum_moved_along_its_start_shaft(platfo
     P = prior_points([0.4, 0.1, -0.4], axes, 0.035)
     np.testing.assert_allclose(P, [[0.4, 0.1, -0.365], [0.421, 0.1, -0.428]], atol=1e-15)
     est, arms = make(platform)
-    est.start([a.q_start for a in arms])
     z = [a.model.sensor_pose(a.q_start)[:3, 2] for a in arms]
-    np.testing.assert_allclose(est.priors_m, platform.fulcrum_m + 0.035 * np.array(z), atol=1e-15)
-    np.testing.assert_allclose(est.fusion.mean_m, est.priors_m.mean(axis=0), atol=1e-15)
+    points = platform.fulcrum_m + 0.035 * np.array(z)
+    np.testing.assert_allclose(start_prior_points(platform.fulcrum_m, 0.035), points, atol=1e-15)
+    np.testing.assert_allclose(est.start_pivots_m, points, atol=1e-15)
+    np.testing.assert_array_equal(est.fusion.mean_m, points.mean(axis=0))
+    np.testing.assert_array_equal(est.pivots_m, np.tile(points.mean(axis=0), (2, 1)))
     np.testing.assert_allclose(est.fusion.covariance, 0.035**2 * np.eye(3), atol=1e-18)
     # what a launcher gives the controllers: x0 for both arms with kalman, own points without
     np.testing.assert_allclose(start_pivots(platform.fulcrum_m, 0.035, True),
-                               np.tile(est.priors_m.mean(axis=0), (2, 1)), atol=1e-12)
-    np.testing.assert_allclose(start_pivots(platform.fulcrum_m, 0.035, False), est.priors_m,
-                               atol=1e-12)
+                               np.tile(points.mean(axis=0), (2, 1)), atol=1e-15)
+    np.testing.assert_allclose(start_pivots(platform.fulcrum_m, 0.035, False), points,
+                               atol=1e-15)
     print(f"\nprior points 35 mm along the start shafts: x0 is "
-          f"{np.linalg.norm(est.priors_m.mean(0) - platform.fulcrum_m) * 1e3:.1f} mm from F")
+          f"{np.linalg.norm(points.mean(0) - platform.fulcrum_m) * 1e3:.1f} mm from F")
+
+
+def test_the_estimator_starts_from_the_prior_it_is_given_and_knows_no_true_fulcrum(platform):
+    arms = [EstimatorArm.from_setup(s) for s in platform.arms.values()]
+    x0 = np.array([0.45, 0.05, -0.40])
+    est = FulcrumEstimator(arms, EstimatorParams(prior_error_m=0.02), x0)
+    np.testing.assert_array_equal(est.fusion.mean_m, x0)
+    np.testing.assert_array_equal(est.pivots_m, [x0, x0])
+    np.testing.assert_allclose(est.fusion.covariance, 0.02**2 * np.eye(3), atol=1e-18)
+    off = FulcrumEstimator(arms, EstimatorParams(kalman=False), x0, [[0.4, 0.0, -0.4], x0])
+    np.testing.assert_array_equal(off.pivots_m, [[0.4, 0.0, -0.4], x0])
+    with pytest.raises(ValueError, match="prior_m"):
+        FulcrumEstimator(arms, EstimatorParams(), [0.4, 0.0])
+    with pytest.raises(ValueError, match="start_pivots_m"):
+        FulcrumEstimator(arms, EstimatorParams(), x0, [x0])
 
 
 def test_R_follows_the_noise_of_eq3_along_the_shaft_and_the_lateral_variance_across(platform):
@@ -191,7 +215,7 @@ def test_kalman_disabled_each_arm_pivots_about_its_own_latest_measurement(platfo
     samples[0] = samples[0]._replace(wrench=force_at(0.15, [0.2, 0.0, 0.0]))  # below 0.5 N
     out = est.step(0, samples)
     assert out.used == (False, True)
-    np.testing.assert_allclose(out.pivots_m[0], est.priors_m[0], atol=0)  # still its prior
+    np.testing.assert_allclose(out.pivots_m[0], est.start_pivots_m[0], atol=0)  # its prior
     np.testing.assert_allclose(out.pivots_m[1], out.published[1], atol=0)
     z2 = arms[1].model.sensor_pose(arms[1].q_start)[:3, 2]
     np.testing.assert_allclose(out.pivots_m[1], F + 0.01 * z2, atol=1e-6)

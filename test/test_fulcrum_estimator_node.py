@@ -10,6 +10,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from spas_control.estimator import prior_mean, start_prior_points
 from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
 from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
@@ -27,9 +28,15 @@ class Rig:
 
     def __init__(self, context, overrides=()):
         # the samples put 1 N on shafts that pass the fulcrum, which no wall does (eq. 2):
-        # no deflection correction, so the exact measurements stay exact
+        # no deflection correction, so the exact measurements stay exact. The prior is the one
+        # spas-launch derives for the paper's set-up: 35 mm along each start shaft, x0 the mean.
+        points = start_prior_points(load_platform().fulcrum_m, 0.035)
+        given = {o.name for o in overrides}
+        prior = [Parameter("fulcrum_prior_m", value=prior_mean(points).tolist()),
+                 Parameter("start_pivots_m", value=points.ravel().tolist())]
         params = [Parameter("use_tissue_state", value=True),
-                  Parameter("abdomen_stiffness_n_m", value=0.0), *overrides]
+                  Parameter("abdomen_stiffness_n_m", value=0.0),
+                  *(p for p in prior if p.name not in given), *overrides]
         self.node = FulcrumEstimatorNode(context=context, parameter_overrides=params)
         self.peer = Node("peer", context=context)
         mode = next((o.value for o in overrides if o.name == "mode"), qos.LOCKSTEP_MODE)
@@ -249,7 +256,8 @@ def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning
     ([Parameter("arm_count", value=3)],
      r"parameter 'arm_count' = 3: \S*config/platform.yaml has no \['arm3'\]"),
     ([Parameter("Q_m2", value=-1.0)], "parameter 'Q_m2'"),
-    ([Parameter("fulcrum_true_m", value=[0.4, 0.0])], "parameter 'fulcrum_true_m'"),
+    ([Parameter("fulcrum_prior_m", value=[0.4, 0.0])], "parameter 'fulcrum_prior_m'"),
+    ([Parameter("start_pivots_m", value=[0.4, 0.0, -0.4, 0.4])], "parameter 'start_pivots_m'"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),
 ])
 def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):

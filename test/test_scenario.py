@@ -107,6 +107,27 @@ def test_the_controllers_start_from_the_estimators_prior(tmp_path):
     np.testing.assert_allclose(moved - own, [d, d], atol=1e-6)
 
 
+@pytest.mark.skipif("fulcrum_estimator" not in INSTALLED, reason="no estimator node")
+def test_the_estimator_gets_the_prior_and_no_node_gets_the_true_fulcrum(tmp_path):
+    """Only the launcher knows scenario.fulcrum: the estimator gets the prior points (each arm's
+    own point, the controllers' Kalman-off start) and x0, their mean (the controllers' Kalman-on
+    start); of all nodes only the simulator gets the scenario's fulcrum."""
+    for kalman in (True, False):
+        s = load_scenario("exp4", [f"estimator.kalman={str(kalman).lower()}"], nodes=INSTALLED)
+        nodes = by_fqn(node_parameters(s, run_dir=tmp_path, nodes=INSTALLED))
+        est = nodes["/fulcrum_estimator"]
+        ctrl = np.array([nodes[f"/arm{a}/force_position_controller"]["fulcrum_prior_m"]
+                         for a in (1, 2)])
+        points = np.reshape(est["start_pivots_m"], (2, 3))
+        np.testing.assert_allclose(np.linalg.norm(points - F_PAPER, axis=1), 0.035, atol=1e-12)
+        np.testing.assert_array_equal(est["fulcrum_prior_m"], points.mean(axis=0))
+        np.testing.assert_array_equal(ctrl, [points.mean(axis=0)] * 2 if kalman else points)
+        for fqn, params in nodes.items():
+            if fqn != "/sim_bridge":
+                assert not any(F_PAPER.tolist() == v for v in params.values()), fqn
+                assert "fulcrum_true_m" not in params and "scenario.fulcrum" not in params, fqn
+
+
 def test_set_values_are_yaml_and_a_mapping_merges():
     assert parse_set("scenario.seed=3") == ("scenario.seed", 3)
     assert parse_set("estimator.prior_error=0.055") == ("estimator.prior_error", 0.055)

@@ -40,13 +40,15 @@ written as a float: a ROS parameter file is typed by its literals). `write_param
 `<run_dir>/params/<fqn>.yaml` as `<fully qualified node name>: {ros__parameters: …}`.
 
 Derived values:
-- `fulcrum_prior_m` (controllers, trajectory generators): where each arm starts pivoting, as
-  the estimator builds its prior (`spas_control.estimator.start_pivots`): the true fulcrum
-  displaced by `estimator.prior_error` along that arm's START shaft axis; with the Kalman
-  fusion on every arm starts from the mean of those points (the fused x0), with it off each arm
-  from its own point (Table III "Kalman estimation disabled"). The start configuration is the
-  one the scene will use (`start_configuration`: moved with `scenario.fulcrum` as the scene
-  moves it); `load_scenario` checks it is reachable.
+- the prior, the only place `scenario.fulcrum` reaches the control stack (the nodes know no true
+  fulcrum): each arm's prior point is the scenario's fulcrum displaced by
+  `estimator.prior_error` along that arm's START shaft axis (`prior_points`). The estimator gets
+  the points as `start_pivots_m` and their mean, the fused x0, as `fulcrum_prior_m`.
+  `fulcrum_prior_m` of the controllers and trajectory generators is where each arm starts
+  pivoting (`start_pivots`, as `spas_control.estimator.start_pivots`): with the Kalman fusion on
+  x0 for every arm, with it off each arm's own point (Table III "Kalman estimation disabled").
+  The start configuration is the one the scene will use (`start_configuration`: moved with
+  `scenario.fulcrum` as the scene moves it); `load_scenario` checks it is reachable.
 - `stop_after_s` (bridge), `shutdown_at_end` (experiment): in lockstep the bridge ends the run
   (`scenario.duration`, once every arm answered the sample at or after it: every run of a
   scenario ends on the same sample) and the experiment stays up; in realtime the experiment's
@@ -220,7 +222,8 @@ ROUTES: tuple[Route, ...] = (
     # Table III switches and the estimator's prior
     Route("estimator.kalman", "force_position_controller", "kalman"),
     Route("estimator.prior_error", "fulcrum_estimator", "prior_error_m"),
-    Route("scenario.fulcrum", "fulcrum_estimator", "fulcrum_true_m"),
+    Route("@fulcrum_prior_m", "fulcrum_estimator", "fulcrum_prior_m"),
+    Route("@start_pivots_m", "fulcrum_estimator", "start_pivots_m"),
     Route("sensor.noise_force_n", "fulcrum_estimator", "sensor_noise_force_n"),
     Route("sensor.noise_torque_nm", "fulcrum_estimator", "sensor_noise_torque_nm"),
     Route("@fulcrum_prior_m", "force_position_controller", "fulcrum_prior_m"),
@@ -1005,17 +1008,28 @@ def start_configuration(scenario: Scenario) -> list:
     return [list(map(float, q)) for q in starts]
 
 
-def start_pivots(scenario: Scenario):
-    """(n, 3) m, world: the point each arm starts pivoting about, as the estimator builds its
-    prior (spas_control.estimator.start_pivots: the true fulcrum displaced by
-    estimator.prior_error along each start shaft axis; with estimator.kalman every arm gets
-    the mean, the fused x0)."""
+def prior_points(scenario: Scenario):
+    """(n, 3) m, world: each arm's prior point, the scenario's (true) fulcrum displaced by
+    estimator.prior_error along the arm's start shaft axis (spas_control.estimator.
+    start_prior_points); their mean is the prior fulcrum x0. Only the launcher knows
+    scenario.fulcrum: the nodes get these points."""
     from spas_control import estimator
 
     error_m = scenario.owner_value("estimator.prior_error")
-    kalman = scenario.owner_value("estimator.kalman")
-    return estimator.start_pivots(scenario.scene.fulcrum_m, float(error_m), bool(kalman),
-                                  start_q=start_configuration(scenario))
+    return estimator.start_prior_points(scenario.scene.fulcrum_m, float(error_m),
+                                        start_q=start_configuration(scenario))
+
+
+def start_pivots(scenario: Scenario, points=None):
+    """(n, 3) m, world: the point each arm starts pivoting about — its prior point
+    (`points`, default `prior_points`), or with estimator.kalman the mean of them all, the fused
+    x0 (as spas_control.estimator.start_pivots)."""
+    from spas_control import estimator
+
+    points = prior_points(scenario) if points is None else points
+    if scenario.owner_value("estimator.kalman"):
+        return [estimator.prior_mean(points)] * len(points)
+    return points
 
 
 def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None = None,
@@ -1050,10 +1064,17 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
             return True
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
-        if name == "@fulcrum_prior_m":
-            if "pivots" not in derived_cache:
-                derived_cache["pivots"] = start_pivots(scenario)
-            return [float(v) for v in derived_cache["pivots"][arm - 1]]
+        if name in ("@fulcrum_prior_m", "@start_pivots_m") and "points" not in derived_cache:
+            derived_cache["points"] = prior_points(scenario)
+            derived_cache["pivots"] = start_pivots(scenario, derived_cache["points"])
+        if name == "@fulcrum_prior_m":  # a node of one arm: its start pivot; of all: x0
+            from spas_control.estimator import prior_mean
+
+            point = (prior_mean(derived_cache["points"]) if arm is None
+                     else derived_cache["pivots"][arm - 1])
+            return [float(v) for v in point]
+        if name == "@start_pivots_m":  # each arm's prior point, flat [x1, y1, z1, x2, ...]
+            return [float(v) for point in derived_cache["points"] for v in point]
         raise KeyError(name)
 
     out = []
@@ -1135,6 +1156,7 @@ __all__ = [
     "EXIT_CONFIG", "SECTIONS", "MODES", "ScenarioError", "NodeKind", "NODE_KINDS", "Route",
     "ROUTES", "LAUNCHER_KEYS", "Scenario", "NodeInstance", "parse_set", "resolve_scenario_path",
     "load_scenario", "node_available", "node_specs", "coerce", "selected_kinds",
-    "start_configuration", "start_pivots", "node_parameters", "params_file_path", "params_yaml",
+    "start_configuration", "prior_points", "start_pivots", "node_parameters", "params_file_path",
+    "params_yaml",
     "write_params_files",
 ]

@@ -19,15 +19,15 @@ Inputs and outputs travel as raw CDR bytes (spas_msgs_py.cdr); /diagnostics as m
 Which point a controller pivots about (force_position_controller follows this rule):
 - `kalman: true`: `/fulcrum/estimate` of t_k, the fused mean.
 - `kalman: false` (Table III "Kalman estimation disabled"): arm N pivots about its own latest
-  `/armN/fulcrum/measurement` (stamp <= t_k), and about its prior point F_true +
-  prior_error·z_N(start) until the first one (`spas_control.estimator.start_pivots` gives the
-  launcher that point for the controller's `fulcrum_prior_m`). `/fulcrum/estimate` is still
+  `/armN/fulcrum/measurement` (stamp <= t_k), and about its start pivot (`start_pivots_m`)
+  until the first one (the launcher gives the controller the same point as its
+  `fulcrum_prior_m`: `spas_control.estimator.start_pivots`). `/fulcrum/estimate` is still
   published every cycle (the mean of the arms' pivots, with the prior covariance: no
   confidence is claimed), so a lockstep controller keeps waiting for estimate(t_k) as "the
   estimator is done with t_k"; when case(t_k) marks arm N used, measurement(t_k) was published
   too (before the case), and a controller that must be bit-for-bit repeatable waits for it.
-With kalman on, `fulcrum_prior_m` of the controllers and trajectory generators is x0, the same
-point for every arm (start_pivots).
+With kalman on, `fulcrum_prior_m` of the controllers and trajectory generators is x0 (this
+node's `fulcrum_prior_m`), the same point for every arm (start_pivots).
 
 Bad input never stops the cycle: a wrench or joint state that is non-finite or in the wrong
 frame, or a malformed tissue state, still completes its sample as "no measurement" (an unknown
@@ -39,10 +39,13 @@ arrived is processed with what it has (the silent arm gives no measurement), and
 Q for every cycle without a processed sample, so staleness inflates the covariance. If no input
 arrives at all, nothing is published (there is no sample to stamp).
 
-Ground truth: `fulcrum_true_m` (the launcher passes scenario.fulcrum) is used only to build the
-prior from `prior_error_m`; nothing else of /sim/ is read.
+The prior: `fulcrum_prior_m`, the prior fulcrum x0 where the fusion starts (P0 =
+max(prior_error², R_floor)·I), and `start_pivots_m`, each arm's start pivot with kalman off.
+The node knows no true fulcrum and reads nothing of /sim/: a launcher of a simulated scenario
+derives both from the scenario (spas_control.launch.scenario, `estimator.start_prior_points`).
 
-Parameters: `arm_count`, `mode`, `use_tissue_state`, `fulcrum_true_m`, `stale_cycles`,
+Parameters: `arm_count`, `mode`, `use_tissue_state`, `fulcrum_prior_m`, `start_pivots_m`,
+`stale_cycles`,
 `buffer_cycles`, and every field of estimator.EstimatorParams (defaults: config/
 kalman_tuning.yaml for Q_m2, R_scale, R_lateral_m2, min_lateral_force_n — give them only to
 override the tuning).
@@ -72,8 +75,10 @@ NODE_PARAMS = (
               "(best effort)", choices=qos.MODES),
     ParamSpec("use_tissue_state", False, "gate each arm's measurement by /armN/tissue/state "
               "(wait for it every sample); false: no detector, tips free"),
-    ParamSpec("fulcrum_true_m", PAPER_FULCRUM_M, "true fulcrum [x, y, z], m, world: used ONLY to "
-              "build the prior (prior_error_m along each start shaft)"),
+    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "prior fulcrum [x, y, z], m, world: where the "
+              "fusion starts (x0)"),
+    ParamSpec("start_pivots_m", PAPER_FULCRUM_M, "kalman false: where each arm pivots before its "
+              "first measurement, [x1, y1, z1, x2, ...] m, world (3 per arm, or 3 for all arms)"),
     ParamSpec("stale_cycles", 3, "realtime: process a sample still incomplete this many cycles "
               "after a newer input", min=1, max=1000),
     ParamSpec("buffer_cycles", 10, "drop unmatched inputs older than the newest by this many "
@@ -90,6 +95,21 @@ def _param_specs() -> tuple[ParamSpec, ...]:
 JOINT_STATE, WRENCH, TISSUE = "joint_state", "wrench", "tissue"
 
 
+def prior_parameters(p: dict, n: int) -> tuple[list, list]:
+    """(prior point (3,), start pivots (n, 3)) from the parameters `fulcrum_prior_m` and
+    `start_pivots_m` (3 numbers per arm, or 3 for every arm); ConfigError naming the one that
+    is malformed."""
+    prior, flat = list(p["fulcrum_prior_m"]), list(p["start_pivots_m"])
+    if len(prior) != 3:
+        raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] in m, got {prior}")
+    if len(flat) == 3:
+        flat = flat * n
+    if len(flat) != 3 * n:
+        raise ConfigError(f"parameter 'start_pivots_m': expected 3 numbers per arm ({3 * n} for "
+                          f"{n} arms) or 3 for all, got {len(flat)}")
+    return prior, [flat[3 * i:3 * i + 3] for i in range(n)]
+
+
 class FulcrumEstimatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("fulcrum_estimator", **kwargs)
@@ -104,11 +124,9 @@ class FulcrumEstimatorNode(Node):
         platform = load_platform()
         n = p["arm_count"]
         setups = platform.arms_up_to(n, f"parameter 'arm_count' = {n}", ConfigError)
-        if len(p["fulcrum_true_m"]) != 3:
-            raise ConfigError(f"parameter 'fulcrum_true_m': expected [x, y, z] in m, got "
-                              f"{p['fulcrum_true_m']}")
+        prior, pivots = prior_parameters(p, n)
         self.estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups],
-                                           params, p["fulcrum_true_m"])
+                                           params, prior, pivots)
         self.n = n
         self.use_tissue = p["use_tissue_state"]
         self.kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if self.use_tissue else ())

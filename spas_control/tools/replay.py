@@ -206,7 +206,12 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
         FulcrumEstimator,
         parameter_spec,
     )
-    from spas_control.nodes.fulcrum_estimator import JOINT_STATE, TISSUE, WRENCH
+    from spas_control.nodes.fulcrum_estimator import (
+        JOINT_STATE,
+        TISSUE,
+        WRENCH,
+        prior_parameters,
+    )
     from spas_description.platform import load_platform
     from spas_msgs_py import frames, qos, topics
 
@@ -215,8 +220,9 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
     n = int(p["arm_count"])
     platform = load_platform()
     setups = platform.arms_up_to(n, f"arm_count = {n}")
-    estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups], params,
-                                 p["fulcrum_true_m"])
+    prior, pivots = prior_parameters(p, n)  # as the node: the launcher's prior, not the truth
+    estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups], params, prior,
+                                 pivots)
     use_tissue = bool(p["use_tissue_state"])
     kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
     realtime = p["mode"] == qos.REALTIME_MODE

@@ -49,6 +49,8 @@ from spas_control.estimator import (
     EstimatorArm,
     EstimatorParams,
     FulcrumEstimator,
+    prior_mean,
+    start_prior_points,
 )
 
 CONTROL_CYCLE_STEPS = 15  # physics steps of 1 ms per 15 ms control cycle
@@ -151,7 +153,10 @@ def simulate(spec: RunSpec, params: EstimatorParams, controller_params=None) -> 
     setups, arms = estimator_arms()
     n = len(arms)
     F0 = np.array(scene.config.fulcrum_m)
-    estimator = FulcrumEstimator(arms, params, F0)
+    # the prior a launcher gives the estimator node, from the shafts of the scene's start
+    points = start_prior_points(F0, params.prior_error_m,
+                                start_q=[scene.joint_state(i + 1)[1][:6] for i in range(n)])
+    estimator = FulcrumEstimator(arms, params, prior_mean(points), points)
     comp = [CompensationParams.nominal(s.instrument.mass_kg, s.instrument.com_m) for s in setups]
     cp = controller_params or ControllerParams(force_feedback=spec.force_feedback)
     ctrls = [ForcePositionController(cp, a.model.qdot_max) for a in arms]
