@@ -8,11 +8,13 @@
 | `LATCHED`  | reliable    | transient local | keep last 1    | `/estop`, both modes              |
 
 In realtime mode a late sample is worth less than the next one, so sensor streams drop rather than
-queue. `COMMAND` keeps 100 samples (1.5 s of 15 ms cycles) rather than 10: a reliable writer
-holds each sample until every reader acknowledged it, and when its history is full publish()
-has to make room (Fast DDS may wait there up to max_blocking_time, 100 ms); measured with 10
-on a loaded machine: one realtime bridge tick's publishes of /sim/armN/applied_command took
-331 ms, and the clock stopped for as long (a "silent /clock" protective stop).
+queue. `COMMAND` keeps 100 samples (1.5 s of 15 ms cycles): a reliable writer holds each sample
+until every reader acknowledged it, and a full history is room publish() has to make.
+(The 312-333 ms publishes once blamed on a depth of 10 were not the history: they came with
+depth 100 as well, on best-effort /clock too, whenever a participant such as `spas-topic`
+started or exited. Fast DDS's shared-memory transport opens a new peer's port with a health
+check that sleeps a third of its 1 s timeout, 333 ms, while the participant's sends wait. The
+launcher's Fast DDS profile, `config/fastdds.xml`, leaves the run's processes on loopback UDP.)
 
 In lockstep mode the bridge waits for every answer, so nothing may be dropped: everything is
 reliable, and the depth leaves room for a subscriber (the recorder) that falls behind. It is

@@ -315,8 +315,22 @@ def ros_environment(domain: int, run_dir: Path, network: bool, colour: bool) -> 
     """The environment of the run's processes (module docstring)."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain)
-    if not network:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # No Fast DDS shared-memory transport in the run's processes: a process that opens a
+    # starting or exited participant's SHM port (each `spas-topic` call) sleeps 1/3 of the
+    # port's 1 s health check holding the participant's send path, and every publish() waits:
+    # 312-333 ms bridge ticks, "silent (/clock)" stops. With ROS_AUTOMATIC_DISCOVERY_RANGE=
+    # LOCALHOST rmw_fastrtps sets its own UDP + SHM transports whatever the XML says, so the
+    # localhost restriction comes from config/fastdds.xml (UDPv4 bound to 127.0.0.1, peers
+    # 127.0.0.1) under SUBNET; a shell with LOCALHOST still discovers the run over loopback UDP.
+    if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
+        from spas_msgs_py.paths import config_path
+
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(config_path("fastdds.xml"))
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    elif not network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # a profile of the user's own
+    else:
+        env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     if colour:
