@@ -160,6 +160,8 @@ class SimBridge(Node):
         self.cycles = 0
         self.deadline_misses = 0
         self.stalls = 0  # realtime ticks more than STALL_S late
+        self.max_late_s = 0.0  # realtime: the latest any tick ran after its deadline, wall s
+        self.late_hist = [0] * (len(self.LATE_BINS_MS) + 1)  # ticks per lateness bin
         # realtime: (start, apply, physics, publish, end, thread CPU) of the last tick, and the
         # machine's steal time (s) at the last sample of it, taken at most once a second
         self._last_tick: tuple | None = None
@@ -374,6 +376,9 @@ class SimBridge(Node):
         self._advance()
 
     STALL_S = 0.1
+    LATE_BINS_MS = (1, 5, 15, 30, 100)
+    """Realtime: upper edges (ms) of the tick-lateness histogram in `/diagnostics` (`late_hist`:
+    ticks <= 1, <= 5, <= 15, <= 30, <= 100 ms and over 100 ms after their deadline)."""
     """Realtime: a tick this late (wall s) is logged with where the previous tick's time went,
     so a clock gap can be told apart: the bridge's own work, or waiting (other callbacks, the
     OS)."""
@@ -384,6 +389,7 @@ class SimBridge(Node):
         wall = time.monotonic()
         late_s = wall - self._next_tick
         period_s = self.period_ns / 1e9
+        self._count_late(late_s)
         if late_s > period_s:
             missed = int(late_s // period_s)
             self.deadline_misses += missed
@@ -405,6 +411,22 @@ class SimBridge(Node):
         if self._steal is None or t2 - self._steal[0] > 1.0:
             steal = machine_steal_s()
             self._steal = None if steal is None else (t2, steal)
+
+    def _count_late(self, late_s: float) -> None:
+        """Keep a tick's lateness in the maximum and the histogram (`LATE_BINS_MS`)."""
+        self.max_late_s = max(self.max_late_s, late_s)
+        late_ms = 1e3 * late_s
+        for i, edge in enumerate(self.LATE_BINS_MS):
+            if late_ms <= edge:
+                self.late_hist[i] += 1
+                return
+        self.late_hist[-1] += 1
+
+    def late_summary(self) -> str:
+        """The realtime ticks' lateness: maximum and histogram, one line."""
+        edges = [f"<={e:g}" for e in self.LATE_BINS_MS] + [f">{self.LATE_BINS_MS[-1]:g}"]
+        return (f"max tick lateness {1e3 * self.max_late_s:.1f} ms; ticks late by (ms) "
+                + ", ".join(f"{e}: {n}" for e, n in zip(edges, self.late_hist)))
 
     def _report_stall(self, late_s: float) -> None:
         """Log a late tick with where the previous one's time went: its phases, the CPU its
@@ -448,7 +470,10 @@ class SimBridge(Node):
         timing."""
         self.finished = True
         self.get_logger().info(f"stop_after_s reached: last sample t = "
-                               f"{self.scene.sim_time_s:.3f} s, {self.cycles} cycles")
+                               f"{self.scene.sim_time_s:.3f} s, {self.cycles} cycles"
+                               + (f", {self.deadline_misses} deadline misses, {self.stalls} "
+                                  f"stalls, {self.late_summary()}"
+                                  if self.mode == "realtime" else ""))
         self._publish_diagnostics()  # the final counts, for the launcher's summary
         if self.shutdown_when_finished:
             self.context.try_shutdown()
@@ -514,6 +539,8 @@ class SimBridge(Node):
             "sim_bridge: loop", DiagnosticLevel.OK, self.mode,
             {"cycles": str(self.cycles), "sim_time_s": f"{self.scene.sim_time_s:.3f}",
              "deadline_misses": str(self.deadline_misses), "stalls": str(self.stalls),
+             "max_late_ms": f"{1e3 * self.max_late_s:.1f}",
+             "late_hist": " ".join(str(n) for n in self.late_hist),
              "estop": str(self.estop),
              "estop_cycles": str(self.estop_cycles)}))
         self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
@@ -523,6 +550,9 @@ class SimBridge(Node):
         writer destroyed right after a publish can lose it (a Ctrl-C'd lockstep bag had a
         /clock without its joint states)."""
         if not self.finished:
+            if self.mode == "realtime" and self.cycles:
+                self.get_logger().info(f"{self.cycles} cycles, {self.deadline_misses} deadline "
+                                       f"misses, {self.stalls} stalls, {self.late_summary()}")
             with contextlib.suppress(Exception):  # the final counts (the launcher's summary)
                 self._publish_diagnostics()
         end = time.monotonic() + 0.2
