@@ -64,8 +64,13 @@ PUBLISHER = textwrap.dedent(f"""
 
 @pytest.fixture(scope="module")
 def publisher():
+    from spas_control.launch.supervisor import dds_environment
+
+    # the transport and discovery settings of a launched run's processes (config/fastdds.xml:
+    # they announce themselves every 0.5 s, so a tool started later finds them at once)
+    env = {**os.environ, **dds_environment(network=False, environ={})}
     proc = subprocess.Popen([sys.executable, "-c", PUBLISHER], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True, env=env)
     try:
         assert proc.stdout.readline().strip() == "ready"
         yield proc
@@ -172,9 +177,9 @@ def _spas_topic(*argv) -> tuple[subprocess.CompletedProcess, float]:
 
 def test_answers_within_a_ceiling_and_names_the_closest_topic(publisher):
     """Ceilings, not measurements: the old tool took 6.8 s to refuse a missing topic and 3 s
-    and more to echo one; now it polls the graph. Fast DDS sometimes finds the other process
-    only at its next periodic announcement (up to ~3 s, about one call in two): the echo
-    ceiling is on the best of up to five calls."""
+    and more to echo one; now it polls the graph, and the graph's processes (here the
+    publisher, with a launched run's settings) announce themselves every 0.5 s, so a tool
+    started later does not wait for Fast DDS's default 3 s announcement."""
     out, missing_s = _spas_topic("echo", "/arm1/ft_sensor/wrenc")
     print(f"\nspas-topic echo of a missing topic: {missing_s:.2f} s, exit {out.returncode}: "
           f"{out.stderr.strip()}")
@@ -182,12 +187,10 @@ def test_answers_within_a_ceiling_and_names_the_closest_topic(publisher):
     assert "not on the graph" in out.stderr and "/arm1/ft_sensor/wrench" in out.stderr
     assert missing_s <= 3.0
     times = []
-    for _ in range(5):
+    for _ in range(3):  # every call, not the best of them
         out, echo_s = _spas_topic("echo", "--once", "/arm1/ft_sensor/wrench", "--field",
                                   "wrench.force")
         assert out.returncode == 0 and out.stdout == "x: 1.0\ny: 2.0\nz: 3.0\n---\n", out
         times.append(echo_s)
-        if echo_s <= 2.0:
-            break
     print(f"spas-topic echo --once of a published topic: {', '.join(f'{t:.2f}' for t in times)} s")
-    assert min(times) <= 2.0
+    assert max(times) <= 2.0

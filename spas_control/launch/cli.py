@@ -36,7 +36,9 @@ scenario keys (README "Scenario keys"; any dotted key of the file works with --s
 
 environment:
   ROS_DOMAIN_ID is used when set; otherwise a free domain is reserved and printed. Discovery
-  is localhost-only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless --network is given.
+  is localhost-only unless --network is given: the run uses config/fastdds.xml (UDP on
+  127.0.0.1, no shared memory), and a shell with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  sees the graph. FASTRTPS_DEFAULT_PROFILES_FILE of your own replaces that profile.
 
 layouts (--layout; the same nodes, names, topics and parameters in each):
   stack     default: sim_bridge in its own process, every other node (recorder included) in
@@ -122,6 +124,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    import os
+
+    from spas_control.launch.supervisor import dds_environment
+
+    os.environ.update(dds_environment(args.network))  # before this process has a participant
     from spas_control.launch.supervisor import (
         Printer,
         compose_stack,

@@ -48,6 +48,7 @@ from spas_control.launch.supervisor import (
     RunResult,
     compose_stack,
     finish_result,
+    localhost_unless_profiled,
     prepare_run,
     refuse_process_faults,
     ros_domain,
@@ -108,8 +109,7 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
     t0 = time.monotonic()
     nodes: dict[str, Any] = {}
     with ros_domain() as (domain, chosen):
-        if not network:
-            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        localhost_unless_profiled(network)
         say(f"scenario {scn.name!r} ({scn.source}), {scn.mode}, {scn.duration_s:g} s simulated, "
             f"composed: {len(plan.nodes)} nodes in one process on the {EXECUTORS[executor]}")
         say(f"run dir {plan.run_dir}")

@@ -311,6 +311,30 @@ def ros_domain():
         yield int(domain), True
 
 
+def dds_environment(network: bool, environ=None) -> dict[str, str]:
+    """The discovery and transport variables of a run (`ros_environment`; the CLI sets them in
+    its own process too, before any participant exists, so the launcher's graph probe or the
+    composed graph use the same transport). Not `network`: config/fastdds.xml (UDPv4 bound to
+    127.0.0.1, loopback peers, fast announcements) under SUBNET, unless the user gave a
+    profile file of their own (then LOCALHOST); `network`: UDPv4 without shared memory."""
+    environ = os.environ if environ is None else environ
+    if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in environ:
+        from spas_msgs_py.paths import config_path
+
+        return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(config_path("fastdds.xml")),
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    if not network:
+        return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}  # a profile of the user's own
+    return {"FASTDDS_BUILTIN_TRANSPORTS": environ.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")}
+
+
+def localhost_unless_profiled(network: bool) -> None:
+    """A caller of the Python API (tests, benchmarks) keeps its own participants' transport;
+    without the CLI's profile its discovery is still restricted to this machine."""
+    if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
 def ros_environment(domain: int, run_dir: Path, network: bool, colour: bool) -> dict[str, str]:
     """The environment of the run's processes (module docstring)."""
     env = dict(os.environ)
@@ -322,15 +346,7 @@ def ros_environment(domain: int, run_dir: Path, network: bool, colour: bool) -> 
     # LOCALHOST rmw_fastrtps sets its own UDP + SHM transports whatever the XML says, so the
     # localhost restriction comes from config/fastdds.xml (UDPv4 bound to 127.0.0.1, peers
     # 127.0.0.1) under SUBNET; a shell with LOCALHOST still discovers the run over loopback UDP.
-    if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
-        from spas_msgs_py.paths import config_path
-
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(config_path("fastdds.xml"))
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
-    elif not network:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # a profile of the user's own
-    else:
-        env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    env.update(dds_environment(network, env))
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     if colour:
@@ -607,8 +623,7 @@ class Supervisor:
                 + ("" if self.network else ", discovery LOCALHOST (--network to open it)"))
             if plan.bag_dir is not None:
                 say(f"bag {plan.bag_dir}")
-            if not self.network:
-                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            localhost_unless_profiled(self.network)
             self.probe = GraphProbe(domain)
             self.probe.watch_loop(plan.scenario.mode, plan.scenario.arm_count)
             result = None
@@ -855,7 +870,7 @@ def run_processes(plan: RunPlan, *, network: bool = False, printer: Printer | No
 
 
 __all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_process_faults",
-           "process_faults", "default_layout",
+           "process_faults", "default_layout", "dds_environment", "localhost_unless_profiled",
            "container_command",
            "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
            "Printer", "Supervisor",
