@@ -457,11 +457,14 @@ class Child:
 
 
 class GraphProbe:
-    """The launcher's own rclpy node: graph queries for readiness, and /clock for progress."""
+    """The launcher's own rclpy node: graph queries for readiness, and the progress of
+    simulated time: in realtime from /clock (raw; its stamps also time the sample -> command
+    latency), in lockstep from the bridge's /diagnostics (a /clock delivery every cycle cost
+    the launcher ~0.8 ms of CPU per cycle, on the cores the lockstep run is bound by)."""
 
-    def __init__(self, domain: int):
+    def __init__(self, domain: int, mode: str = "realtime"):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.qos import qos_profile_sensor_data
         from rosgraph_msgs.msg import Clock
 
@@ -470,12 +473,14 @@ class GraphProbe:
         self.node = rclpy.create_node(LAUNCHER_NODE, context=self.context,
                                       start_parameter_services=False)
         self.sim_time_s: float | None = None
-        self.node.create_subscription(Clock, "/clock", self._on_clock, qos_profile_sensor_data)
+        if mode == "realtime":
+            self.node.create_subscription(Clock, "/clock", self._on_clock,
+                                          qos_profile_sensor_data, raw=True)
         self._start_pub = None
         self.loop: LoopReport | None = None
         self._clock_wall: dict[int, float] = {}  # sample stamp ns -> wall s of its /clock
         self._answered: set[tuple[int, int]] = set()  # (arm, stamp ns)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def watch_loop(self, mode: str, n_arms: int) -> None:
@@ -497,10 +502,13 @@ class GraphProbe:
                     lambda data, a=a: self._on_command(a, data),
                     qos.profile_for(topics.ROLE_COMMAND, mode), raw=True)
 
-    def _on_clock(self, msg) -> None:
-        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+    def _on_clock(self, data: bytes) -> None:
+        if len(data) < 12:
+            return
+        sec, nanosec = struct.unpack_from("<iI", data, 4)  # CDR header, then the Time
+        self.sim_time_s = sec + nanosec * 1e-9
         if self.loop is not None and self.loop.mode == "realtime":
-            self._clock_wall[msg.clock.sec * 1_000_000_000 + msg.clock.nanosec] = time.monotonic()
+            self._clock_wall[sec * 1_000_000_000 + nanosec] = time.monotonic()
             if len(self._clock_wall) > 400:  # keep ~6 s of 15 ms samples
                 for k in sorted(self._clock_wall)[:200]:
                     del self._clock_wall[k]
@@ -524,6 +532,9 @@ class GraphProbe:
                 for key in ("cycles", "deadline_misses", "stalls"):
                     with contextlib.suppress(KeyError, ValueError):
                         setattr(self.loop, key, int(values[key]))
+                if self.loop.mode == "lockstep":  # no /clock subscription (__init__)
+                    with contextlib.suppress(KeyError, ValueError):
+                        self.sim_time_s = float(values["sim_time_s"])
             elif status.name == "safety_monitor" and status.message.startswith(
                     "protective stop: "):
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -624,7 +635,7 @@ class Supervisor:
             if plan.bag_dir is not None:
                 say(f"bag {plan.bag_dir}")
             localhost_unless_profiled(self.network)
-            self.probe = GraphProbe(domain)
+            self.probe = GraphProbe(domain, plan.scenario.mode)
             self.probe.watch_loop(plan.scenario.mode, plan.scenario.arm_count)
             result = None
             try:
@@ -636,6 +647,9 @@ class Supervisor:
                     result.shutdown_s = time.monotonic() - t_stop
                 for _ in range(10):  # what the nodes said as they stopped (the bridge's counts)
                     self.probe.spin(0.01)
+                if (result is not None and plan.scenario.mode == "lockstep"
+                        and self.probe.sim_time_s is not None):
+                    result.sim_time_s = self.probe.sim_time_s  # the bridge's final count
                 self.probe.close()
         for c in self.children:
             c.pump.join(timeout=2.0)
