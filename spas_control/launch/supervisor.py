@@ -47,6 +47,7 @@ line printed says which (`finish_result`), after the loop summary (`LoopReport`)
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import shutil
 import signal
@@ -480,7 +481,12 @@ class GraphProbe:
         self.loop: LoopReport | None = None
         self._clock_wall: dict[int, float] = {}  # sample stamp ns -> wall s of its /clock
         self._answered: set[tuple[int, int]] = set()  # (arm, stamp ns)
-        self.executor = EventsExecutor(context=self.context)
+        try:
+            self.executor = EventsExecutor(context=self.context)
+        except io.UnsupportedOperation:  # it enables faulthandler, which needs a real stderr:
+            from rclpy.executors import SingleThreadedExecutor  # not so under pytest's capsys
+
+            self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def watch_loop(self, mode: str, n_arms: int) -> None:
