@@ -181,9 +181,12 @@ def run_node(make_node: Callable[[], Any], args: list[str] | None = None,
 def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None,
               name: str = "spas") -> int:
     """`run_node` for several nodes in one process, on one executor (a container: the
-    launcher's `--stack-composed`): constructed in order, destroyed in reverse order, the
+    launcher's stack layout): constructed in order, destroyed in reverse order, the
     process's end when any of them shuts the context down (the experiment at the end of the
-    scenario) or on SIGINT/SIGTERM."""
+    scenario) or on SIGINT/SIGTERM. On a signal the nodes with a `STOP_FIRST` rank have their
+    `stop_first()` called in rank order (the safety monitor stops watching, the controllers
+    send their last zero commands), and a recorder (`messages_taken`) drains for up to 0.5 s
+    before every node is destroyed."""
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -203,9 +206,14 @@ def run_nodes(makers: Sequence[Callable[[], Any]], args: list[str] | None = None
         for node in nodes:
             executor.add_node(node)
         spin(executor, nodes[0].context, stop)
-        for node in nodes:
-            if stop and hasattr(node, "messages_taken"):
-                drain(executor, node)
+        if stop:  # as the launcher stops separate processes: the monitor stops watching, the
+            for node in sorted((n for n in nodes if hasattr(n, "STOP_FIRST")),  # controllers
+                               key=lambda n: n.STOP_FIRST):  # send their last zero commands,
+                node.stop_first()  # and a recorder beside them records the zeros the bridge,
+            for node in nodes:  # still running, applies
+
+                if hasattr(node, "messages_taken"):
+                    drain(executor, node, limit_s=0.5)
     except (ConfigurationError, ParameterException) as exc:  # ours, a model file's, or
         # rclpy's (a --ros-args/params-file value of the wrong type for a declared parameter)
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)

@@ -1,6 +1,6 @@
 """The fault matrix, produced in CI: every fault of the list (docs/SAFETY.md) injected into the
-control experiment (realtime, the default layout — one process per node for the kill and signal
-rows — recorded), one row each, run once (no retry), measured from the bag
+control experiment (realtime, the default layout — one process per node for the rows that kill
+a node of the stack — recorded), one row each, run once (no retry), measured from the bag
 (spas_control.tools.fault_matrix, spas_control.analysis.faults). The table is printed; every row
 must be green: the expected protective-stop cause (or an orderly stop for SIGINT/SIGTERM), no
 stop before the fault, every arm applying zero within one cycle of its detection, 0 non-finite

@@ -308,3 +308,24 @@ def test_a_run_that_ends_in_a_protective_stop_says_so_last_and_exits_3(launcher,
     assert re.match(r"\[launch\] run ended: the scenario ran to its end, but: PROTECTIVE STOP "
                     r"at 0\.\d{3} s: force_limit \(/arm\d/ft_sensor/wrench\)", launch[-1])
     assert re.match(r"\[launch\] loop: 80 cycles \(lockstep", launch[-2])  # 1.2 s / 15 ms
+
+
+@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
+def test_ctrl_c_in_the_stack_layout_records_the_arms_brought_to_zero(launcher, tmp_path):
+    """The recorder shares the stack's process: on a signal the stack stops its safety monitor
+    and controllers first (their last zero commands), and the recorder, still running, gets the
+    zeros the bridge applies before it closes the bag."""
+    from spas_control.analysis.bag import read_bag
+
+    run = launcher("exp4", "--realtime", "--duration", "10", "--set", "scenario.motion.start=0.5",
+                   "--bag", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"))
+    assert run.wait_for(r"all \d+ nodes up and matched"), run.text
+    time.sleep(1.5)  # the arms are rotating
+    run.proc.send_signal(signal.SIGINT)
+    assert run.wait(limit_s=30.0) == 130, run.text
+    bag = read_bag(tmp_path / "bag")
+    for arm in (1, 2):
+        applied = bag.topics[f"/sim/arm{arm}/applied_command"].values["velocity"]
+        print(f"arm{arm}: max |qdot| applied {abs(applied).max():.3f} rad/s, last "
+              f"{abs(applied[-1]).max():.3f}")
+        assert abs(applied).max() > 0.01 and abs(applied[-1]).max() == 0.0

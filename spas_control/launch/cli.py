@@ -43,7 +43,7 @@ environment:
 layouts (--layout; the same nodes, names, topics and parameters in each):
   stack     default: sim_bridge in its own process, every other node (recorder included) in
             one process on the EventsExecutor, like a ros2_control controller manager
-  isolated  one process per node (kill/signal faults; chosen for a scenario that has them)
+  isolated  one process per node (chosen for a scenario whose faults kill a node of the stack)
   composed  everything in one process (sweeps, tests)
 
 exit status: 0 the scenario completed; 1 a node died (named, with its exit code) or the run
@@ -83,8 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "topics and parameters are the same in each): stack (default) = "
                         "sim_bridge in its own process, every other node, the recorder "
                         "included, in one process on the EventsExecutor; isolated = one "
-                        "process per node (needed by kill/signal faults, chosen by default for "
-                        "a scenario that has them); composed = everything in one process")
+                        "process per node (needed by a fault that kills a node other than the "
+                        "bridge; chosen by default for a scenario that has one); composed = "
+                        "everything in one process")
     layout.add_argument("--composed", dest="layout", action="store_const", const="composed",
                         help="same as --layout composed")
     layout.add_argument("--stack-composed", "--stack", dest="layout", action="store_const",
@@ -154,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
                                 "which is not installed", source="--bag")
         layout = args.layout or default_layout(scenario)
         if args.layout is None and layout != "stack":
-            printer.launch(f"note: layout {layout}: {', '.join(process_faults(scenario))} act "
-                           f"on a node's own process")
+            printer.launch(f"note: layout {layout}: "
+                           f"{', '.join(process_faults(scenario, 'stack'))} act on a node's "
+                           f"own process")
         if layout != "isolated":
             refuse_process_faults(scenario, f"--layout {layout}")  # before anything: exit 2
         run_dir = args.run_dir

@@ -115,22 +115,29 @@ STACK_APART = ("sim_bridge",)
 robot's hardware driver (its pace is the loop's; on 2 cores it gets a core of its own)."""
 
 
-def process_faults(scenario: Scenario) -> list[str]:
-    """The scenario's kill and signal faults, described: they act on a node's own process."""
+def process_faults(scenario: Scenario, layout: str = "composed") -> list[str]:
+    """The scenario's faults that `layout` cannot run, described: a kill acts on a node's own
+    process, so it needs the node alone in one (isolated; in the stack layout only the bridge
+    is); a signal to the launcher is judged on the orderly stop of one process per node."""
     from spas_control.faults import PROCESS_KINDS
 
-    return [f.describe() for f in scenario.faults if f.kind in PROCESS_KINDS]
+    def runs_in(f) -> bool:
+        if layout == "isolated" or f.kind not in PROCESS_KINDS:
+            return True
+        return layout == "stack" and f.kind == "kill" and f.node in STACK_APART
+
+    return [f.describe() for f in scenario.faults if not runs_in(f)]
 
 
 def default_layout(scenario: Scenario) -> str:
-    """`stack`, or `isolated` for a scenario whose faults kill or signal a node's process."""
-    return "isolated" if process_faults(scenario) else "stack"
+    """`stack`, or `isolated` for a scenario whose faults kill a node of the stack."""
+    return "isolated" if process_faults(scenario, "stack") else "stack"
 
 
 def refuse_process_faults(scenario: Scenario, layout_flag: str) -> None:
-    """ScenarioError if the scenario has kill or signal faults, which act on a node's own
-    process: a layout that composes nodes (`layout_flag`) cannot run them."""
-    needs = process_faults(scenario)
+    """ScenarioError if the scenario has kill or signal faults the layout (`layout_flag`,
+    "--layout NAME") cannot run (`process_faults`)."""
+    needs = process_faults(scenario, layout_flag.split()[-1])
     if needs:
         raise ScenarioError(f"{'; '.join(needs)}: kill and signal faults need one process per "
                             f"node (--layout isolated, not {layout_flag})", "faults",
@@ -140,8 +147,8 @@ def refuse_process_faults(scenario: Scenario, layout_flag: str) -> None:
 def compose_stack(plan: RunPlan) -> RunPlan:
     """The plan with every node but `STACK_APART` composed into one process (`spas-launch
     --layout stack`, the default): on 2 cores the physics and the stack then each have a core,
-    at the cost of one cross-process hop each way per cycle. Kill and signal faults need a
-    process per node (ScenarioError)."""
+    at the cost of one cross-process hop each way per cycle. A fault that kills a node of the
+    stack needs a process per node (ScenarioError)."""
     import dataclasses
 
     refuse_process_faults(plan.scenario, "--layout stack")
@@ -481,6 +488,7 @@ class GraphProbe:
         self.loop: LoopReport | None = None
         self._clock_wall: dict[int, float] = {}  # sample stamp ns -> wall s of its /clock
         self._answered: set[tuple[int, int]] = set()  # (arm, stamp ns)
+        self.timing = True  # latency is counted in the run phase only (not while stopping)
         try:
             self.executor = EventsExecutor(context=self.context)
         except io.UnsupportedOperation:  # it enables faulthandler, which needs a real stderr:
@@ -520,7 +528,7 @@ class GraphProbe:
                     del self._clock_wall[k]
 
     def _on_command(self, arm: int, data: bytes) -> None:
-        if len(data) < 12:
+        if len(data) < 12 or not self.timing:
             return
         sec, nanosec = struct.unpack_from("<iI", data, 4)  # CDR header, then header.stamp
         stamp = sec * 1_000_000_000 + nanosec
@@ -647,6 +655,7 @@ class Supervisor:
             try:
                 result = self._run(env, t0)
             finally:
+                self.probe.timing = False
                 t_stop = time.monotonic()
                 self._stop_all()
                 if result is not None:

@@ -123,6 +123,11 @@ class _Invalid:
 
 
 class ForcePositionControllerNode(Node):
+    STOP_FIRST = 1  # stopped right after the safety monitor in a shared process: its last zero
+    # command goes out while the bridge and the recorder still run (spas_node.runtime)
+
+    def stop_first(self) -> None:
+        self.stop()
     def __init__(self, **kwargs):
         super().__init__("force_position_controller", **kwargs)
         p = declare_all(self, PARAMS)
@@ -162,6 +167,7 @@ class ForcePositionControllerNode(Node):
         self.estimates: OrderedDict[int, np.ndarray] = OrderedDict()  # stamp -> p̂_F (m)
         self.measurements: OrderedDict[int, np.ndarray] = OrderedDict()  # kalman off
         self.latest: dict = {}  # realtime: input -> (stamp, value)
+        self.stopped = False  # stop(): the last zero went out, nothing more is commanded
         self.counts = dict(cycles=0, zero=0, invalid=0, stale=0, limited=0, estop=0)
         self.estop = False
         self.newest_ns = 0  # newest sample stamp seen on any input
@@ -379,6 +385,8 @@ class ForcePositionControllerNode(Node):
 
     # -- outputs --------------------------------------------------------------------------
     def send(self, stamp: int, qdot, remember: bool = True) -> None:
+        if self.stopped:  # after its last zero (stop) the node commands nothing more
+            return
         data = cdr.joint_state_to_cdr(self.joint_names, velocity=qdot, stamp=stamp)
         if remember:  # the answer to sample `stamp`, re-sent if the sample is re-sent
             self.answers[stamp] = data
@@ -397,14 +405,21 @@ class ForcePositionControllerNode(Node):
             self.report(stamp, DiagnosticLevel.WARN, f"zero command ({kind}): {reason}")
 
     def destroy_node(self):
-        """One last explicit zero before the node goes (module docstring). Realtime only: in
+        self.stop()
+        return super().destroy_node()
+
+    def stop(self) -> None:
+        """One last explicit zero, then no more commands (module docstring): when the node is
+        destroyed, or first of all in a shared process (`STOP_FIRST`). Realtime only: in
         lockstep the bridge does not step without this node's answer, and a zero stamped with
         an unanswered sample would be taken as its answer (a run's last sample then depends on
         when the shutdown came, and two bags of the same seed differ)."""
-        if self.mode != qos.REALTIME_MODE:
-            return super().destroy_node()
+        if self.stopped or self.mode != qos.REALTIME_MODE:
+            self.stopped = True
+            return
         try:
             self.send(self.newest_ns, np.zeros(len(self.joint_names)), remember=False)
+            self.stopped = True
             # the simulated time of the decision (realtime: sim time runs with the wall clock),
             # not just the newest sample, which may be cycles old when the signal comes
             since_s = 0.0 if self.wrench_wall_s is None else time.monotonic() - self.wrench_wall_s
@@ -418,7 +433,7 @@ class ForcePositionControllerNode(Node):
                 pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_S))
         except Exception:  # noqa: BLE001 - the context may already be shut down
             pass
-        return super().destroy_node()
+        self.stopped = True
 
     def note_bad(self, name: str, reason: str) -> None:
         self.counts["invalid"] += 1

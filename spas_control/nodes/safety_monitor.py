@@ -80,6 +80,11 @@ PARAMS = (
 
 
 class SafetyMonitor(Node):
+    STOP_FIRST = 0  # stops watching before the controllers stop in a shared process
+    # (spas_node.runtime): their exit would read as silent streams and latch a stop
+
+    def stop_first(self) -> None:
+        self.stop_watching()
     def __init__(self, **kwargs):
         super().__init__("safety_monitor", **kwargs)
         p = declare_all(self, PARAMS)
@@ -134,6 +139,7 @@ class SafetyMonitor(Node):
         if p["status_period_s"] > 0.0:
             self.create_timer(p["status_period_s"], self.report_active,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.stopping = False  # stop_watching(): no trip while the graph is stopped
         self.estop_pub.publish(convert.estop_to_msg(False))
         self.get_logger().info(
             f"{self.n_arms} arms, {self.mode}: force limit {p['force_limit_n']:g} N, rated "
@@ -262,11 +268,18 @@ class SafetyMonitor(Node):
         `decided_ns`: the simulated time of a decision taken on the wall clock between samples
         (liveness), reported beside the tripping sample's stamp."""
         stamp = self.newest_ns if stamp is None else stamp
+        if self.stopping:  # the graph is being stopped: its silence is no fault
+            return
         if self.stop.trip(cause, stamp):
             self.estop_pub.publish(convert.estop_to_msg(True))
             self.get_logger().error(f"PROTECTIVE STOP at {stamp / 1e9:.3f} s: {cause}")
             self.report(DiagnosticLevel.ERROR, f"protective stop: {cause}", stamp,
                         {"decided_ns": str(decided_ns if decided_ns is not None else stamp)})
+
+    def stop_watching(self) -> None:
+        """The process is stopping (`STOP_FIRST`): the controllers' exit that follows would
+        read as silent streams; nothing trips from now on."""
+        self.stopping = True
 
     def report_active(self) -> None:
         """While the stop is latched: its cause again, "protective stop active since T s: …"

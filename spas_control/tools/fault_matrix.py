@@ -4,8 +4,8 @@ the reactions: docs/SAFETY.md).
 
 Each row is one run of exp4 in REALTIME mode (where watchdogs matter: a lockstep bridge waits
 for every answer, so nothing moves on stale data), under the launcher in its default layout
-(the bridge apart, every other node in the stack process; the rows that kill a node or signal
-the launcher: one process per node), recorded, with one entry in `faults:`
+(the bridge apart, every other node in the stack process; the rows that kill a node of the
+stack: one process per node), recorded, with one entry in `faults:`
 (spas_control.faults) at `--fault-time` s of simulated time, during the π/6 rotation (moved to
 start at 1.5 s, `MOTION_START_S`). A row is green when:
 - the expected reaction happened: the protective stop latched with the expected cause (kind and
