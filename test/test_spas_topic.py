@@ -194,3 +194,22 @@ def test_answers_within_a_ceiling_and_names_the_closest_topic(publisher):
         times.append(echo_s)
     print(f"spas-topic echo --once of a published topic: {', '.join(f'{t:.2f}' for t in times)} s")
     assert max(times) <= 2.0
+
+
+def test_a_missing_topic_with_nothing_running_is_said_within_a_ceiling():
+    """No node at all on the domain: the tool says so after NO_PEERS_S, not after the full
+    discovery wait (a ceiling, not a measurement)."""
+    import domain_coordinator
+
+    with domain_coordinator.domain_id() as empty:
+        env = {**os.environ, "ROS_DOMAIN_ID": str(empty)}
+        script = os.path.join(os.path.dirname(sys.executable), "spas-topic")
+        cmd = [script] if os.path.exists(script) else [sys.executable, "-m",
+                                                       "spas_control.tools.topic"]
+        start = time.monotonic()
+        out = subprocess.run(cmd + ["echo", "/does/not/exist"], capture_output=True, text=True,
+                             timeout=GUARD_S, env=env)
+        took = time.monotonic() - start
+    print(f"\nnothing running: {took:.2f} s, exit {out.returncode}: {out.stderr.strip()}")
+    assert out.returncode == 1 and "no other node on the graph" in out.stderr
+    assert took <= 3.0

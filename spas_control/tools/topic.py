@@ -59,6 +59,8 @@ SETTLE_S = 1.0  # list: the graph is taken as known once unchanged this long
 INFO_SETTLE_S = 0.3  # info: the topic's endpoint counts once unchanged this long
 MISSING_S = 1.0  # a topic not found this long, with the graph quiet QUIET_S, is missing
 QUIET_S = 0.5
+NO_PEERS_S = 1.2  # no other node at all after this long: nothing is running here (a launched
+# run's processes announce themselves every 0.5 s, config/fastdds.xml; --spin-time waits longer)
 POLL_S = 0.01  # graph polling period (discovery runs in DDS threads: no spinning needed)
 HZ_QUEUE_DEPTH = 100  # hz: 1.5 s of a 66.7 Hz stream queued while the tool is not scheduled
 DEFAULT_TRUNCATE_LENGTH = 128
@@ -358,9 +360,9 @@ class ToolNode:
         subscription (`"subscriptions"`) or either (`"any"`); True once it has. Gives up after
         `limit_s` if given (--spin-time), else, once another node is known, after `MISSING_S`
         with the graph quiet for `QUIET_S` (nothing new discovered: a missing topic is said to
-        be missing in about a second), and at the latest after DEFAULT_SPIN_TIME_S (while
-        discovery still finds new nodes or topics, or finds no other node at all: the first
-        one can take that long, module docstring)."""
+        be missing in about a second), after `NO_PEERS_S` when no other node is known at all
+        (nothing is running), and at the latest after DEFAULT_SPIN_TIME_S (while discovery
+        still finds new nodes or topics)."""
         node = self.node
         count = {"publishers": node.count_publishers,
                  "subscriptions": node.count_subscribers,
@@ -380,8 +382,8 @@ class ToolNode:
                 if graph != last:
                     last, changed = graph, now
                 peers = any(f"{n[1].rstrip('/')}/{n[0]}" != own for n in graph[0])
-                if waited >= DEFAULT_SPIN_TIME_S or (peers and waited >= MISSING_S
-                                                     and now - changed >= QUIET_S):
+                if waited >= DEFAULT_SPIN_TIME_S or (not peers and waited >= NO_PEERS_S) or (
+                        peers and waited >= MISSING_S and now - changed >= QUIET_S):
                     return False
             time.sleep(POLL_S)
         return False
