@@ -1,4 +1,4 @@
-"""QoS profiles of the graph, defined once (DESIGN.md "Message contract", "Time").
+"""QoS profiles of the graph, defined once (docs/ARCHITECTURE.md, "Time and the two modes").
 
 | profile    | reliability | durability      | history        | used for                          |
 |------------|-------------|-----------------|----------------|-----------------------------------|

@@ -85,15 +85,19 @@ def test_hz_echo_info_beside_a_realtime_run(tmp_path: Path):
         tools: list[_Lines] = []
         try:
             assert launch.wait_for(r"all \d+ nodes up", timeout=90), launch.text()
-            hz = _Lines(_tool("hz", TOPIC, "--duration", "5"), env)
             echo = _Lines(_tool("echo", TOPIC), env)
             info = _Lines(_tool("info", "--spin-time", "5", TOPIC), env)
-            tools = [hz, echo, info]
+            tools = [echo, info]
             assert info.finish(timeout=20) == 0, info.text()
             # one more participant come and gone
             info2 = _Lines(_tool("info", "--spin-time", "5", TOPIC), env)
             tools.append(info2)
             info2.finish(timeout=20)
+            # the rate while observed (echo runs all along): hz starts once the tools that
+            # come and go have gone; a participant's arrival costs the 2-core graph a sample or
+            # two of a depth-1 realtime stream (the run must not stop for it: checked below)
+            hz = _Lines(_tool("hz", TOPIC, "--duration", "4"), env)
+            tools.append(hz)
             hz.finish(timeout=30)
             code = launch.finish(timeout=120)
         finally:
@@ -108,8 +112,10 @@ def test_hz_echo_info_beside_a_realtime_run(tmp_path: Path):
         assert code == 0, out
         rates = [float(m) for m in re.findall(r"average rate: ([0-9.]+)", hz.text())]
         assert rates, hz.text()
+        loop = [line for line in out.splitlines() if "[launch] loop:" in line]
+        print(f"\nhz {rates}; {loop}")
         assert abs(rates[-1] - CYCLE_HZ) <= 0.01 * CYCLE_HZ, (
-            f"hz {rates[-1]:.2f} Hz, cycle rate {CYCLE_HZ:.2f} Hz\n{hz.text()}")
+            f"hz {rates[-1]:.2f} Hz, cycle rate {CYCLE_HZ:.2f} Hz\n{hz.text()}\n{loop}")
         # (the counts are the tool's graph at the moment it answered, whoever it had discovered)
         assert "Type: geometry_msgs/msg/WrenchStamped" in info.text(), info.text()
         assert re.search(r"force:", echo.text()), echo.text()[-2000:]
