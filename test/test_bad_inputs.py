@@ -206,9 +206,22 @@ def test_every_tool_of_setup_py_has_cases():
     assert set(TOOLS) <= {c[0] for c in CASES}, set(TOOLS) - {c[0] for c in CASES}
 
 
+@pytest.fixture(scope="module")
+def tool_runs(corpus) -> dict:
+    """Every tool case run once, three at a time: each is a fresh interpreter that mostly
+    imports, so on two cores they overlap well (the module took ~45 s one at a time)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cases = [(script, case, argv) for script, case, argv in CASES if script in TOOLS]
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        futures = {(script, case): pool.submit(_run, script, argv, corpus)
+                   for script, case, argv in cases}
+    return {key: f.result() for key, f in futures.items()}
+
+
 @pytest.mark.parametrize(("script", "case", "argv"), _params(CASES, TOOLS))
-def test_a_bad_input_is_one_short_message_and_exit_1_or_2(script, case, argv, corpus):
-    _check(script, case, _run(script, argv, corpus))
+def test_a_bad_input_is_one_short_message_and_exit_1_or_2(script, case, argv, tool_runs):
+    _check(script, case, tool_runs[(script, case)])
 
 
 @pytest.mark.parametrize(("script", "case", "argv"), [
