@@ -25,7 +25,11 @@ venv: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
+# Byte-compile the project once: the suite starts ~200 interpreters (nodes, tools), and with
+# PYTHONDONTWRITEBYTECODE set each would compile every module it imports again.
 test: $(STAMP) lint
+	@$(PY) -m compileall -q -j 0 spas_control spas_msgs_py spas_sim spas_description spas_node \
+	  bench test > /dev/null
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 # The paper's control experiment (Table III, exp. 4) in lockstep, in the default layout,

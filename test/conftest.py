@@ -1,5 +1,5 @@
 """Test isolation for graph tests (a fresh ROS_DOMAIN_ID per session, ROS_LOG_DIR in a
-temp dir, localhost-only discovery, a per-test rclpy Context)."""
+temp dir, localhost-only discovery as a launched run has it, a per-test rclpy Context)."""
 
 import os
 import tempfile
@@ -14,7 +14,11 @@ def pytest_configure(config):
     """Set the ROS environment before any test imports rclpy."""
     global _DOMAIN
     os.environ["ROS_LOG_DIR"] = _LOG_DIR
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # the transport and discovery of a launched run (config/fastdds.xml: loopback UDP, fast
+    # announcements), so the tests' own nodes discover and are discovered as the run's do
+    from spas_control.launch.supervisor import dds_environment
+
+    os.environ.update(dds_environment(network=False))
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     try:
         import domain_coordinator

@@ -118,13 +118,14 @@ robot's hardware driver (its pace is the loop's; on 2 cores it gets a core of it
 def process_faults(scenario: Scenario, layout: str = "composed") -> list[str]:
     """The scenario's faults that `layout` cannot run, described: a kill acts on a node's own
     process, so it needs the node alone in one (isolated; in the stack layout only the bridge
-    is); a signal to the launcher is judged on the orderly stop of one process per node."""
+    is); a signal goes to the launcher, which must be a process apart from the nodes (not
+    composed)."""
     from spas_control.faults import PROCESS_KINDS
 
     def runs_in(f) -> bool:
         if layout == "isolated" or f.kind not in PROCESS_KINDS:
             return True
-        return layout == "stack" and f.kind == "kill" and f.node in STACK_APART
+        return layout == "stack" and (f.kind == "signal" or f.node in STACK_APART)
 
     return [f.describe() for f in scenario.faults if not runs_in(f)]
 
