@@ -105,7 +105,10 @@ def summary(samples) -> dict:
 
 
 def fmt(x: float, digits: int = 3) -> str:
-    """`digits` significant figures, no exponent for the ranges seen here."""
+    """`digits` significant figures, no exponent for the ranges seen here; "n/a" for a figure
+    a group did not measure (None)."""
+    if x is None:
+        return "n/a"
     if x == 0.0 or not (abs(x) < 1e15):
         return f"{x:g}"
     from math import floor, log10
