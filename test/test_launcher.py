@@ -329,3 +329,22 @@ def test_ctrl_c_in_the_stack_layout_records_the_arms_brought_to_zero(launcher, t
         print(f"arm{arm}: max |qdot| applied {abs(applied).max():.3f} rad/s, last "
               f"{abs(applied[-1]).max():.3f}")
         assert abs(applied).max() > 0.01 and abs(applied[-1]).max() == 0.0
+
+
+def test_the_run_processes_get_the_loopback_udp_profile_whoever_set_it_first(tmp_path):
+    """The CLI puts config/fastdds.xml into its own environment before its first participant;
+    the run's processes must still get it with SUBNET (the profile's loopback binding keeps the
+    run on this machine), not LOCALHOST, under which rmw_fastrtps adds its shared-memory
+    transport (whose port health check held publishes 312-333 ms)."""
+    from spas_control.launch.supervisor import dds_environment, ros_environment
+    from spas_msgs_py.paths import config_path
+
+    ours = str(config_path("fastdds.xml"))
+    for environ in ({}, {"FASTRTPS_DEFAULT_PROFILES_FILE": ours}):
+        assert dds_environment(False, environ) == {
+            "FASTRTPS_DEFAULT_PROFILES_FILE": ours, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    assert dds_environment(False, {"FASTRTPS_DEFAULT_PROFILES_FILE": "/x.xml"}) == {
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}  # a profile of the user's own
+    env = ros_environment(3, tmp_path, False, False)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == ours

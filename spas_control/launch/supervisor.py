@@ -326,12 +326,13 @@ def dds_environment(network: bool, environ=None) -> dict[str, str]:
     composed graph use the same transport). Not `network`: config/fastdds.xml (UDPv4 bound to
     127.0.0.1, loopback peers, fast announcements) under SUBNET, unless the user gave a
     profile file of their own (then LOCALHOST); `network`: UDPv4 without shared memory."""
-    environ = os.environ if environ is None else environ
-    if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in environ:
-        from spas_msgs_py.paths import config_path
+    from spas_msgs_py.paths import config_path
 
-        return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(config_path("fastdds.xml")),
-                "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    environ = os.environ if environ is None else environ
+    ours = str(config_path("fastdds.xml"))
+    given = environ.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+    if not network and given in (None, ours):  # ours: set by the CLI for its own process
+        return {"FASTRTPS_DEFAULT_PROFILES_FILE": ours, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
     if not network:
         return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}  # a profile of the user's own
     return {"FASTDDS_BUILTIN_TRANSPORTS": environ.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")}
@@ -339,7 +340,7 @@ def dds_environment(network: bool, environ=None) -> dict[str, str]:
 
 def localhost_unless_profiled(network: bool) -> None:
     """A caller of the Python API (tests, benchmarks) keeps its own participants' transport;
-    without the CLI's profile its discovery is still restricted to this machine."""
+    without a profile its discovery is still restricted to this machine."""
     if not network and "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
