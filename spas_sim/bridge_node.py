@@ -8,7 +8,7 @@ Every output of a sample carries that sample's stamp (the simulated time). The p
 outputs and the joint_command subscriptions are raw CDR bytes (spas_msgs_py.cdr); the rest
 (gripper, /estop, faults, /diagnostics) are messages.
 
-Modes (DESIGN.md "Time"):
+Modes (docs/ARCHITECTURE.md, "Time and the two modes"):
 - lockstep: publish sample k, wait until every arm's command stamped with sample k has arrived,
   apply it for one control cycle (`control_period_s` of `sim.physics_dt_s` steps), publish
   sample k+1. An unanswered sample is re-sent every `republish_period_s` of wall time, so a
