@@ -47,7 +47,7 @@ QDOT_RAD_S = 0.01 * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 STEPS_PER_CYCLE = 15
 TARGET_RTF_COMPOSED = 10.0
 TARGET_RTF_PROCESSES = 3.0
-"""Issue 7's lockstep targets for exp4 (composed; one process per node)."""
+"""The old lockstep targets for exp4 (composed; one process per node)."""
 CLOCKS = ("cpu", "wall")
 
 

@@ -1,4 +1,4 @@
-"""`sim_bridge`: puts the PyBullet platform on the graph as a robot driver would (issue 3 item 7).
+"""`sim_bridge`: puts the PyBullet platform on the graph as a robot driver would.
 
 Out: `/clock`, per arm `joint_states` (arm joints + gripper, every array filled) and
 `ft_sensor/wrench_raw`, and the ground truth under `/sim/` (after every arm's sample, and only

@@ -1,4 +1,4 @@
-"""sim_bridge in a real rclpy graph (issue 3 item 7, "Bridge" and "Bad input" of Must show).
+"""sim_bridge in a real rclpy graph (its commands, its outputs and bad input).
 
 A test controller node answers each sample with a joint velocity command stamped with the
 sample's stamp, exactly as force_position_controller does; everything goes over real topics.

@@ -97,7 +97,7 @@ def test_pi_over_6_about_the_fulcrum_y_axis_is_reachable_for_both_arms(platform)
 
 
 def test_placement_report_prints_every_horizontal_axis(platform):
-    """Issue 4 asks for any horizontal axis up to π/6: the report lists ±Y, ±X and the two
+    """Any horizontal axis up to π/6: the report lists ±Y, ±X and the two
     horizontal diagonals; each is printed with its figures (or where IK fails)."""
     report = placement_report(platform)
     print("\n" + report)

@@ -1,4 +1,4 @@
-"""spas-estop: read or reset the protective stop of a running graph (issue 8), for machines
+"""spas-estop: read or reset the protective stop of a running graph, for machines
 without ros2cli. On a ROS 2 install the same is `ros2 topic echo /estop` and
 `ros2 service call /estop/reset std_srvs/srv/Trigger`.
 

@@ -1,4 +1,4 @@
-"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector (issue 5),
+"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector,
 its training on them, and its held-out evaluation against the baselines.
 
   generate DIR   run grasp / push / free_motion through spas-launch (lockstep, composed) with
