@@ -17,12 +17,6 @@ import time
 
 import pytest
 
-from spas_control.launch.scenario import node_available
-
-FULL_GRAPH = all(node_available(k) for k in (
-    "wrench_compensator", "trajectory_generator", "fulcrum_estimator",
-    "force_position_controller", "experiment"))
-
 
 class Launcher:
     """`spas-launch ARGS` as a subprocess, its output collected line by line."""
@@ -97,7 +91,6 @@ def launcher():
         run.cleanup()
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launcher, tmp_path):
     run_dir = tmp_path / "run"
     t0 = time.monotonic()
@@ -122,7 +115,6 @@ def test_a_short_scenario_runs_every_node_in_its_own_process_and_exits_0(launche
     assert (run_dir / "scenario.yaml").is_file()
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_the_default_stack_layout_runs_the_bridge_apart_and_every_other_node_in_one_process(
         launcher, tmp_path):
     run_dir = tmp_path / "run"
@@ -199,7 +191,6 @@ def test_kill_9_of_one_node_stops_the_others_and_names_it(launcher, tmp_path):
     assert run.alive() == []
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
     from spas_control.launch import run_scenario
 
@@ -212,7 +203,6 @@ def test_the_composed_run_completes_the_scenario_in_one_process(tmp_path):
     assert (tmp_path / "run" / "params" / "arm2" / "force_position_controller.yaml").is_file()
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_four_arms_of_a_platform_file_of_ones_own_run_the_whole_graph(tmp_path, monkeypatch):
     """The nodes take the arm count as a parameter: with SPAS_PLATFORM naming a
     platform of four arms (spas_description.platform.write_turned_copies) and sim.arm_count 4, exp4
@@ -247,7 +237,7 @@ def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigk
     import io
 
     from spas_control.launch import supervisor
-    from spas_control.launch.scenario import NodeInstance
+    from spas_control.launch.node_params import NodeInstance
 
     monkeypatch.setattr(supervisor, "SIGINT_GRACE_S", 0.3)
     monkeypatch.setattr(supervisor, "SIGTERM_GRACE_S", 0.3)
@@ -278,7 +268,7 @@ def test_a_node_that_ignores_sigint_gets_sigterm_then_one_that_ignores_both_sigk
 
 
 def test_bag_dir_is_the_given_dir_or_a_bag_named_after_the_run_inside_it(tmp_path):
-    from spas_control.launch.scenario import ScenarioError
+    from spas_control.launch.schema import ScenarioError
     from spas_control.launch.supervisor import resolve_bag_dir
 
     runs = tmp_path / "runs"
@@ -294,7 +284,6 @@ def test_bag_dir_is_the_given_dir_or_a_bag_named_after_the_run_inside_it(tmp_pat
         resolve_bag_dir(tmp_path / "old", run_dir)
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 @pytest.mark.parametrize("layout", ["stack", "composed"])
 def test_a_run_that_ends_in_a_protective_stop_says_so_last_and_exits_3(launcher, tmp_path,
                                                                        layout):
@@ -310,7 +299,6 @@ def test_a_run_that_ends_in_a_protective_stop_says_so_last_and_exits_3(launcher,
     assert re.match(r"\[launch\] loop: 80 cycles \(lockstep", launch[-2])  # 1.2 s / 15 ms
 
 
-@pytest.mark.skipif(not FULL_GRAPH, reason="the closed-loop nodes are not all installed")
 def test_ctrl_c_in_the_stack_layout_records_the_arms_brought_to_zero(launcher, tmp_path):
     """The recorder shares the stack's process: on a signal the stack stops its safety monitor
     and controllers first (their last zero commands), and the recorder, still running, gets the

@@ -14,19 +14,13 @@ import pytest
 import yaml
 
 from spas_control.launch import cli
-from spas_control.launch.scenario import (
-    KIND,
-    ScenarioError,
-    load_scenario,
-    node_available,
-    node_parameters,
-    params_file_path,
-    parse_set,
-    write_params_files,
-)
+from spas_control.launch.node_params import node_parameters
+from spas_control.launch.params_files import params_file_path, write_params_files
+from spas_control.launch.scenario import load_scenario
+from spas_control.launch.scenario_file import parse_set
+from spas_control.launch.schema import ScenarioError
 
 SHIPPED = ("exp1", "exp2", "exp3", "exp4", "grasp", "push", "free_motion")
-INSTALLED = [k for k in KIND if node_available(k)]
 TABLE_III = {"exp1": (False, False), "exp2": (False, True), "exp3": (True, False),
              "exp4": (True, True)}  # (force feedback, Kalman estimation)
 F_PAPER = np.array([0.433, 0.0634, -0.4153])
@@ -39,10 +33,8 @@ def by_fqn(nodes):
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_scenario_validates_and_gives_each_node_its_parameters(name, tmp_path):
     scenario = load_scenario(name)
-    nodes = by_fqn(node_parameters(scenario, run_dir=tmp_path, bag_dir=tmp_path / "bag",
-                                   nodes=INSTALLED))
-    print(f"{name}: {len(nodes)} nodes, {scenario.duration_s} s, {scenario.mode}, "
-          f"installed kinds {INSTALLED}")
+    nodes = by_fqn(node_parameters(scenario, run_dir=tmp_path, bag_dir=tmp_path / "bag"))
+    print(f"{name}: {len(nodes)} nodes, {scenario.duration_s} s, {scenario.mode}")
     assert scenario.name == name and scenario.warnings == []
     expected = {"/sim_bridge", "/fulcrum_estimator", "/experiment", "/recorder",
                 "/safety_monitor"} | {
@@ -50,7 +42,7 @@ def test_every_shipped_scenario_validates_and_gives_each_node_its_parameters(nam
                                                  "force_position_controller")}
     if scenario.detector_enabled:
         expected |= {"/arm1/tissue_detector", "/arm2/tissue_detector"}
-    assert {f for f in expected if f.rsplit("/", 1)[1] in INSTALLED} == set(nodes)
+    assert expected == set(nodes)
     for fqn, params in nodes.items():  # one mode and cycle; no node needs use_sim_time
         assert params.get("mode", scenario.mode) == scenario.mode, fqn
         assert params.get("control_period_s", 0.015) == 0.015, fqn
@@ -65,7 +57,7 @@ def test_exp1_to_exp4_are_table_iii_switches_on_the_papers_experiment(name, tmp_
     15 ms cycle, noise on, 35 mm prior error; only the two switches differ."""
     scenario = load_scenario(name)
     force_feedback, kalman = TABLE_III[name]
-    nodes = by_fqn(node_parameters(scenario, run_dir=tmp_path, nodes=INSTALLED))
+    nodes = by_fqn(node_parameters(scenario, run_dir=tmp_path))
     motion = scenario.data["scenario"]["motion"]
     hold_s = scenario.duration_s - motion["start"] - motion["duration"]
     print(f"{name}: force_feedback {force_feedback}, kalman {kalman}, motion {motion}, "
@@ -76,9 +68,8 @@ def test_exp1_to_exp4_are_table_iii_switches_on_the_papers_experiment(name, tmp_
     assert bridge["tissue.enabled"] is False and bridge["control_period_s"] == 0.015
     assert bridge["scenario.fulcrum"] == F_PAPER.tolist()
     assert bridge["sensor.noise_force_n"] == 0.05 and bridge["sensor.noise_torque_nm"] == 0.002
-    if "fulcrum_estimator" in INSTALLED:
-        assert nodes["/fulcrum_estimator"]["kalman"] is kalman
-        assert nodes["/fulcrum_estimator"]["prior_error_m"] == 0.035
+    assert nodes["/fulcrum_estimator"]["kalman"] is kalman
+    assert nodes["/fulcrum_estimator"]["prior_error_m"] == 0.035
     for arm in (1, 2):
         ctrl = nodes[f"/arm{arm}/force_position_controller"]
         assert (ctrl["force_feedback"], ctrl["kalman"]) == (force_feedback, kalman)
@@ -89,8 +80,8 @@ def test_the_controllers_start_from_the_estimators_prior(tmp_path):
     F; Kalman on: both the mean (x0). Moving scenario.fulcrum by d moves the priors by d (the
     start poses move with the fulcrum, the shaft axes do not turn)."""
     def priors(overrides):
-        s = load_scenario("exp4", overrides, nodes=INSTALLED)
-        nodes = by_fqn(node_parameters(s, run_dir=tmp_path, nodes=INSTALLED))
+        s = load_scenario("exp4", overrides)
+        nodes = by_fqn(node_parameters(s, run_dir=tmp_path))
         return np.array([nodes[f"/arm{a}/force_position_controller"]["fulcrum_prior_m"]
                          for a in (1, 2)])
 
@@ -107,14 +98,13 @@ def test_the_controllers_start_from_the_estimators_prior(tmp_path):
     np.testing.assert_allclose(moved - own, [d, d], atol=1e-6)
 
 
-@pytest.mark.skipif("fulcrum_estimator" not in INSTALLED, reason="no estimator node")
 def test_the_estimator_gets_the_prior_and_no_node_gets_the_true_fulcrum(tmp_path):
     """Only the launcher knows scenario.fulcrum: the estimator gets the prior points (each arm's
     own point, the controllers' Kalman-off start) and x0, their mean (the controllers' Kalman-on
     start); of all nodes only the simulator gets the scenario's fulcrum."""
     for kalman in (True, False):
-        s = load_scenario("exp4", [f"estimator.kalman={str(kalman).lower()}"], nodes=INSTALLED)
-        nodes = by_fqn(node_parameters(s, run_dir=tmp_path, nodes=INSTALLED))
+        s = load_scenario("exp4", [f"estimator.kalman={str(kalman).lower()}"])
+        nodes = by_fqn(node_parameters(s, run_dir=tmp_path))
         est = nodes["/fulcrum_estimator"]
         ctrl = np.array([nodes[f"/arm{a}/force_position_controller"]["fulcrum_prior_m"]
                          for a in (1, 2)])
@@ -142,18 +132,17 @@ def test_set_values_are_yaml_and_a_mapping_merges():
             parse_set(bad)
     with pytest.raises(ScenarioError, match="scenario.fulcrum: value '\\[1,' is not YAML"):
         parse_set("scenario.fulcrum=[1,")
-    s = load_scenario("exp4", ["scenario.motion={angle: 0.3}", "scenario.seed=7"],
-                      nodes=INSTALLED)
+    s = load_scenario("exp4", ["scenario.motion={angle: 0.3}", "scenario.seed=7"])
     assert s.data["scenario"]["motion"] == {"axis": [0.0, 1.0, 0.0], "angle": 0.3,
                                             "duration": 1.5, "start": 0.5}
     assert s.values["scenario.seed"] == 7 and s.source_of("scenario.seed") == "--set"
-    assert load_scenario("exp4", ["scenario.motion="], nodes=INSTALLED).data["scenario"][
+    assert load_scenario("exp4", ["scenario.motion="]).data["scenario"][
         "motion"] is None
 
 
 def refused(overrides=(), scenario="exp4"):
     with pytest.raises(ScenarioError) as info:
-        load_scenario(scenario, overrides, nodes=INSTALLED)
+        load_scenario(scenario, overrides)
     print(f"refused: {info.value}")
     return str(info.value)
 
@@ -190,7 +179,7 @@ def test_a_wrong_key_a_wrong_type_or_a_value_out_of_range_is_refused_naming_it(t
 
 
 def test_a_shorter_duration_cuts_the_run_with_a_warning():
-    s = load_scenario("grasp", ["scenario.duration=1.5"], nodes=INSTALLED)
+    s = load_scenario("grasp", ["scenario.duration=1.5"])
     print(s.warnings)
     assert s.warnings == ["3 action(s) at or after scenario.duration = 1.5 s: not run"]
     assert [a["label"] for a in s.data["actions"]] == ["down"]
@@ -201,8 +190,7 @@ def test_params_files_are_read_by_rcl_with_floats_as_floats(tmp_path):
     import rclpy
     from rclpy.node import Node
 
-    s = load_scenario("exp4", ["scenario.abdomen_stiffness=400", "scenario.seed=2"],
-                      nodes=INSTALLED)
+    s = load_scenario("exp4", ["scenario.abdomen_stiffness=400", "scenario.seed=2"])
     nodes = node_parameters(s, run_dir=tmp_path, nodes=["sim_bridge", "wrench_compensator"])
     write_params_files(nodes, tmp_path)
     bridge, compensator = (next(n for n in nodes if n.fqn == fqn)
@@ -254,7 +242,8 @@ def test_effective_scenario_yaml_survives_a_long_set_value():
     """A long --set value stays on its comment line: the written scenario.yaml reloads."""
     import yaml
 
-    from spas_control.launch.scenario import load_scenario, parse_set
+    from spas_control.launch.scenario import load_scenario
+    from spas_control.launch.scenario_file import parse_set
 
     motion = ("scenario.motion={axis: [0.7071067811865476, -0.7071067811865476, 0.0], "
               "angle: 0.5235987755982988, duration: 3.0, start: 0.5}")
@@ -264,7 +253,7 @@ def test_effective_scenario_yaml_survives_a_long_set_value():
 
 def test_set_reads_an_exponent_without_a_dot_as_a_float():
     """YAML 1.2 floats: `--set estimator.Q_m2=1e-6` is 1e-06, not the string '1e-6'."""
-    from spas_control.launch.scenario import parse_set
+    from spas_control.launch.scenario_file import parse_set
 
     assert parse_set("estimator.Q_m2=1e-6") == ("estimator.Q_m2", 1e-6)
     assert parse_set("a=[1e3, 2]") == ("a", [1000.0, 2])

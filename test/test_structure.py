@@ -116,7 +116,8 @@ NODES_UP = BLOCKED + textwrap.dedent('''
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from spas_control.launch.scenario import load_scenario, node_parameters
+    from spas_control.launch.node_params import node_parameters
+    from spas_control.launch.scenario import load_scenario
     from spas_msgs_py import convert, frames, qos, topics
     from spas_msgs_py.msg_types import message_class
     from spas_msgs_py.paths import config_path

@@ -9,12 +9,9 @@ scenario validation, in process.
 import numpy as np
 import pytest
 
-from spas_control.launch.scenario import KIND, load_scenario, node_available
+from spas_control.launch.scenario import load_scenario
 from spas_control.tissue_evaluation import Tally, edge_latencies
 from spas_control.tools import tissue_dataset as ds
-
-INSTALLED = [k for k in KIND if node_available(k)]
-
 
 # --------------------------------------------------------------------------- scoring
 
@@ -88,7 +85,7 @@ def test_held_out_runs_use_other_seeds_and_parameter_intervals_than_training():
 
 def test_every_planned_run_is_a_valid_scenario_without_the_detector_in_the_loop():
     for r in [r for split in ds.SPLITS for r in ds.plan(split)]:
-        s = load_scenario(r.action, r.set_args(), nodes=INSTALLED)
+        s = load_scenario(r.action, r.set_args())
         assert not s.warnings, (r.name, s.warnings)
         assert s.data["detector"]["enabled"] is False
         assert s.data["scenario"]["seed"] == r.seed
@@ -129,7 +126,7 @@ def test_the_gating_runs_differ_only_in_the_detector_and_move_arm_1_during_the_g
     assert list(runs) == ["gating_on", "gating_off"]
     for name, command in runs.items():
         sets = command[command.index("--set") + 1:]
-        s = load_scenario("grasp", sets, nodes=INSTALLED)
+        s = load_scenario("grasp", sets)
         assert s.data["detector"]["enabled"] is (name == "gating_on")
         moves = [a for a in s.data["actions"] if a["arm"] == 1]
         assert [a["label"] for a in moves] == ["arm 1 lateral during the grasp"]

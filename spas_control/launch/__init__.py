@@ -10,7 +10,9 @@
 Importing this package does not import rclpy (the scenario layer is usable without ROS).
 """
 
-from spas_control.launch.scenario import Scenario, ScenarioError, load_scenario, parse_set
+from spas_control.launch.scenario import Scenario, load_scenario
+from spas_control.launch.scenario_file import parse_set
+from spas_control.launch.schema import ScenarioError
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_set", "run_scenario"]
 

@@ -14,15 +14,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from spas_control.launch.scenario import (
-    EXIT_CONFIG,
-    KIND,
-    LAYOUTS,
-    ScenarioError,
-    load_scenario,
-    node_available,
-    parse_set,
-)
+from spas_control.launch.node_table import KIND
+from spas_control.launch.scenario import load_scenario
+from spas_control.launch.scenario_file import parse_set
+from spas_control.launch.schema import EXIT_CONFIG, LAYOUTS, ScenarioError
 
 EPILOG = """\
 scenario keys (README "Scenario keys"; any dotted key of the file works with --set):
@@ -150,9 +145,6 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario, overrides, nodes=args.nodes)
         for note in scenario.warnings:
             printer.launch(f"note: {note}")
-        if args.bag is not None and not node_available("recorder"):
-            raise ScenarioError("--bag needs the recorder node (spas_control/nodes/recorder.py), "
-                                "which is not installed", source="--bag")
         layout = args.layout or default_layout(scenario)
         if args.layout is None and layout != "stack":
             printer.launch(f"note: layout {layout}: "

@@ -31,13 +31,8 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from spas_control.launch.scenario import (
-    EXIT_CONFIG,
-    LAYOUTS,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-)
+from spas_control.launch.scenario import Scenario, load_scenario
+from spas_control.launch.schema import EXIT_CONFIG, LAYOUTS, ScenarioError
 from spas_control.launch.supervisor import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,

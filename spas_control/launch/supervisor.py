@@ -9,7 +9,7 @@ its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/l
 With `RunPlan.stack` (`--stack-composed`, `compose_stack`) the nodes it names run composed in one
 process, `stack` (spas_control.launch.container), started at its first member's stage.
 
-Start-up is ordered in stages (`scenario.start_stages`: in lockstep the bridge and the recorder
+Start-up is ordered in stages (`node_table.start_stages`: in lockstep the bridge and the recorder
 first, then the stack, the controllers last; in realtime the stack first, the bridge last).
 Each stage's processes start
 together; the next stage starts once each of them is up (it appears on the graph and subscribes
@@ -62,14 +62,10 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, TextIO
 
-from spas_control.launch.scenario import (
-    EXIT_CONFIG,
-    NodeInstance,
-    Scenario,
-    ScenarioError,
-    node_parameters,
-    write_params_files,
-)
+from spas_control.launch.node_params import NodeInstance, node_parameters
+from spas_control.launch.params_files import write_params_files
+from spas_control.launch.scenario import Scenario
+from spas_control.launch.schema import EXIT_CONFIG, ScenarioError
 
 EXIT_OK = 0
 EXIT_FAILED = 1

@@ -125,7 +125,8 @@ def judge(spec: MatrixRow, row: FaultRow, exit_code: int) -> list[str]:
 def run_row(spec: MatrixRow, out_dir: Path, *, fault_time_s: float, duration_s: float,
             quiet: bool = True):
     """Run one row; (FaultRow, launcher exit code, wall s)."""
-    from spas_control.launch.scenario import load_scenario, parse_set
+    from spas_control.launch.scenario import load_scenario
+    from spas_control.launch.scenario_file import parse_set
     from spas_control.launch.supervisor import (
         Printer,
         compose_stack,

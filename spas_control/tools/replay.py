@@ -17,7 +17,7 @@ is re-run per arm on the same streams, and its contact flags gate the estimator 
 
 Parameters are the recorded run's: each node's declared defaults (config/kalman_tuning.yaml for
 Q, R, the gate) + the scenario stored with the bag, routed as the launcher routes them
-(`spas_control.launch.scenario.node_parameters`), then `--set estimator.KEY=VALUE` /
+(`spas_control.launch.node_params.node_parameters`), then `--set estimator.KEY=VALUE` /
 `--set detector.KEY=VALUE` (scenario overrides, parsed as YAML; `1e-6` is read as a number).
 
 Printed: the max |offline − recorded `/fulcrum/estimate`| over the run (m, Euclidean, on the
@@ -65,7 +65,9 @@ OFFLINE_SECTIONS = ("estimator", "detector")
 
 def _load(scenario: dict, overrides):
     """The run's scenario (launch.scenario.Scenario) with `overrides` applied."""
-    from spas_control.launch.scenario import ScenarioError, load_scenario, parse_set
+    from spas_control.launch.scenario import load_scenario
+    from spas_control.launch.scenario_file import parse_set
+    from spas_control.launch.schema import ScenarioError
 
     data = copy.deepcopy(dict(scenario))
     section = dict(data.get("scenario") or {})
@@ -86,9 +88,11 @@ def node_parameters_of(scenario: dict, kind: str, overrides=()) -> list[dict]:
     """[{parameter: value}] of every instance (one per arm for per-arm nodes, in arm order) of
     node `kind` in the run (or with the `overrides`, "section.key=value" strings or (key,
     value) pairs): its declared defaults, then what the launcher routes to it from the
-    scenario (launch.scenario.node_parameters). ValueError naming the key when the scenario or
+    scenario (launch.node_params.node_parameters). ValueError naming the key when the scenario or
     an override does not validate; [] when the run has no such node."""
-    from spas_control.launch.scenario import ScenarioError, node_parameters, node_specs
+    from spas_control.launch.node_params import node_parameters
+    from spas_control.launch.node_table import node_specs
+    from spas_control.launch.schema import ScenarioError
 
     scn = _load(scenario, overrides)
     try:
@@ -376,7 +380,7 @@ def offline(bag_path, overrides=(), detector: bool | None = None) -> dict:
 
     pairs = []
     for o in overrides:
-        from spas_control.launch.scenario import parse_set
+        from spas_control.launch.scenario_file import parse_set
 
         key, value = parse_set(o) if isinstance(o, str) else tuple(o)
         value = _number(value)
