@@ -1,48 +1,26 @@
 """`sim_bridge`: puts the PyBullet platform on the graph as a robot driver would.
 
-Out: `/clock`, per arm `joint_states` (arm joints + gripper, every array filled) and
-`ft_sensor/wrench_raw`, and the ground truth under `/sim/` (after every arm's sample, and only
-while a subscriber is matched: nobody in the control stack reads it); in: per arm `joint_command`
-(JointState velocities, rad/s) and `gripper/command` (Float64, 0 open … 1 closed).
-Every output of a sample carries that sample's stamp (the simulated time). The per-cycle
-outputs and the joint_command subscriptions are raw CDR bytes (spas_msgs_py.cdr); the rest
-(gripper, /estop, faults, /diagnostics) are messages.
+Out, per sample k (stamped t_k, the simulated time): `/clock`, per arm `joint_states` (arm joints
++ gripper) and `ft_sensor/wrench_raw`, then the ground truth under `/sim/` (true fulcrum,
+abdominal force, tip contact and force, the applied command; only to matched subscribers).
+In: per arm `joint_command` (velocities, rad/s; raw CDR) and `gripper/command` (0 open … 1
+closed), `/estop`, `/sim/fault/fulcrum_offset` (m, world), `/sim/start`.
 
-Modes (docs/ARCHITECTURE.md, "Time and the two modes"):
-- lockstep: publish sample k, wait until every arm's command stamped with sample k has arrived,
-  apply it for one control cycle (`control_period_s` of `sim.physics_dt_s` steps), publish
-  sample k+1. An unanswered sample is re-sent every `republish_period_s` of wall time, so a
-  controller that joins late catches up. Deterministic for a given seed. With `wait_for_start`
-  (the launcher sets it) sample 0 is not sent before the start (below): DDS matches a
-  recorder's readers one by one, and a sample sent in between reached only some of them (a bag
-  with a /clock without its joint states).
-- realtime: a wall-clock timer runs one cycle every `control_period_s` with the latest command;
-  a command older than `watchdog_period_s` (by its sample stamp) means zero joint velocity.
-  With `wait_for_start` sample 0 is re-sent and time is held at 0 until the start.
-- The start (with `wait_for_start`, both modes): `/sim/start` (latched Bool) says true (the
-  process launcher publishes it once the graph is up; the composed launcher calls
-  `request_start()`) and every subscriber the bridge has discovered on its outputs is matched,
-  so no subscriber misses the start of the run (without it a realtime bag lost its first
-  1-2 s); or after `start_timeout_s` of wall time, with a warning.
-
-Commands that are non-finite, name other joints or have the wrong length are rejected (logged
-once per burst, counted in `/diagnostics`) and never reach the physics (`bridge_logic`).
-
-Protective stop: while `/estop` is true the physics applies zero joint velocity to every arm
-whatever the commands say (a driver's brake, behind the controllers' own zero). What the physics
-applies each cycle is published as ground truth, `/sim/armN/applied_command` (JointState,
-velocity, stamped with the sample the cycle starts at), so a test can see an arm stop.
-Fault injection (ground truth side, never used by the stack): `/sim/fault/fulcrum_offset`
-(PointStamped, m, world) moves the true fulcrum by that offset, the patient moving on the table.
-The scene's parameters are the scenario keys of `spas_sim.scene.SceneConfig`, declared here as
-ROS parameters with the same dotted names (`scenario.fulcrum`, `tissue.stiffness`, …).
+The cycle (docs/CONVENTIONS.md "The cycle protocol"): lockstep publishes sample k, waits for
+every arm's command stamped t_k, applies it for `control_period_s` (a whole number of
+`sim.physics_dt_s` steps) and publishes k+1; an unanswered sample is re-sent every
+`republish_period_s`. Realtime runs a cycle every `control_period_s` of wall time with the latest
+command; one older than `watchdog_period_s` means zero velocity (`bridge_logic.CommandGate`,
+which also rejects malformed commands). Under `/estop` the physics applies zero velocity. With
+`wait_for_start` sample 0 is held until the start (`bridge_start`); realtime tick lateness and
+stall forensics are in `bridge_timing`. Scene parameters: the scenario keys of
+`spas_sim.scene_config.SceneConfig`, same dotted names.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import os
 import time
 
 import numpy as np
@@ -60,6 +38,8 @@ from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.qos import MODES, profile_for
 from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 from spas_sim.bridge_logic import CommandGate
+from spas_sim.bridge_start import StartHold
+from spas_sim.bridge_timing import STALL_S, TickTiming
 from spas_sim.scene_config import SceneConfig
 
 _NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
@@ -133,6 +113,9 @@ BRIDGE_PARAMETERS = [
               "the physics never steps past it", min=0.0),
     ParamSpec("publish_ground_truth", True, "publish /sim/ ground truth topics"),
     ParamSpec("gui", False, "open the PyBullet GUI (needs a display)"),
+    ParamSpec("debug_stall_forensics", False, "realtime, debugging: log a tick over 0.1 s late "
+              "with the previous tick's phases, thread and process CPU, slowest publish and the "
+              "machine's steal time (spas_sim.bridge_timing)"),
 ]
 
 
@@ -159,14 +142,7 @@ class SimBridge(Node):
         self.gate = CommandGate(self.n_arms, 6, int(round(p["watchdog_period_s"] * 1e9)))
         self.cycles = 0
         self.deadline_misses = 0
-        self.stalls = 0  # realtime ticks more than STALL_S late
-        self.max_late_s = 0.0  # realtime: the latest any tick ran after its deadline, wall s
-        self.late_hist = [0] * (len(self.LATE_BINS_MS) + 1)  # ticks per lateness bin
-        # realtime: (start, apply, physics, publish, end, thread CPU) of the last tick, and the
-        # machine's steal time (s) at the last sample of it, taken at most once a second
-        self._last_tick: tuple | None = None
-        self._slowest_publish = (0.0, "")  # (wall s, topic) of this tick's slowest publish
-        self._steal: tuple[float, float] | None = None
+        self.timing = TickTiming(self.get_logger(), p["debug_stall_forensics"])
         self.finished = False
         self.shutdown_when_finished = True  # the composed launcher ends its run itself
         self.estop = False
@@ -207,15 +183,16 @@ class SimBridge(Node):
                                               qos(topics.DIAGNOSTICS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics, clock=steady)
-        self._hold_timer = None
+        self.hold = None
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
             self.create_timer(p["republish_period_s"], self._republish, clock=steady)
         if p["wait_for_start"]:
-            self._waiting_since = time.monotonic()
-            self._start_requested = False
-            self._hold_timer = self.create_timer(min(0.05, p["republish_period_s"]),
-                                                 self._hold_zero, clock=steady)
+            self.hold = StartHold(
+                self, lambda: [self.pub_clock, *self.pub_joint, *self.pub_wrench,
+                               *(pub for group in self.pub_truth for pub in group)],
+                p["start_timeout_s"], min(0.05, p["republish_period_s"]), self._start,
+                self._publish_sample if self.mode == "realtime" else None)
             self.create_subscription(Bool, topics.SIM_START, self._on_start,
                                      qos(topics.SIM_START))
         elif self.mode == "realtime":
@@ -237,50 +214,23 @@ class SimBridge(Node):
         self.create_timer(period_s, self._realtime_tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _hold_zero(self) -> None:
-        """Waiting for /sim/start: start once it came and every subscriber this node has
-        discovered on its outputs is matched (the graph lists an endpoint before DDS has matched
-        it: seen as a recorder getting nothing for the first 2 s of a run); start anyway after
-        the timeout. Until then realtime re-sends sample 0; lockstep sends nothing (a sample
-        sent while a recorder's readers match one by one reaches only some of them)."""
-        if self._hold_timer is None:
-            return
-        if time.monotonic() - self._waiting_since > self.get_parameter("start_timeout_s").value:
-            unmatched = self._unmatched()
-            self.get_logger().warning(
-                "starting after start_timeout_s without "
-                + ("/sim/start" if not self._start_requested else
-                   f"every subscriber matched: {', '.join(unmatched)}"))
-            return self._start()
-        if self._start_requested and not self._unmatched():
-            return self._start()
-        if self.mode == "realtime":
-            self._publish_sample()
-
-    def _unmatched(self) -> list[str]:
-        """Output topics with a discovered subscriber that is not yet matched."""
-        pubs = [self.pub_clock, *self.pub_joint, *self.pub_wrench,
-                *(p for group in self.pub_truth for p in group)]
-        return [p.topic_name for p in pubs
-                if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
-
     def _on_start(self, msg: Bool) -> None:
         if msg.data:
             self.request_start()
 
     def request_start(self) -> None:
         """What /sim/start = true does, for a launcher in this process (the composed run): the
-        start follows once every discovered subscriber is matched (`_hold_zero`)."""
-        self._start_requested = True
+        start follows once every discovered subscriber is matched (`bridge_start.StartHold`)."""
+        if self.hold is not None:
+            self.hold.request()
+
+    @property
+    def holding(self) -> bool:
+        """Sample 0 is held for the start (`wait_for_start`)."""
+        return self.hold is not None and self.hold.holding
 
     def _start(self) -> None:
-        if self._hold_timer is None:
-            return
-        self._hold_timer.cancel()
-        self.destroy_timer(self._hold_timer)
-        self._hold_timer = None
-        self.get_logger().info(f"start: simulated time runs (waited "
-                               f"{time.monotonic() - self._waiting_since:.2f} s)")
+        """The start hold ended: sample 0 goes out and the loop runs."""
         self._publish_sample()
         if self.mode == "realtime":
             self._start_realtime()
@@ -324,7 +274,7 @@ class SimBridge(Node):
             if self.mode == "lockstep" and stamp != self.scene.sim_time_ns:
                 return  # an answer to an older sample (re-sent): already handled
             self.gate.accept(i, cmd.velocity, stamp)
-        if (self.mode == "lockstep" and self._hold_timer is None
+        if (self.mode == "lockstep" and not self.holding
                 and self.gate.answered(self.scene.sim_time_ns)):
             self._lockstep_cycle()
 
@@ -375,81 +325,26 @@ class SimBridge(Node):
         self.estop_cycles += self.estop
         self._advance()
 
-    STALL_S = 0.1
-    LATE_BINS_MS = (1, 5, 15, 30, 100)
-    """Realtime: upper edges (ms) of the tick-lateness histogram in `/diagnostics` (`late_hist`:
-    ticks <= 1, <= 5, <= 15, <= 30, <= 100 ms and over 100 ms after their deadline)."""
-    """Realtime: a tick this late (wall s) is logged with where the previous tick's time went,
-    so a clock gap can be told apart: the bridge's own work, or waiting (other callbacks, the
-    OS)."""
-
     def _realtime_tick(self) -> None:
         if self.finished:
             return
-        wall = time.monotonic()
-        late_s = wall - self._next_tick
+        late_s = time.monotonic() - self._next_tick
         period_s = self.period_ns / 1e9
-        self._count_late(late_s)
+        self.timing.late(late_s)
         if late_s > period_s:
             missed = int(late_s // period_s)
             self.deadline_misses += missed
             self._next_tick += missed * period_s
-            if late_s > self.STALL_S:
-                self._report_stall(late_s)
+            if late_s > STALL_S:
+                self.timing.stall(late_s, self.scene.sim_time_s)
         self._next_tick += period_s
         now = self.scene.sim_time_ns
-        t0, cpu0, proc0 = time.monotonic(), time.thread_time(), time.process_time()
-        self._slowest_publish = (0.0, "")
+        self.timing.tick_started()
         for i in range(self.n_arms):
             self._apply(i, self.gate.realtime_command(i, now))
         self.estop_cycles += self.estop
-        t1 = time.monotonic()
-        step_s = self._advance()
-        t2 = time.monotonic()
-        self._last_tick = (t0, t1 - t0, step_s, t2 - t1 - step_s, t2, time.thread_time() - cpu0,
-                           time.process_time() - proc0, self._slowest_publish)
-        if self._steal is None or t2 - self._steal[0] > 1.0:
-            steal = machine_steal_s()
-            self._steal = None if steal is None else (t2, steal)
-
-    def _count_late(self, late_s: float) -> None:
-        """Keep a tick's lateness in the maximum and the histogram (`LATE_BINS_MS`)."""
-        self.max_late_s = max(self.max_late_s, late_s)
-        late_ms = 1e3 * late_s
-        for i, edge in enumerate(self.LATE_BINS_MS):
-            if late_ms <= edge:
-                self.late_hist[i] += 1
-                return
-        self.late_hist[-1] += 1
-
-    def late_summary(self) -> str:
-        """The realtime ticks' lateness: maximum and histogram, one line."""
-        edges = [f"<={e:g}" for e in self.LATE_BINS_MS] + [f">{self.LATE_BINS_MS[-1]:g}"]
-        return (f"max tick lateness {1e3 * self.max_late_s:.1f} ms; ticks late by (ms) "
-                + ", ".join(f"{e}: {n}" for e, n in zip(edges, self.late_hist)))
-
-    def _report_stall(self, late_s: float) -> None:
-        """Log a late tick with where the previous one's time went: its phases, the CPU its
-        thread had in it (a phase much longer than that CPU: the thread waited, preempted or
-        blocked) and the machine's steal time since (the hypervisor ran another guest)."""
-        self.stalls += 1
-        last = self._last_tick
-        where = "no earlier tick"
-        if last is not None:
-            start, apply_s, step_s, publish_s, end, cpu_s, proc_s, (slow_s, slow_topic) = last
-            where = (f"the previous tick took {1e3 * (end - start):.0f} ms (apply "
-                     f"{1e3 * apply_s:.1f}, physics {1e3 * step_s:.1f}, publish "
-                     f"{1e3 * publish_s:.1f} ms; CPU of its thread {1e3 * cpu_s:.1f} ms, of the "
-                     f"whole process {1e3 * proc_s:.1f} ms; slowest single publish "
-                     f"{1e3 * slow_s:.1f} ms, {slow_topic or 'none'}) and ended "
-                     f"{1e3 * (time.monotonic() - end):.0f} ms ago")
-        steal = machine_steal_s()
-        if steal is not None and self._steal is not None:
-            where += (f"; machine steal time {1e3 * (steal - self._steal[1]):.0f} ms (all CPUs) "
-                      f"in the last {time.monotonic() - self._steal[0]:.2f} s")
-        self.get_logger().warning(
-            f"realtime tick {1e3 * late_s:.0f} ms late at t = {self.scene.sim_time_s:.3f} s "
-            f"(stall {self.stalls}): {where}", throttle_duration_sec=1.0)
+        applied_at = time.monotonic()
+        self.timing.tick_ended(applied_at, self._advance())
 
     def _advance(self) -> float:
         """One cycle of physics, its sample published; returns the physics' wall time, s."""
@@ -471,15 +366,15 @@ class SimBridge(Node):
         self.finished = True
         self.get_logger().info(f"stop_after_s reached: last sample t = "
                                f"{self.scene.sim_time_s:.3f} s, {self.cycles} cycles"
-                               + (f", {self.deadline_misses} deadline misses, {self.stalls} "
-                                  f"stalls, {self.late_summary()}"
+                               + (f", {self.deadline_misses} deadline misses, "
+                                  f"{self.timing.summary()}"
                                   if self.mode == "realtime" else ""))
         self._publish_diagnostics()  # the final counts, for the launcher's summary
         if self.shutdown_when_finished:
             self.context.try_shutdown()
 
     def _republish(self) -> None:
-        if (not self.finished and self.mode == "lockstep" and self._hold_timer is None
+        if (not self.finished and self.mode == "lockstep" and not self.holding
                 and time.monotonic() - self._last_publish_wall > 0.5 * self.get_parameter(
                     "republish_period_s").value):
             self._publish_sample()
@@ -512,13 +407,7 @@ class SimBridge(Node):
             self._last_publish_wall = time.monotonic()
 
     def _publish(self, publisher, msg) -> None:
-        """publisher.publish(msg), its wall time kept if it is this tick's slowest (a late tick's
-        log names it: a stall with little thread CPU was seen inside the publishing phases)."""
-        t = time.monotonic()
-        publisher.publish(msg)
-        took = time.monotonic() - t
-        if took > self._slowest_publish[0]:
-            self._slowest_publish = (took, publisher.topic_name)
+        self.timing.publish(publisher, msg)
 
     def _to_subscribers(self, publisher, make_msg) -> None:
         """Publish `make_msg()` only while a subscriber is matched (no encoding for nobody)."""
@@ -538,9 +427,7 @@ class SimBridge(Node):
         entries.append(convert.DiagnosticEntry(
             "sim_bridge: loop", DiagnosticLevel.OK, self.mode,
             {"cycles": str(self.cycles), "sim_time_s": f"{self.scene.sim_time_s:.3f}",
-             "deadline_misses": str(self.deadline_misses), "stalls": str(self.stalls),
-             "max_late_ms": f"{1e3 * self.max_late_s:.1f}",
-             "late_hist": " ".join(str(n) for n in self.late_hist),
+             "deadline_misses": str(self.deadline_misses), **self.timing.diagnostics(),
              "estop": str(self.estop),
              "estop_cycles": str(self.estop_cycles)}))
         self.pub_diag.publish(convert.diagnostics_to_msg(entries, self.scene.sim_time_ns))
@@ -552,7 +439,7 @@ class SimBridge(Node):
         if not self.finished:
             if self.mode == "realtime" and self.cycles:
                 self.get_logger().info(f"{self.cycles} cycles, {self.deadline_misses} deadline "
-                                       f"misses, {self.stalls} stalls, {self.late_summary()}")
+                                       f"misses, {self.timing.summary()}")
             with contextlib.suppress(Exception):  # the final counts (the launcher's summary)
                 self._publish_diagnostics()
         end = time.monotonic() + 0.2
@@ -566,19 +453,6 @@ class SimBridge(Node):
                 break
         self.scene.close()
         return super().destroy_node()
-
-
-
-
-def machine_steal_s() -> float | None:
-    """Steal time of all CPUs since boot (s): the time the hypervisor gave this VM's virtual
-    CPUs to other guests (/proc/stat, Linux); None where there is no /proc/stat."""
-    try:
-        with open("/proc/stat") as f:
-            fields = f.readline().split()
-        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
 
 
 def main(args=None) -> int:

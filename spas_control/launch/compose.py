@@ -190,7 +190,7 @@ def _loop_report(mode: str, nodes: dict) -> LoopReport | None:
     if bridge is None:
         return None
     report = LoopReport(mode, getattr(bridge, "cycles", None),
-                        getattr(bridge, "deadline_misses", None), getattr(bridge, "stalls", None))
+                        getattr(bridge, "deadline_misses", None), bridge.timing.stalls)
     stop = getattr(nodes.get("safety_monitor"), "stop", None)
     if stop is not None and getattr(stop, "trips", 0) and stop.cause is not None:
         report.stops.append(((stop.since_ns or 0) / 1e9, str(stop.cause)))
