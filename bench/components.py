@@ -4,7 +4,7 @@ with the window n.
 Each row times one call of what a node does once per control cycle, on inputs of the paper's
 set-up (arm 1 at its start configuration, fulcrum F, a lateral abdominal force of ~1 N):
 
-- tissue observation: Table II quantizer `tissue_hmm.quantize`, alone and with the Table II
+- tissue observation: Table II quantizer `tissue_quantizer.quantize`, alone and with the Table II
   force/velocity components it needs (`force_components`, `shaft_components`);
 - windowed Viterbi of eq. (5), `WindowedViterbi.push` on a full window, n = 10, 20, 50, 100,
   200 previous observations, both window priors ("pi" = eq. (5) literally, "filtered"), beside
@@ -104,7 +104,7 @@ def _component_rows(su: _Setup, closing: list) -> list:
     from spas_control.fulcrum import measure_fulcrum
     from spas_control.fusion import FulcrumFusion
     from spas_control.geometry import rotation_about_axis
-    from spas_control.tissue_hmm import force_components, quantize, shaft_components
+    from spas_control.tissue_quantizer import force_components, quantize, shaft_components
     from spas_control.trajectory import FulcrumTrajectory, MotionLimits, fulcrum_tip_pose
     from spas_control.wrench import CompensationParams, compensate
     from spas_sim.scene import SpasScene
@@ -204,7 +204,8 @@ def _component_rows(su: _Setup, closing: list) -> list:
 def _viterbi_rows() -> list:
     """(key, label, fn) of `WindowedViterbi.push` and `IncrementalWindowedViterbi.push` on a
     full window, every n and prior."""
-    from spas_control.tissue_hmm import CircularHMM, IncrementalWindowedViterbi, WindowedViterbi
+    from spas_control.tissue_hmm import CircularHMM
+    from spas_control.tissue_viterbi import IncrementalWindowedViterbi, WindowedViterbi
 
     model = CircularHMM(np.array(A_RING), np.array(B_RING))
     symbols = np.random.default_rng(7).integers(0, 11, 4096).tolist()
@@ -226,7 +227,8 @@ def _rebuild_push_us(n: int, prior: str = "pi") -> float:
     rebuilds (the O(n) push)."""
     import time
 
-    from spas_control.tissue_hmm import CircularHMM, IncrementalWindowedViterbi
+    from spas_control.tissue_hmm import CircularHMM
+    from spas_control.tissue_viterbi import IncrementalWindowedViterbi
 
     model = CircularHMM(np.array(A_RING), np.array(B_RING))
     symbols = np.random.default_rng(8).integers(0, 11, 4 * (n + 1)).tolist()

@@ -5,7 +5,7 @@ symbols / compensated forces as the circular 4-state HMM of `tissue_hmm`:
 - `TwoStateHMM`: a fully connected 2-state HMM, states NT (0, not touching) and TT (1, touching),
   π = [1, 0]; trained the same way (`train_two_state_hmm`: labels straight from the contact flag,
   counts + smoothing, then Baum-Welch with hmmlearn) and decoded with the same eq. (5) windowed
-  Viterbi (`tissue_hmm.WindowedViterbi`). Touching ⇔ TT.
+  Viterbi (`tissue_viterbi.WindowedViterbi`). Touching ⇔ TT.
 - `ForceThresholdDetector`: no model at all, touching when the compensated force modulus F_t
   crosses F_on and until it falls below F_off (hysteresis).
 
@@ -19,13 +19,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from spas_control.tissue_hmm import (
-    DiscreteHMM,
-    QuantizerThresholds,
-    TrainingReport,
-    _check_sequences,
-    train_hmm,
-)
+from spas_control.tissue_hmm import DiscreteHMM, check_sequences
+from spas_control.tissue_quantizer import QuantizerThresholds
+from spas_control.tissue_training import TrainingReport, train_hmm
 
 NT, TT = 0, 1
 TWO_STATE_NAMES = ("NT", "TT")
@@ -59,11 +55,11 @@ def train_two_state_hmm(symbol_sequences, contact_sequences, *,
                         progress: Callable[[int, int, float], None] | None = None,
                         provenance: dict | None = None) -> tuple[TwoStateHMM, TrainingReport]:
     """Symbol sequences (0..10) + per-cycle contact flags → (TwoStateHMM, TrainingReport),
-    trained like the circular model (`tissue_hmm.train_hmm`)."""
+    trained like the circular model (`tissue_training.train_hmm`)."""
     if isinstance(contact_sequences, np.ndarray) and contact_sequences.ndim == 1:
         contact_sequences = [contact_sequences]
     labels = [two_state_labels(c) for c in contact_sequences]
-    _check_sequences(labels, "contact_sequences", 2)
+    check_sequences(labels, "contact_sequences", 2)
     return train_hmm(TwoStateHMM, symbol_sequences, labels, thresholds=thresholds,
                      smoothing=smoothing, n_iter=n_iter, tol=tol, anchor=anchor, progress=progress,
                      provenance=provenance)

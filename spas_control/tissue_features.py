@@ -1,33 +1,24 @@
-"""Table II quantizer inputs from the graph's signals: per control cycle k, the
+"""Table II quantizer inputs from the graph's signals (section III): per control cycle k, the
 compensated wrench w_k (N, N·m, `armN_ft_sensor`), the joint state (q_k rad, q̇_k rad/s) and the
 gripper command (0 open … 1 closed) become (v_axial, v_lateral, F_v, F_h, F_t, gripper event),
-the arguments of `tissue_hmm.quantize` / `quantize_array`.
+the arguments of `tissue_quantizer.quantize` / `quantize_array`.
 
-Table II's movement classes are the tip's: "a vertical movement is defined as a movement of the
-tip outside or inside, and a horizontal movement ... in a perpendicular plane to the orientation
-of the tip". Here:
-- the tip velocity v_P (m/s, `world`) is either J_P(q_k)·q̇_k ("jacobian": pinocchio's tip-frame
-  Jacobian, LOCAL_WORLD_ALIGNED, at sample k alone — no lag, and a lost or repeated sample does
-  not disturb it) or the finite difference (p_P(q_k) − p_P(q_{k−1})) / (t_k − t_{k−1})
-  ("difference": needs no joint velocities, lags half a cycle; v = 0 on the first sample);
-- the shaft axis is the sensor z axis in `world` (docs/CONVENTIONS.md: flange z = shaft axis,
-  into the body), and `tissue_hmm.shaft_components` splits v_P into v_axial and v_lateral;
-- F_v, F_h, F_t are `tissue_hmm.force_components` of the compensated force (sensor frame);
-- the gripper event is `tissue_hmm.gripper_events` (offline) / `GripperEventDetector` (online) of
-  the gripper command held at the sample, threshold 0.5: C on the cycle the command first
-  reaches >= 0.5, O on the cycle it first falls below; the gripper starts open.
+Table II's movement classes are the tip's (along the shaft: vertical; across it: horizontal):
+- the tip velocity v_P (m/s, `world`) is J_P(q_k)·q̇_k ("jacobian": pinocchio's tip Jacobian,
+  LOCAL_WORLD_ALIGNED, at sample k alone) or the finite difference of p_P(q) over the cycle
+  ("difference": no joint velocities needed, lags half a cycle; v = 0 on the first sample);
+- the shaft axis is the sensor z axis in `world`; `tissue_quantizer.shaft_components` splits
+  v_P into v_axial and v_lateral, `force_components` the force into F_v, F_h, F_t;
+- the gripper event (`gripper_events` offline, `GripperEventDetector` online) is C on the cycle
+  the command held at the sample first reaches >= 0.5, O on the cycle it first falls below.
+The command "held at sample k" is, online, the latest one received when sample k is processed
+and, offline, the latest whose bag log time is not later than that of the wrench of sample k
+(`closure_at`): the same rule replayed from a recording.
 
-Which gripper command is "held at sample k": online, the latest command received when sample k is
-processed (the command topic has no stamp); offline, the latest command whose bag log time is
-not later than the log time of the wrench of sample k (`closure_at`), i.e. the same rule replayed
-from a recording.
-
-Offline (`tip_motion`, `table_ii_inputs`, `closure_at`, `observation_symbols`) takes arrays with
-one row per cycle; online (`OnlineTableIIInputs.update`) one cycle at a time, with the same
-results (tested). The kinematic model is any object with `tip_pose(q)`, `sensor_pose(q)` (4x4 in
-`world`) and `frame_jacobian(q, "tip")` (6x6, [v; ω]) — `spas_control.kinematics.ArmModel`.
-
-Pure numpy; no rclpy, no hmmlearn.
+Offline (`tip_motion`, `table_ii_inputs`, `closure_at`, `observation_symbols`): arrays, one row
+per cycle; online (`OnlineTableIIInputs.update`): one cycle at a time, the same results. The
+kinematic model: `tip_pose(q)`, `sensor_pose(q)` (4x4, `world`), `frame_jacobian(q, "tip")`
+(6x6, [v; ω]), as `spas_control.kinematics.ArmModel`. Pure numpy; no rclpy, no hmmlearn.
 """
 
 from __future__ import annotations
@@ -37,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from spas_control.tissue_hmm import (
+from spas_control.tissue_quantizer import (
     DEFAULT_THRESHOLDS,
     GRIPPER_NONE,
     GripperEventDetector,
@@ -58,7 +49,7 @@ ARM_DOF = 6
 
 class TableIIInputs(NamedTuple):
     """The quantizer's inputs for one cycle (floats) or a sequence (arrays of one entry per
-    cycle): see `tissue_hmm.quantize` for their meaning and units."""
+    cycle): see `tissue_quantizer.quantize` for their meaning and units."""
 
     v_axial_m_s: object
     v_lateral_m_s: object
@@ -68,11 +59,11 @@ class TableIIInputs(NamedTuple):
     gripper_event: object
 
     def symbols(self, thresholds: QuantizerThresholds = DEFAULT_THRESHOLDS) -> np.ndarray:
-        """Table II symbols (0..10) of a sequence (`tissue_hmm.quantize_array`)."""
+        """Table II symbols (0..10) of a sequence (`tissue_quantizer.quantize_array`)."""
         return quantize_array(*self, thresholds=thresholds)
 
     def symbol(self, thresholds: QuantizerThresholds = DEFAULT_THRESHOLDS) -> int:
-        """Table II symbol (0..10) of one cycle (`tissue_hmm.quantize`)."""
+        """Table II symbol (0..10) of one cycle (`tissue_quantizer.quantize`)."""
         return quantize(*self, thresholds=thresholds)
 
 

@@ -20,6 +20,8 @@ from rclpy.parameter import Parameter
 from test_train_hmm import synthetic_run
 
 from spas_control import tissue_hmm as th
+from spas_control import tissue_quantizer as tq
+from spas_control import tissue_viterbi as tv
 from spas_control.nodes.tissue_detector import TissueDetector
 from spas_control.tissue_features import observation_symbols
 from spas_description.platform import load_platform
@@ -105,7 +107,7 @@ def offline(run, n=10, incremental=False):
     kin = load_platform().arms["arm1"].model
     symbols = observation_symbols(kin, run["q"], run["qd"], run["wrench"], run["closure"],
                                   run["stamps_ns"], thresholds=model.thresholds)
-    states, posteriors = th.decode_windowed(model, symbols, n, incremental=incremental)
+    states, posteriors = tv.decode_windowed(model, symbols, n, incremental=incremental)
     return symbols, states, posteriors
 
 
@@ -113,7 +115,7 @@ def offline(run, n=10, incremental=False):
     ("push", 1000, "redecode"), ("grasp", 1001, "redecode"), ("push", 1000, "incremental")])
 def test_a_push_and_a_grasp_raise_the_contact_flag_with_every_output_stamped(
         ros_context, action, seed, decoder):
-    """Online as offline (tissue_hmm.decode_windowed), with either windowed Viterbi."""
+    """Online as offline (tissue_viterbi.decode_windowed), with either windowed Viterbi."""
     run = synthetic_run(seed, action, ARM)
     symbols, states, posteriors = offline(run, incremental=decoder == "incremental")
     rig = Rig(ros_context, [Parameter("decoder", value=decoder)])
@@ -134,11 +136,11 @@ def test_a_push_and_a_grasp_raise_the_contact_flag_with_every_output_stamped(
     first, last = np.flatnonzero(contact)[[0, -1]]
     on = int(np.flatnonzero(flag)[0]) - first
     off = int(np.flatnonzero(~flag[last + 1:])[0])
-    names = [th.SYMBOL_NAMES[s] for s in symbols[first - 2:first + on + 1]]
+    names = [tq.SYMBOL_NAMES[s] for s in symbols[first - 2:first + on + 1]]
     print(f"\n{action}: {len(stamps)} samples, true contact cycles {first}..{last}, flag up on "
           f"{int(flag.sum())} of {int(contact.sum())}: "
           f"first {on} cycles ({on * 15} ms) after the onset (symbols {names}), down {off} cycles "
-          f"after the release; C/O symbols at {np.flatnonzero(symbols >= th.E10_O).tolist()}")
+          f"after the release; C/O symbols at {np.flatnonzero(symbols >= tq.E10_O).tolist()}")
     assert 0 <= on <= 6 and 0 <= off <= 4
     assert not flag[:first].any() and not flag[last + 1 + off:].any()
     if action == "push":
@@ -146,7 +148,7 @@ def test_a_push_and_a_grasp_raise_the_contact_flag_with_every_output_stamped(
     else:
         # the press is detected; pulling the grasped tissue out, the force passes through 0
         # where the push turns into a pull and the ring moves on (S4) before the O comes
-        assert [th.SYMBOL_NAMES[s] for s in symbols if s >= th.E10_O] == ["C", "O"]
+        assert [tq.SYMBOL_NAMES[s] for s in symbols if s >= tq.E10_O] == ["C", "O"]
         assert flag.sum() > 0.5 * contact.sum()
 
 

@@ -8,7 +8,7 @@ rotation of 0.15 rad/s about the fulcrum with the tip 0.133 m past it is "horizo
 import numpy as np
 import pytest
 
-from spas_control import tissue_hmm as th
+from spas_control import tissue_quantizer as tq
 from spas_control.tissue_features import (
     OnlineTableIIInputs,
     closure_at,
@@ -43,7 +43,7 @@ def test_a_tip_pushed_in_at_20_mm_s_is_vertical_at_0_020(arm1):
           f"{inputs.v_lateral_m_s[0]:.1e} m/s")
     assert inputs.v_axial_m_s[0] == pytest.approx(0.020, abs=1e-12)
     assert inputs.v_lateral_m_s[0] < 1e-12
-    assert inputs.symbols().tolist() == [th.E1_V]
+    assert inputs.symbols().tolist() == [tq.E1_V]
     # pulled out: the sign is kept in v_axial, the class is the same
     v, axis = tip_motion(model, q[None], -qd[None])
     assert table_ii_inputs(np.zeros((1, 6)), v, axis).v_axial_m_s[0] == pytest.approx(-0.020)
@@ -65,7 +65,7 @@ def test_a_rotation_about_the_fulcrum_moves_the_tip_sideways_at_omega_times_rho(
     # rel 1e-6: the start tip is 0.09 mm off the axis through F, so ω×ρ has a tiny axial part
     assert inputs.v_lateral_m_s[0] == pytest.approx(expected, rel=1e-6)
     assert abs(inputs.v_axial_m_s[0]) < 1e-3 * expected  # the tip is on the axis through F
-    assert inputs.symbols().tolist() == [th.E4_H]
+    assert inputs.symbols().tolist() == [tq.E4_H]
 
 
 def test_force_components_of_the_compensated_wrench():
@@ -73,7 +73,7 @@ def test_force_components_of_the_compensated_wrench():
     inputs = table_ii_inputs(w, np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
     assert (inputs.F_h_n[0], inputs.F_v_n[0]) == (5.0, 1.5)
     assert inputs.F_t_n[0] == pytest.approx(np.sqrt(27.25))
-    assert inputs.symbols().tolist() == [th.E8_QF_HIGH]  # still, F_t 5.2 N > F_max
+    assert inputs.symbols().tolist() == [tq.E8_QF_HIGH]  # still, F_t 5.2 N > F_max
 
 
 def test_every_table_ii_symbol_from_joint_states_wrenches_and_the_gripper(arm1):
@@ -96,13 +96,13 @@ def test_every_table_ii_symbol_from_joint_states_wrenches_and_the_gripper(arm1):
     closure = np.array([1.0] * 9 + [0.0, 1.0])  # closed before, opens at e10, closes at e11
     stamps = DT_NS * np.arange(1, 12)
     qs = np.tile(q, (11, 1))
-    events = th.gripper_events(closure, 0.5, initially_closed=True)
+    events = tq.gripper_events(closure, 0.5, initially_closed=True)
     v, axis = tip_motion(model, qs, qd)
     symbols = table_ii_inputs(wrench, v, axis, events).symbols()
-    assert symbols.tolist() == list(range(11)), [th.SYMBOL_NAMES[s] for s in symbols]
+    assert symbols.tolist() == list(range(11)), [tq.SYMBOL_NAMES[s] for s in symbols]
     # the same chain with the default start (gripper open): no O on sample 10, C on 11
     assert observation_symbols(model, qs, qd, wrench, np.r_[np.zeros(10), 1.0],
-                               stamps).tolist() == [*range(9), th.E7_Q, th.E11_C]
+                               stamps).tolist() == [*range(9), tq.E7_Q, tq.E11_C]
 
 
 def synthetic_sequence(model, q0, n=60, seed=3):
@@ -130,7 +130,7 @@ def test_online_one_sample_at_a_time_equals_offline(arm1, method):
     print(f"\n{method}: {len(symbols)} samples, symbols "
           f"{np.bincount(symbols, minlength=11).tolist()}")
     assert symbols == offline.tolist()
-    assert set(symbols) >= {th.E10_O, th.E11_C}
+    assert set(symbols) >= {tq.E10_O, tq.E11_C}
     with pytest.raises(ValueError, match="older than the last sample"):
         online.update(stamps[3], q[3], qd[3], wrench[3], closure[3])
 

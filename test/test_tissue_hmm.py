@@ -9,23 +9,22 @@ import pytest
 import yaml
 
 from spas_control import tissue_hmm as th
+from spas_control import tissue_quantizer as tq
+from spas_control import tissue_training as tt
+from spas_control import tissue_viterbi as tv
 from spas_control.tissue_baselines import (
     ForceThresholdDetector,
     TwoStateHMM,
     train_two_state_hmm,
 )
-from spas_control.tissue_hmm import (
+from spas_control.tissue_hmm import S1_NT, S2_NTT, S3_TT, S4_NNTT, CircularHMM
+from spas_control.tissue_quantizer import (
     GRIPPER_CLOSED,
     GRIPPER_NONE,
     GRIPPER_OPENED,
-    S1_NT,
-    S2_NTT,
-    S3_TT,
-    S4_NNTT,
-    CircularHMM,
     QuantizerThresholds,
-    WindowedViterbi,
 )
+from spas_control.tissue_viterbi import WindowedViterbi
 
 PAPER = QuantizerThresholds(F_min_n=1.0, F_max_n=2.0, v_min_m_s=0.005)
 DT_S = 0.015  # control cycle
@@ -37,45 +36,45 @@ DT_S = 0.015  # control cycle
 # (v_axial m/s, v_lateral m/s, F_v N, F_h N, F_t N, gripper event) → symbol
 TABLE_II = {
     "e1 V: in at 20 mm/s, F_v 0.5 N (F_h 3 N is not looked at)": (
-        (0.020, 0.0, 0.5, 3.0, 3.04, GRIPPER_NONE), th.E1_V),
+        (0.020, 0.0, 0.5, 3.0, 3.04, GRIPPER_NONE), tq.E1_V),
     "e2 Vf+: out at 20 mm/s, F_v 2.5 N": ((-0.020, 0.005, 2.5, 0.0, 2.5, GRIPPER_NONE),
-                                          th.E2_VF_HIGH),
+                                          tq.E2_VF_HIGH),
     "e3 Vf-: in at 20 mm/s, F_v -1.5 N (sign ignored)": ((0.020, 0.010, -1.5, 0.2, 1.51,
-                                                         GRIPPER_NONE), th.E3_VF_LOW),
+                                                         GRIPPER_NONE), tq.E3_VF_LOW),
     "e4 H: sideways 20 mm/s, F_h 0.5 N (F_v 3 N is not looked at)": (
-        (0.001, 0.020, 3.0, 0.5, 3.04, GRIPPER_NONE), th.E4_H),
+        (0.001, 0.020, 3.0, 0.5, 3.04, GRIPPER_NONE), tq.E4_H),
     "e5 Hf+: sideways 30 mm/s, F_h 2.5 N": ((0.0, 0.030, 0.0, 2.5, 2.5, GRIPPER_NONE),
-                                            th.E5_HF_HIGH),
+                                            tq.E5_HF_HIGH),
     "e6 Hf-: sideways 30 mm/s, F_h 1.5 N": ((0.0, 0.030, 0.0, 1.5, 1.5, GRIPPER_NONE),
-                                            th.E6_HF_LOW),
+                                            tq.E6_HF_LOW),
     "e7 Q: 3+3 mm/s (|v| 4.2 mm/s < 5), F_t 0.7 N": ((0.003, 0.003, 0.5, 0.5, 0.71,
-                                                      GRIPPER_NONE), th.E7_Q),
-    "e8 Qf+: still, F_t 2.5 N": ((0.0, 0.0, 0.0, 0.0, 2.5, GRIPPER_NONE), th.E8_QF_HIGH),
-    "e9 Qf-: still, F_t 1.5 N": ((0.0, 0.0, 1.5, 0.0, 1.5, GRIPPER_NONE), th.E9_QF_LOW),
+                                                      GRIPPER_NONE), tq.E7_Q),
+    "e8 Qf+: still, F_t 2.5 N": ((0.0, 0.0, 0.0, 0.0, 2.5, GRIPPER_NONE), tq.E8_QF_HIGH),
+    "e9 Qf-: still, F_t 1.5 N": ((0.0, 0.0, 1.5, 0.0, 1.5, GRIPPER_NONE), tq.E9_QF_LOW),
     "e10 O: gripper opened while moving in with 2.5 N": ((0.020, 0.0, 2.5, 0.0, 2.5,
-                                                          GRIPPER_OPENED), th.E10_O),
+                                                          GRIPPER_OPENED), tq.E10_O),
     "e11 C: gripper closed, still, no force": ((0.0, 0.0, 0.0, 0.0, 0.0, GRIPPER_CLOSED),
-                                               th.E11_C),
+                                               tq.E11_C),
 }
 
 BOUNDARIES = {
-    "F_v = F_min = 1 N exactly is lower (Vf-)": ((0.02, 0.0, 1.0, 0.0, 1.0), th.E3_VF_LOW),
-    "F_v = F_max = 2 N exactly is lower (Vf-)": ((0.02, 0.0, 2.0, 0.0, 2.0), th.E3_VF_LOW),
-    "F_v = 0.999 N is without (V)": ((0.02, 0.0, 0.999, 0.0, 0.999), th.E1_V),
-    "F_v = 2.001 N is higher (Vf+)": ((0.02, 0.0, 2.001, 0.0, 2.001), th.E2_VF_HIGH),
-    "F_h = F_min exactly is lower (Hf-)": ((0.0, 0.02, 0.0, 1.0, 1.0), th.E6_HF_LOW),
-    "F_h = F_max exactly is lower (Hf-)": ((0.0, 0.02, 0.0, 2.0, 2.0), th.E6_HF_LOW),
-    "F_t = F_min exactly is lower (Qf-)": ((0.0, 0.0, 0.0, 0.0, 1.0), th.E9_QF_LOW),
-    "F_t = F_max exactly is lower (Qf-)": ((0.0, 0.0, 0.0, 0.0, 2.0), th.E9_QF_LOW),
-    "speed = v_min = 5 mm/s exactly is moving (V)": ((0.005, 0.0, 0.0, 0.0, 0.0), th.E1_V),
-    "speed 4.99 mm/s is no movement (Q)": ((0.00499, 0.0, 0.0, 0.0, 0.0), th.E7_Q),
-    "lateral speed = v_min exactly is moving (H)": ((0.0, -0.005, 0.0, 0.0, 0.0), th.E4_H),
+    "F_v = F_min = 1 N exactly is lower (Vf-)": ((0.02, 0.0, 1.0, 0.0, 1.0), tq.E3_VF_LOW),
+    "F_v = F_max = 2 N exactly is lower (Vf-)": ((0.02, 0.0, 2.0, 0.0, 2.0), tq.E3_VF_LOW),
+    "F_v = 0.999 N is without (V)": ((0.02, 0.0, 0.999, 0.0, 0.999), tq.E1_V),
+    "F_v = 2.001 N is higher (Vf+)": ((0.02, 0.0, 2.001, 0.0, 2.001), tq.E2_VF_HIGH),
+    "F_h = F_min exactly is lower (Hf-)": ((0.0, 0.02, 0.0, 1.0, 1.0), tq.E6_HF_LOW),
+    "F_h = F_max exactly is lower (Hf-)": ((0.0, 0.02, 0.0, 2.0, 2.0), tq.E6_HF_LOW),
+    "F_t = F_min exactly is lower (Qf-)": ((0.0, 0.0, 0.0, 0.0, 1.0), tq.E9_QF_LOW),
+    "F_t = F_max exactly is lower (Qf-)": ((0.0, 0.0, 0.0, 0.0, 2.0), tq.E9_QF_LOW),
+    "speed = v_min = 5 mm/s exactly is moving (V)": ((0.005, 0.0, 0.0, 0.0, 0.0), tq.E1_V),
+    "speed 4.99 mm/s is no movement (Q)": ((0.00499, 0.0, 0.0, 0.0, 0.0), tq.E7_Q),
+    "lateral speed = v_min exactly is moving (H)": ((0.0, -0.005, 0.0, 0.0, 0.0), tq.E4_H),
     "|v_axial| = |v_lateral|: vertical wins, F_v decides (V, not Hf+)": (
-        (0.01, 0.01, 0.5, 2.5, 2.55), th.E1_V),
+        (0.01, 0.01, 0.5, 2.5, 2.55), tq.E1_V),
     "gripper closed beats moving with 2.5 N (C)": ((0.02, 0.0, 2.5, 0.0, 2.5, GRIPPER_CLOSED),
-                                                   th.E11_C),
+                                                   tq.E11_C),
     "gripper opened beats no movement (O)": ((0.0, 0.0, 0.0, 0.0, 0.0, GRIPPER_OPENED),
-                                             th.E10_O),
+                                             tq.E10_O),
 }
 
 
@@ -83,29 +82,29 @@ BOUNDARIES = {
 def test_quantizer_gives_the_table_II_symbol(name):
     sample, expected = {**TABLE_II, **BOUNDARIES}[name]
     args, event = sample[:5], (sample[5] if len(sample) > 5 else GRIPPER_NONE)
-    assert th.quantize(*args, gripper_event=event, thresholds=PAPER) == expected
-    assert th.quantize_array(*(np.array([x]) for x in args), np.array([event]),
+    assert tq.quantize(*args, gripper_event=event, thresholds=PAPER) == expected
+    assert tq.quantize_array(*(np.array([x]) for x in args), np.array([event]),
                              thresholds=PAPER).tolist() == [expected]
-    print(f"{name}: {th.SYMBOL_NAMES[expected]}")
+    print(f"{name}: {tq.SYMBOL_NAMES[expected]}")
 
 
 AXIAL = QuantizerThresholds(F_min_n=1.0, F_max_n=2.0, v_min_m_s=0.005, still_force="axial")
 
 
 @pytest.mark.parametrize("F_v, F_h, expected", [
-    (0.0, 2.5, th.E7_Q),  # a still instrument pushed sideways by the abdomen: no force
-    (1.5, 0.0, th.E9_QF_LOW),  # pressed along the shaft: lower force
-    (-2.5, 1.0, th.E8_QF_HIGH),  # pulled along the shaft (sign ignored): higher force
-    (1.0, 3.0, th.E9_QF_LOW),  # F_v = F_min exactly: lower, F_h not looked at
+    (0.0, 2.5, tq.E7_Q),  # a still instrument pushed sideways by the abdomen: no force
+    (1.5, 0.0, tq.E9_QF_LOW),  # pressed along the shaft: lower force
+    (-2.5, 1.0, tq.E8_QF_HIGH),  # pulled along the shaft (sign ignored): higher force
+    (1.0, 3.0, tq.E9_QF_LOW),  # F_v = F_min exactly: lower, F_h not looked at
 ])
 def test_still_force_axial_classes_no_movement_by_F_v(F_v, F_h, expected):
     F_t = float(np.hypot(F_v, F_h))
-    assert th.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=AXIAL) == expected
-    assert th.quantize_array([0.0], [0.0], [F_v], [F_h], [F_t], thresholds=AXIAL).tolist() == [
+    assert tq.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=AXIAL) == expected
+    assert tq.quantize_array([0.0], [0.0], [F_v], [F_h], [F_t], thresholds=AXIAL).tolist() == [
         expected]
     # Table II as printed classes the same samples by F_t
-    assert th.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=PAPER) == (
-        th.E7_Q if F_t < 1.0 else th.E9_QF_LOW if F_t <= 2.0 else th.E8_QF_HIGH)
+    assert tq.quantize(0.0, 0.0, F_v, F_h, F_t, thresholds=PAPER) == (
+        tq.E7_Q if F_t < 1.0 else tq.E9_QF_LOW if F_t <= 2.0 else tq.E8_QF_HIGH)
 
 
 def test_still_force_is_stored_in_the_model_file_and_old_files_read_as_total(tmp_path):
@@ -127,8 +126,8 @@ def test_table_II_samples_cover_all_eleven_symbols():
 def test_speed_threshold_on_a_3_4_5_triangle():
     # v_min = 5 m/s; axial 3, lateral 4 → |v| = 5 exactly: moving, lateral larger → horizontal.
     coarse = QuantizerThresholds(F_min_n=1.0, F_max_n=2.0, v_min_m_s=5.0)
-    assert th.quantize(3.0, 4.0, 0.0, 0.0, 0.0, thresholds=coarse) == th.E4_H
-    assert th.quantize(3.0, 3.99, 0.0, 0.0, 0.0, thresholds=coarse) == th.E7_Q
+    assert tq.quantize(3.0, 4.0, 0.0, 0.0, 0.0, thresholds=coarse) == tq.E4_H
+    assert tq.quantize(3.0, 3.99, 0.0, 0.0, 0.0, thresholds=coarse) == tq.E7_Q
 
 
 def test_scalar_and_vectorised_quantizers_agree_on_random_and_boundary_values():
@@ -141,8 +140,8 @@ def test_scalar_and_vectorised_quantizers_agree_on_random_and_boundary_values():
     F = [np.where(rng.random(n) < 0.3, pick([0.0, 1.0, 2.0]), np.abs(rng.normal(1.5, 1.0, n)))
          for _ in range(3)]
     event = rng.choice([GRIPPER_NONE] * 8 + [GRIPPER_OPENED, GRIPPER_CLOSED], n)
-    vectorised = th.quantize_array(v_ax, v_lat, *F, event, thresholds=PAPER)
-    scalar = [th.quantize(*(float(x[i]) for x in (v_ax, v_lat, *F)), int(event[i]), PAPER)
+    vectorised = tq.quantize_array(v_ax, v_lat, *F, event, thresholds=PAPER)
+    scalar = [tq.quantize(*(float(x[i]) for x in (v_ax, v_lat, *F)), int(event[i]), PAPER)
               for i in range(n)]
     assert vectorised.dtype == np.int64
     assert vectorised.tolist() == scalar
@@ -156,16 +155,16 @@ def test_scalar_and_vectorised_quantizers_agree_on_random_and_boundary_values():
 ])
 def test_quantizer_rejects_bad_input_naming_it(field, args):
     with pytest.raises(ValueError, match=field):
-        th.quantize(*args)
+        tq.quantize(*args)
     with pytest.raises(ValueError, match=field):
-        th.quantize_array(*(np.array([a]) for a in args))
+        tq.quantize_array(*(np.array([a]) for a in args))
 
 
 def test_quantizer_rejects_unknown_gripper_event_and_bad_thresholds():
     with pytest.raises(ValueError, match="gripper_event"):
-        th.quantize(0.0, 0.0, 0.0, 0.0, 0.0, gripper_event=7)
+        tq.quantize(0.0, 0.0, 0.0, 0.0, 0.0, gripper_event=7)
     with pytest.raises(ValueError, match="gripper_event"):
-        th.quantize_array([0.0], [0.0], [0.0], [0.0], [0.0], [3])
+        tq.quantize_array([0.0], [0.0], [0.0], [0.0], [0.0], [3])
     with pytest.raises(ValueError, match="F_min_n"):
         QuantizerThresholds(F_min_n=2.0, F_max_n=1.0)
     with pytest.raises(ValueError, match="v_min_m_s"):
@@ -174,21 +173,21 @@ def test_quantizer_rejects_unknown_gripper_event_and_bad_thresholds():
 
 def test_force_and_velocity_components_on_hand_numbers():
     # F = (3, 4, -12) N in the sensor frame: F_v = 12, F_h = 5, F_t = 13.
-    F_v, F_h, F_t = th.force_components([3.0, 4.0, -12.0, 0.1, 0.2, 0.3])
+    F_v, F_h, F_t = tq.force_components([3.0, 4.0, -12.0, 0.1, 0.2, 0.3])
     assert (F_v, F_h, F_t) == (12.0, 5.0, 13.0)
     # v = (30, 40, 120) mm/s, shaft along z (given with length 2): axial 120, lateral 50 mm/s.
-    v_axial, v_lateral = th.shaft_components([0.03, 0.04, 0.12], [0.0, 0.0, 2.0])
+    v_axial, v_lateral = tq.shaft_components([0.03, 0.04, 0.12], [0.0, 0.0, 2.0])
     assert v_axial == pytest.approx(0.12) and v_lateral == pytest.approx(0.05)
     with pytest.raises(ValueError, match="shaft_axis"):
-        th.shaft_components([0.0, 0.0, 1.0], [0.0, 0.0, 0.0])
+        tq.shaft_components([0.0, 0.0, 1.0], [0.0, 0.0, 0.0])
 
 
 def test_gripper_events_on_the_cycle_it_closes_and_opens():
     closure = [0.0, 0.0, 1.0, 1.0, 0.2, 0.0]
     expected = [GRIPPER_NONE, GRIPPER_NONE, GRIPPER_CLOSED, GRIPPER_NONE, GRIPPER_OPENED,
                 GRIPPER_NONE]
-    assert th.gripper_events(closure).tolist() == expected
-    online = th.GripperEventDetector()
+    assert tq.gripper_events(closure).tolist() == expected
+    online = tq.GripperEventDetector()
     assert [online.update(c) for c in closure] == expected
 
 
@@ -199,17 +198,17 @@ def test_gripper_events_on_the_cycle_it_closes_and_opens():
 
 def test_contact_labels_put_k_transition_states_around_each_contact():
     c = np.array([0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0], dtype=bool)
-    assert th.contact_labels(c, 2).tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 0, 0, 0]
+    assert tt.contact_labels(c, 2).tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 0, 0, 0]
 
 
 def test_contact_labels_share_a_short_gap_and_keep_one_S1():
     # k = 2; gaps of 3, 4 and 5 (= 2k + 1) free cycles between contacts.
     c = np.array([1, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1], dtype=bool)
-    assert th.contact_labels(c, 2).tolist() == [
+    assert tt.contact_labels(c, 2).tolist() == [
         S3_TT, S4_NNTT, S1_NT, S2_NTT, S3_TT, S4_NNTT, S4_NNTT, S1_NT, S2_NTT, S3_TT,
         S4_NNTT, S4_NNTT, S1_NT, S2_NTT, S2_NTT, S3_TT]
     with pytest.raises(ValueError, match="k"):
-        th.contact_labels(c, 0)
+        tt.contact_labels(c, 0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -315,7 +314,7 @@ def sample_hmm(A, B, pi, T, rng):
 def test_training_keeps_the_ring_zeros_and_recovers_A_and_B():
     rng = np.random.default_rng(3)
     runs = [sample_hmm(A_RING, B_RING, np.array(th.PI), 500, rng) for _ in range(20)]
-    model, report = th.train_circular_hmm([o for o, _ in runs], [q for _, q in runs], n_iter=50)
+    model, report = tt.train_circular_hmm([o for o, _ in runs], [q for _, q in runs], n_iter=50)
     print(f"\n{report.summary()}")
     print(f"max |A - A_true| = {np.abs(model.A - A_RING).max():.3f}, "
           f"max |B - B_true| = {np.abs(model.B - B_RING).max():.3f}")
@@ -333,7 +332,7 @@ def test_training_reports_progress_and_counts_forbidden_label_transitions():
     symbols = [np.array([0, 0, 1, 7, 7, 2, 0, 0])]
     labels = [np.array([0, 0, 2, 2, 2, 0, 0, 0])]  # S1→S3 and S3→S1: not arrows of Fig. 4
     calls = []
-    model, report = th.train_circular_hmm(symbols, labels, n_iter=3, tol=0.0,
+    model, report = tt.train_circular_hmm(symbols, labels, n_iter=3, tol=0.0,
                                           progress=lambda i, n, ll: calls.append((i, n)))
     assert report.forbidden_label_transitions == 2
     assert calls == [(1, 3), (2, 3), (3, 3)]
@@ -341,7 +340,9 @@ def test_training_reports_progress_and_counts_forbidden_label_transitions():
 
 
 def test_importing_the_detector_does_not_import_hmmlearn():
-    code = ("import sys, spas_control.tissue_hmm, spas_control.tissue_baselines; "
+    code = ("import sys, spas_control.tissue_quantizer, spas_control.tissue_hmm, "
+            "spas_control.tissue_viterbi, spas_control.tissue_training, "
+            "spas_control.tissue_baselines, spas_control.nodes.tissue_detector; "
             "print('hmmlearn' in sys.modules, 'scipy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
@@ -389,7 +390,7 @@ def test_full_viterbi_path_matches_hmmlearn():
     for _ in range(5):
         model = random_ring_model(rng)
         symbols = rng.integers(0, 11, 300)
-        log_prob, path = th.viterbi(model, symbols)
+        log_prob, path = tv.viterbi(model, symbols)
         ref_log_prob, ref_path = model.to_hmmlearn().decode(symbols.reshape(-1, 1))
         assert path.tolist() == ref_path.tolist()
         assert log_prob == pytest.approx(ref_log_prob, rel=1e-12)
@@ -399,7 +400,7 @@ def test_offline_decode_equals_online_pushes_and_posteriors_are_distributions():
     rng = np.random.default_rng(2)
     model = random_ring_model(rng)
     symbols = rng.integers(0, 11, 200)
-    states, posteriors = th.decode_windowed(model, symbols, n=8, prior="filtered")
+    states, posteriors = tv.decode_windowed(model, symbols, n=8, prior="filtered")
     online = WindowedViterbi(model, 8, prior="filtered")
     assert states.tolist() == [online.push(o) for o in symbols.tolist()]
     np.testing.assert_allclose(posteriors.sum(axis=1), 1.0, atol=1e-12)
@@ -467,7 +468,7 @@ def synthetic_run(seed, grasp):
     F_h[side] = rng.uniform(1.5, 3.0) + rng.normal(0, 0.1, 20)
     v_axial = v_axial + rng.normal(0, 0.001, T)
     F_t = np.hypot(F_v, F_h)
-    symbols = th.quantize_array(v_axial, v_lateral, F_v, F_h, F_t, th.gripper_events(closure),
+    symbols = tq.quantize_array(v_axial, v_lateral, F_v, F_h, F_t, tq.gripper_events(closure),
                                 thresholds=PAPER)
     return symbols, contact, F_t
 
@@ -489,11 +490,11 @@ def test_a_synthetic_push_and_grasp_are_detected_with_a_short_delay():
     train = [synthetic_run(seed, grasp=seed % 2 == 1) for seed in range(12)]
     test = [synthetic_run(seed, grasp=seed % 2 == 1) for seed in range(100, 106)]
     symbols, contacts = [s for s, _, _ in train], [c for _, c, _ in train]
-    labels = [th.contact_labels(c, 3) for c in contacts]
-    model, report = th.train_circular_hmm(symbols, labels)
+    labels = [tt.contact_labels(c, 3) for c in contacts]
+    model, report = tt.train_circular_hmm(symbols, labels)
     print(f"\ntraining (k = 3): {report.summary()}")
-    labels_only, _ = th.train_circular_hmm(symbols, labels, n_iter=0)
-    anchored, _ = th.train_circular_hmm(symbols, labels, anchor=3.0)
+    labels_only, _ = tt.train_circular_hmm(symbols, labels, n_iter=0)
+    anchored, _ = tt.train_circular_hmm(symbols, labels, anchor=3.0)
     two_state, _ = train_two_state_hmm(symbols, contacts)
     n = 10
     detectors = {
@@ -526,4 +527,4 @@ def test_a_synthetic_push_and_grasp_are_detected_with_a_short_delay():
 
 
 def decode(model, symbols, n):
-    return th.decode_windowed(model, symbols, n)[0] == model.touching_state
+    return tv.decode_windowed(model, symbols, n)[0] == model.touching_state

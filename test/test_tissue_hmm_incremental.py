@@ -6,8 +6,9 @@ the window are associated differently)."""
 import numpy as np
 import pytest
 
-from spas_control import tissue_hmm as th
-from spas_control.tissue_hmm import CircularHMM, IncrementalWindowedViterbi, WindowedViterbi
+from spas_control import tissue_viterbi as tv
+from spas_control.tissue_hmm import CircularHMM
+from spas_control.tissue_viterbi import IncrementalWindowedViterbi, WindowedViterbi
 
 
 def random_ring_model(rng):
@@ -48,8 +49,8 @@ def test_incremental_reset_and_offline_replay_and_bad_symbol():
     rng = np.random.default_rng(3)
     model = random_ring_model(rng)
     symbols = rng.integers(0, 11, 120)
-    states, posteriors = th.decode_windowed(model, symbols, 9, "filtered", incremental=True)
-    ref_states, ref_posteriors = th.decode_windowed(model, symbols, 9, "filtered")
+    states, posteriors = tv.decode_windowed(model, symbols, 9, "filtered", incremental=True)
+    ref_states, ref_posteriors = tv.decode_windowed(model, symbols, 9, "filtered")
     assert states.tolist() == ref_states.tolist()
     np.testing.assert_allclose(posteriors, ref_posteriors, atol=1e-11)
     fast = IncrementalWindowedViterbi(model, 9, "filtered")

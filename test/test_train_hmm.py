@@ -22,6 +22,8 @@ import pytest
 import yaml
 
 from spas_control import tissue_hmm as th
+from spas_control import tissue_quantizer as tq
+from spas_control import tissue_viterbi as tv
 from spas_control.tissue_baselines import TwoStateHMM
 from spas_control.tools import train_hmm
 from spas_msgs_py import frames, topics
@@ -248,8 +250,8 @@ def test_training_from_bags_writes_a_ring_model_with_its_provenance(bags, tmp_pa
     assert replay["onset_delay_ms_median"] <= 90 and replay["release_delay_ms_median"] <= 60
     # the symbols of a push are the node's: an in-tissue press is vertical with force
     B = model.B
-    assert B[th.S3_TT, [th.E2_VF_HIGH, th.E3_VF_LOW, th.E8_QF_HIGH]].sum() > 0.5
-    assert B[th.S1_NT, [th.E7_Q, th.E1_V, th.E4_H, th.E5_HF_HIGH]].sum() > 0.7
+    assert B[th.S3_TT, [tq.E2_VF_HIGH, tq.E3_VF_LOW, tq.E8_QF_HIGH]].sum() > 0.5
+    assert B[th.S1_NT, [tq.E7_Q, tq.E1_V, tq.E4_H, tq.E5_HF_HIGH]].sum() > 0.7
 
 
 def test_two_state_writes_the_baseline_model(bags, tmp_path, capsys):
@@ -277,7 +279,7 @@ def test_the_difference_tip_velocity_is_the_jacobian_one_a_sample_later(bags):
     print(f"\nmax |v_difference(k+1) - v_jacobian(k)| = {error * 1e3:.4f} mm/s over "
           f"{rec.stamps_ns.size} samples (peak speed "
           f"{np.linalg.norm(v_jacobian, axis=1).max() * 1e3:.1f} mm/s)")
-    assert error < 0.1 * th.DEFAULT_THRESHOLDS.v_min_m_s
+    assert error < 0.1 * tq.DEFAULT_THRESHOLDS.v_min_m_s
 
 
 def test_bad_input_exits_2_with_a_message(bags, tmp_path):
@@ -314,7 +316,7 @@ def test_the_shipped_model_is_a_ring_with_the_detectors_thresholds_and_says_wher
     path = config_path("tissue_hmm.yaml")
     model = th.CircularHMM.load(path)
     # the node's defaults (F_min 0.5 N, F_max 2 N, still force F_v: docs/tissue_detection.md)
-    assert model.thresholds == th.DETECTOR_THRESHOLDS == th.QuantizerThresholds(
+    assert model.thresholds == tq.DETECTOR_THRESHOLDS == tq.QuantizerThresholds(
         0.5, 2.0, 0.005, "axial")
     assert np.all(model.A[~th.RING_MASK] == 0.0)
     prov = model.provenance
@@ -340,7 +342,7 @@ def test_the_shipped_model_detects_a_held_out_synthetic_push_and_grasp(tmp_path)
         kin = load_platform().arms[topics.arm_name(arm)].model
         s = observation_symbols(kin, r.q, r.qd, r.wrench, r.closure, r.stamps_ns,
                                 thresholds=model.thresholds)
-        touching = th.decode_windowed(model, s, 10)[0] == th.S3_TT
+        touching = tv.decode_windowed(model, s, 10)[0] == th.S3_TT
         scores = train_hmm.touching_scores(touching, r.contact)
         print(f"\nheld-out {action} seed {seed}: {int(r.contact.sum())} contact cycles, F1 "
               f"{scores['f1']}, onset delays {scores['onset_delays']}, release delays "

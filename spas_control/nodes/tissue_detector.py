@@ -42,12 +42,9 @@ from pathlib import Path
 from rclpy.node import Node
 
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
-from spas_control.tissue_hmm import (
-    DECODERS,
-    DETECTOR_THRESHOLDS,
-    STILL_FORCES,
-    CircularHMM,
-)
+from spas_control.tissue_hmm import CircularHMM
+from spas_control.tissue_quantizer import DETECTOR_THRESHOLDS, STILL_FORCES
+from spas_control.tissue_viterbi import DECODERS
 from spas_description.platform import load_platform
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class

@@ -5,40 +5,21 @@ or play a bag back onto the graph (README "Running, watching, recording, analysi
                 [--detector | --no-detector] [--json]
     spas-replay BAG [--rate R] [--topics T ...] [--mode lockstep|realtime] [--delay S]
 
-Offline (`--offline`, no graph, no rclpy executor): the estimator of section IV (eqs. (3)-(4)
-per arm, the Kalman fusion of eqs. (6)-(7), the cases of Fig. 3) is
-`spas_control.estimator.FulcrumEstimator`, fed sample by sample through the same
-`CycleSync` the `fulcrum_estimator` node uses, from the recorded `/armN/joint_states` and
-`/armN/ft_sensor/wrench` (compensated). When the run had a tissue detector (`detector.enabled`),
-or with `--detector`, the detector of section III (Table II observation,
-`tissue_features.OnlineTableIIInputs`; windowed Viterbi of eq. (5), `tissue_hmm.WindowedViterbi`)
-is re-run per arm on the same streams, and its contact flags gate the estimator as
-`/armN/tissue/state` did (`--no-detector`: gate with the recorded states).
+Offline (no graph): `spas_control.estimator.FulcrumEstimator` (eqs. (3), (4), (6), (7), Fig. 3)
+fed sample by sample through the `fulcrum_estimator` node's `CycleSync` from the recorded
+`/armN/joint_states` and `/armN/ft_sensor/wrench`; with a detector in the run (or `--detector`)
+the section III detector (`tissue_features.OnlineTableIIInputs`, eq. (5)
+`tissue_viterbi.WindowedViterbi`) is re-run per arm and gates the estimator as
+`/armN/tissue/state` did. Parameters: the recorded run's, routed as the launcher routes them
+(`spas_control.launch.node_params.node_parameters`), then `--set` (YAML values).
+Printed: the max |offline − recorded `/fulcrum/estimate`| (m; 0 with the run's parameters and
+code), the metrics of both runs, and with the detector the decoded states that differ and both
+detection scores. `--json`: the same as JSON.
 
-Parameters are the recorded run's: each node's declared defaults (config/kalman_tuning.yaml for
-Q, R, the gate) + the scenario stored with the bag, routed as the launcher routes them
-(`spas_control.launch.node_params.node_parameters`), then `--set estimator.KEY=VALUE` /
-`--set detector.KEY=VALUE` (scenario overrides, parsed as YAML; `1e-6` is read as a number).
-
-Printed: the max |offline − recorded `/fulcrum/estimate`| over the run (m, Euclidean, on the
-stamps both have; 0 with the run's parameters and code), the metrics (docs/ARCHITECTURE.md
-"Metrics"; `est_error_mm` end / rms_hold vs `/sim/fulcrum`, fused and per arm) of the recorded
-run beside the offline re-run's, and with the detector how many decoded states differ from the
-recorded ones and the detection accuracy/F1 of both. `--json`: the same as JSON.
-
-Exactness: a lockstep bag is reproduced bit for bit (every sample complete, processed in stamp
-order). A realtime bag is fed in bag-timestamp order, which is only close to the order the
-node received its inputs, so stale-sample releases may differ. A bag recorded with an older
-estimator or tuning file is re-run with today's code and config.
-
-Play (no `--offline`): every recorded message (raw CDR, as recorded) is published again on its
-topic, paced by its bag timestamp (simulated time) at `--rate` × real time, with the QoS of its
-contract role in the bag's mode (`spas_msgs_py.qos`; `--mode` overrides), like
-`ros2 bag play --clock`: `/clock` is the recorded one, or, for a bag without it, a Clock is
-published with each new timestamp. Run the nodes under test with `use_sim_time:=true`. The
-recorder's own channels (`/recorder/...`) are never played.
-
-Exit code 0; 2 for a bag or a `--set` that cannot be used (the message names it).
+Play: every recorded message (raw CDR) is published again on its topic at `--rate` × real time
+with the QoS of its role, like `ros2 bag play --clock`. Exactness and the play rules:
+docs/tools.md "spas-replay". Exit code 0; 2 for a bag or a `--set` that cannot be used (the
+message names it).
 """
 
 from __future__ import annotations
@@ -130,7 +111,7 @@ def run_detector(bag, arm: int, parameters: dict) -> DetectorResult:
     sample's wrench. ValueError naming the parameter for a model/threshold mismatch."""
     from spas_control.nodes.tissue_detector import load_model
     from spas_control.tissue_features import OnlineTableIIInputs
-    from spas_control.tissue_hmm import DECODERS
+    from spas_control.tissue_viterbi import DECODERS
     from spas_description.platform import load_platform
     from spas_msgs_py import frames, topics
     from spas_msgs_py.enums import TissueState

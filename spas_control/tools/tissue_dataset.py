@@ -346,7 +346,7 @@ class ArmRun:
 
 def load_runs(bags, thresholds, method) -> list:
     """Bags → per-arm symbol sequences (as the node computes them), contact, F_t."""
-    from spas_control import tissue_hmm as th
+    from spas_control import tissue_quantizer as tq
     from spas_control.analysis.bag import read_bag as read_arrays
     from spas_control.tissue_features import observation_symbols
     from spas_control.tools.train_hmm import read_bag
@@ -367,7 +367,7 @@ def load_runs(bags, thresholds, method) -> list:
             peak = (float(np.linalg.norm(abd.values["vector"], axis=1).max())
                     if abd is not None else None)
             out.append(ArmRun(Path(path).name, action, name, symbols, r.contact,
-                              th.force_components(r.wrench)[2], peak))
+                              tq.force_components(r.wrench)[2], peak))
     return out
 
 
@@ -418,6 +418,7 @@ def markdown(results: dict) -> str:
 
 def cmd_evaluate(args) -> int:
     from spas_control import tissue_hmm as th
+    from spas_control import tissue_viterbi as tv
     from spas_control.tissue_baselines import (
         ForceThresholdDetector,
         TwoStateHMM,
@@ -443,9 +444,9 @@ def cmd_evaluate(args) -> int:
     n, prior = args.window, args.prior
     force = ForceThresholdDetector(F_on_n=q.F_max_n, F_off_n=q.F_min_n)
     detectors = {
-        "circular 4-state HMM": lambda r: th.decode_windowed(model, r.symbols, n, prior)[0]
+        "circular 4-state HMM": lambda r: tv.decode_windowed(model, r.symbols, n, prior)[0]
         == model.touching_state,
-        "2-state HMM": lambda r: th.decode_windowed(two, r.symbols, n, prior)[0]
+        "2-state HMM": lambda r: tv.decode_windowed(two, r.symbols, n, prior)[0]
         == two.touching_state,
         f"force threshold ({q.F_max_n:g} N on / {q.F_min_n:g} N off)":
             lambda r: force.detect(r.F_t),
@@ -473,13 +474,16 @@ def cmd_cv(args) -> int:
     import itertools
 
     from spas_control import tissue_hmm as th
+    from spas_control import tissue_quantizer as tq
+    from spas_control import tissue_training as tt
+    from spas_control import tissue_viterbi as tv
 
     bags = split_bags(args.dir, "train")
     print("| F_min N | F_max N | still force | k | anchor | n | prior | touching F1 | onset ms "
           "median / max | release ms median / max | false touching frames (free arms touched) |")
     print("|---:|---:|---|---:|---:|---:|---|---:|---:|---:|---:|")
     for F_min, F_max, still in itertools.product(args.F_min_n, args.F_max_n, args.still_force):
-        q = th.QuantizerThresholds(F_min, F_max, args.v_min_m_s, still)
+        q = tq.QuantizerThresholds(F_min, F_max, args.v_min_m_s, still)
         runs = load_runs(bags, q, "jacobian")
         names = sorted({r.bag for r in runs})
         folds = (set(names[0::2]), set(names[1::2]))
@@ -487,13 +491,13 @@ def cmd_cv(args) -> int:
             models = []
             for fold in folds:
                 train = [r for r in runs if r.bag not in fold]
-                models.append(th.train_circular_hmm(
-                    [r.symbols for r in train], [th.contact_labels(r.contact, k) for r in train],
+                models.append(tt.train_circular_hmm(
+                    [r.symbols for r in train], [tt.contact_labels(r.contact, k) for r in train],
                     thresholds=q, anchor=anchor)[0])
             for n, prior in itertools.product(args.window, args.prior):
                 def detect(r, n=n, prior=prior, models=models, folds=folds):
                     model = models[0] if r.bag in folds[0] else models[1]
-                    return th.decode_windowed(model, r.symbols, n, prior)[0] == th.S3_TT
+                    return tv.decode_windowed(model, r.symbols, n, prior)[0] == th.S3_TT
 
                 res = evaluate(runs, {"cv": detect}, args.period_s)["cv"]
                 c, free = res["contact"], res["free"]

@@ -7,9 +7,9 @@ Per bag and arm N it reads `/armN/ft_sensor/wrench` (compensated), `/armN/joint_
 all three stamped streams (a re-sent sample counts once), turns each sample into its Table II
 symbol exactly as the node does (spas_control.tissue_features: tip velocity from the joint
 states, F_v/F_h/F_t from the wrench, O/C from the gripper command held at the sample), labels it
-from the true contact (tissue_hmm.contact_labels: S3 in contact, S2 on the k cycles before an
+from the true contact (tissue_training.contact_labels: S3 in contact, S2 on the k cycles before an
 onset, S4 on the k after a release, S1 elsewhere) and trains λ = (A, B, π) with Baum-Welch from
-the supervised estimate (tissue_hmm.train_circular_hmm, hmmlearn), keeping the ring's zeros.
+the supervised estimate (tissue_training.train_circular_hmm, hmmlearn), keeping the ring's zeros.
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from spas_control import tissue_hmm as th
+from spas_control import tissue_quantizer as tq
+from spas_control import tissue_training as tt
+from spas_control import tissue_viterbi as tv
 from spas_control.tissue_features import (
     GRIPPER_THRESHOLD,
     VELOCITY_METHODS,
@@ -252,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="spas-train-hmm", description=DESCRIPTION, epilog=EPILOG,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     count, non_negative, positive = _number(1, kind=int), _number(0.0), _number(0.0, True)
-    t = th.DEFAULT_THRESHOLDS
+    t = tq.DEFAULT_THRESHOLDS
     ap.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="rosbag2 bag directories")
     ap.add_argument("-o", "--output", type=Path, required=True, metavar="MODEL",
                     help="model YAML to write (e.g. config/tissue_hmm.yaml)")
@@ -277,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--v-min-m-s", type=non_negative, default=t.v_min_m_s,
                     help=f"tip speed below which there is no movement, m/s (default "
                          f"{t.v_min_m_s:g})")
-    ap.add_argument("--still-force", choices=th.STILL_FORCES, default=t.still_force,
+    ap.add_argument("--still-force", choices=tq.STILL_FORCES, default=t.still_force,
                     help="force of Table II's no-movement class: total (F_t, as printed; "
                          "default) or axial (F_v; docs/tissue_detection.md)")
     ap.add_argument("--tip-velocity", choices=VELOCITY_METHODS, default=VELOCITY_METHODS[0],
@@ -307,7 +309,7 @@ def run(args, argv: list) -> int:
     from spas_description.platform import load_platform
 
     try:
-        thresholds = th.QuantizerThresholds(args.F_min_n, args.F_max_n, args.v_min_m_s,
+        thresholds = tq.QuantizerThresholds(args.F_min_n, args.F_max_n, args.v_min_m_s,
                                             args.still_force)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
@@ -336,9 +338,9 @@ def run(args, argv: list) -> int:
     if not runs:
         raise BadInput("no usable arm in the bags")
     print(f"{'run':<40} {'samples':>7} {'contact':>7}  symbols "
-          f"({' '.join(th.SYMBOL_NAMES)})")
+          f"({' '.join(tq.SYMBOL_NAMES)})")
     for name, rec, symbols in runs:
-        counts = np.bincount(symbols, minlength=th.N_SYMBOLS)
+        counts = np.bincount(symbols, minlength=tq.N_SYMBOLS)
         print(f"{name:<40} {rec.stamps_ns.size:>7} {int(rec.contact.sum()):>7}  "
               f"{' '.join(str(c) for c in counts)}")
     period_s = float(np.median(np.concatenate(
@@ -367,8 +369,8 @@ def run(args, argv: list) -> int:
         model, report = train_two_state_hmm(symbols, contacts, **common,
                                             provenance=provenance)
     else:
-        labels = [th.contact_labels(c, args.k) for c in contacts]
-        model, report = th.train_circular_hmm(symbols, labels, **common, provenance=provenance)
+        labels = [tt.contact_labels(c, args.k) for c in contacts]
+        model, report = tt.train_circular_hmm(symbols, labels, **common, provenance=provenance)
     bar.close(f"{report.iterations} iterations, {'converged' if report.converged else 'stopped'}")
     print(f"training ({model.kind}, k = {args.k}, anchor = {args.anchor:g}): {report.summary()}")
 
@@ -376,7 +378,7 @@ def run(args, argv: list) -> int:
           f"{args.prior}; cycle {period_s * 1e3:.1f} ms):")
     f1s, onsets, releases = [], [], []
     for name, rec, s in runs:
-        states, _ = th.decode_windowed(model, s, args.window, args.prior)
+        states, _ = tv.decode_windowed(model, s, args.window, args.prior)
         scores = touching_scores(states == model.touching_state, rec.contact)
         f1s += [scores["f1"]] if scores["f1"] is not None else []
         onsets += [d for d in scores["onset_delays"] if d is not None]
