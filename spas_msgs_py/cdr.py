@@ -27,8 +27,17 @@ from struct import Struct
 
 import numpy as np
 
-from spas_msgs_py import convert as c
-from spas_msgs_py.convert import (
+from spas_msgs_py import checks, stamps
+from spas_msgs_py.enums import (
+    CASE_ABBREVS,
+    OBSERVATION_ABBREVS,
+    STATE_ABBREVS,
+    FusionCase,
+    Observation,
+    TissueState,
+)
+from spas_msgs_py.rotations import homogeneous, matrix_quaternion, rotation_to_quaternion
+from spas_msgs_py.values import (
     FusionReport,
     JointArrays,
     PositionEstimate,
@@ -39,14 +48,6 @@ from spas_msgs_py.convert import (
     TissueEstimate,
     TissueObservation,
 )
-from spas_msgs_py.enums import (
-    CASE_ABBREVS,
-    OBSERVATION_ABBREVS,
-    STATE_ABBREVS,
-    FusionCase,
-    Observation,
-    TissueState,
-)
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR (XCDR1) little-endian, no options
 _STAMP = Struct("<iI")
@@ -55,7 +56,8 @@ _HEAD = Struct("<4siII")  # encapsulation, stamp sec, nanosec, frame_id length
 _D1, _D3, _D6, _D7 = (Struct(f"<{n}d") for n in (1, 3, 6, 7))
 _COVARIANCE = Struct("<36d")
 _IDENTITY = (0.0, 0.0, 0.0, 1.0)
-_NS = c.NS_PER_S
+_NS = stamps.NS_PER_S
+_CASE_COUNT = len(CASE_ABBREVS)
 
 
 # ----------------------------------------------------------------------------- writing
@@ -76,8 +78,8 @@ def _header_tail(frame_id: str, align: int) -> bytes:
 
 def _header(frame_id: str, stamp, field: str, align: int) -> bytes:
     """Encapsulation + Header of a stamped message whose body starts `align`-aligned."""
-    return (ENCAPSULATION + _STAMP.pack(*c._stamp_parts(stamp))
-            + _header_tail(c._frame_id(frame_id, field), align))
+    return (ENCAPSULATION + _STAMP.pack(*stamps.stamp_parts(stamp))
+            + _header_tail(checks.check_frame_id(frame_id, field), align))
 
 
 @lru_cache(maxsize=256)
@@ -175,7 +177,7 @@ def stamp_from_cdr(data: bytes, what: str = "header") -> int:
 
 def clock_to_cdr(stamp) -> bytes:
     """rosgraph_msgs/Clock (/clock) of the simulated time."""
-    return ENCAPSULATION + _STAMP.pack(*c._stamp_parts(stamp))
+    return ENCAPSULATION + _STAMP.pack(*stamps.stamp_parts(stamp))
 
 
 def clock_from_cdr(data: bytes) -> int:
@@ -187,14 +189,14 @@ def clock_from_cdr(data: bytes) -> int:
 
 def gripper_command_to_cdr(closure: float) -> bytes:
     """std_msgs/Float64 gripper command: 0 open ... 1 closed."""
-    return ENCAPSULATION + _D1.pack(c._closure(closure))
+    return ENCAPSULATION + _D1.pack(checks.check_closure(closure))
 
 
 def gripper_command_from_cdr(data: bytes) -> float:
     if len(data) < 12:
         raise _truncated("Float64", len(data), 12)
     _check_encapsulation(data[:4], "Float64")
-    return c._closure(_D1.unpack_from(data, 4)[0])
+    return checks.check_closure(_D1.unpack_from(data, 4)[0])
 
 
 def estop_to_cdr(active: bool) -> bytes:
@@ -216,20 +218,21 @@ def estop_from_cdr(data: bytes) -> bool:
 
 def wrench_to_cdr(wrench, frame_id: str, stamp) -> bytes:
     """geometry_msgs/WrenchStamped of [Fx, Fy, Fz, Mx, My, Mz] (N, N*m) in `frame_id`."""
-    values = c._vector(wrench, 6, "wrench", c._WRENCH_FIELDS)
+    values = checks.finite_vector(wrench, 6, "wrench", checks.WRENCH_FIELDS)
     return _header(frame_id, stamp, "wrench", 8) + _D6.pack(*values)
 
 
 def wrench_from_cdr(data: bytes) -> StampedWrench:
     sec, nanosec, frame_id, values, _ = _fixed(data, _D6, "WrenchStamped")
-    c._require_finite(values, "wrench", c._WRENCH_FIELDS)
+    checks.require_finite(values, "wrench", checks.WRENCH_FIELDS)
     return StampedWrench(np.array(values), frame_id,
                          _stamp_ns(sec, nanosec, "wrench.header.stamp"))
 
 
 def point_to_cdr(point, frame_id: str, stamp) -> bytes:
     """geometry_msgs/PointStamped of a 3-vector, m (fulcrum measurement, true fulcrum)."""
-    return _header(frame_id, stamp, "point", 8) + _D3.pack(*c._vector(point, 3, "point", c._XYZ))
+    values = checks.finite_vector(point, 3, "point", checks.XYZ_FIELDS)
+    return _header(frame_id, stamp, "point", 8) + _D3.pack(*values)
 
 
 def point_from_cdr(data: bytes) -> StampedVector:
@@ -239,7 +242,7 @@ def point_from_cdr(data: bytes) -> StampedVector:
 def vector_to_cdr(vector, frame_id: str, stamp) -> bytes:
     """geometry_msgs/Vector3Stamped of a 3-vector (true abdominal and tip forces, N)."""
     return (_header(frame_id, stamp, "vector", 8)
-            + _D3.pack(*c._vector(vector, 3, "vector", c._XYZ)))
+            + _D3.pack(*checks.finite_vector(vector, 3, "vector", checks.XYZ_FIELDS)))
 
 
 def vector_from_cdr(data: bytes) -> StampedVector:
@@ -248,15 +251,15 @@ def vector_from_cdr(data: bytes) -> StampedVector:
 
 def _stamped_vector(data: bytes, what: str, field: str) -> StampedVector:
     sec, nanosec, frame_id, values, _ = _fixed(data, _D3, what)
-    c._require_finite(values, field, c._XYZ)
+    checks.require_finite(values, field, checks.XYZ_FIELDS)
     return StampedVector(np.array(values), frame_id,
                          _stamp_ns(sec, nanosec, f"{field}.header.stamp"))
 
 
 def _pose_values(T, field: str) -> tuple[float, ...]:
     """(x, y, z, qx, qy, qz, qw) of a checked 4x4 transform (convert._fill_pose's values)."""
-    a = c._transform(T, field)
-    return (*a[:3, 3].tolist(), *c._quaternion(a[:3, :3]))
+    a = checks.check_transform(T, field)
+    return (*a[:3, 3].tolist(), *matrix_quaternion(a[:3, :3]))
 
 
 def pose_stamped_to_cdr(T, frame_id: str, stamp) -> bytes:
@@ -267,8 +270,8 @@ def pose_stamped_to_cdr(T, frame_id: str, stamp) -> bytes:
 
 def pose_stamped_from_cdr(data: bytes) -> StampedPose:
     sec, nanosec, frame_id, values, _ = _fixed(data, _D7, "PoseStamped")
-    c._require_finite(values, "pose", c._POSE_FIELDS)
-    return StampedPose(c._homogeneous(values, "pose.orientation"), frame_id,
+    checks.require_finite(values, "pose", checks.POSE_FIELDS)
+    return StampedPose(homogeneous(values, "pose.orientation"), frame_id,
                        _stamp_ns(sec, nanosec, "pose.header.stamp"))
 
 
@@ -277,12 +280,13 @@ def pose_with_covariance_to_cdr(mean, covariance, frame_id: str, stamp,
     """geometry_msgs/PoseWithCovarianceStamped of a position mean (m) and its 3x3 covariance
     (m^2); layout as convert.pose_with_covariance_to_msg."""
     field = "pose_with_covariance"
-    x, y, z = c._vector(mean, 3, field + ".pose.position", c._XYZ)
-    C = c._covariance(c._array(covariance, (3, 3), field + ".covariance"), field + ".covariance")
+    x, y, z = checks.finite_vector(mean, 3, field + ".pose.position", checks.XYZ_FIELDS)
+    C = checks.check_covariance(checks.finite_array(covariance, (3, 3), field + ".covariance"),
+                                field + ".covariance")
     head = _header(frame_id, stamp, field, 8)
-    q = _IDENTITY if rotation is None else c.rotation_to_quaternion(rotation, field + ".rotation")
+    q = _IDENTITY if rotation is None else rotation_to_quaternion(rotation, field + ".rotation")
     full = np.zeros(36)
-    full[c._POSITION_BLOCK] = C.ravel()
+    full[checks.POSITION_BLOCK] = C.ravel()
     return head + _D7.pack(x, y, z, *q) + full.astype("<f8").tobytes()
 
 
@@ -291,13 +295,13 @@ def pose_with_covariance_from_cdr(data: bytes) -> PositionEstimate:
     sec, nanosec, frame_id, values, end = _fixed(data, _D7, "PoseWithCovarianceStamped")
     if end + _COVARIANCE.size > len(data):
         raise _truncated("PoseWithCovarianceStamped", len(data), end + _COVARIANCE.size)
-    c._require_finite(values, field + ".pose", c._POSE_FIELDS)
-    T = c._homogeneous(values, field + ".pose.orientation")
+    checks.require_finite(values, field + ".pose", checks.POSE_FIELDS)
+    T = homogeneous(values, field + ".pose.orientation")
     full = np.frombuffer(data, "<f8", 36, end)
     if not np.isfinite(full).all():
         i = int(np.argwhere(~np.isfinite(full))[0, 0])
-        raise ValueError(f"{field}.covariance[{i}] is {c._kind(float(full[i]))}")
-    C = c._covariance(full[c._POSITION_BLOCK].astype(np.float64).reshape(3, 3),
+        raise ValueError(f"{field}.covariance[{i}] is {checks.nonfinite_name(float(full[i]))}")
+    C = checks.check_covariance(full[checks.POSITION_BLOCK].astype(np.float64).reshape(3, 3),
                       field + ".covariance")
     return PositionEstimate(T[:3, 3].copy(), C, T[:3, :3].copy(), frame_id,
                             _stamp_ns(sec, nanosec, field + ".header.stamp"))
@@ -309,10 +313,10 @@ def pose_with_covariance_from_cdr(data: bytes) -> PositionEstimate:
 def joint_state_to_cdr(names, position=None, velocity=None, effort=None, stamp=0,
                        frame_id: str = "") -> bytes:
     """sensor_msgs/JointState with every array filled (None -> zeros), one entry per name."""
-    names = tuple(c._names(names, "joint_state"))
+    names = tuple(checks.check_names(names, "joint_state"))
     n = len(names)
     arrays = [(0.0,) * n if values is None else
-              c._vector(values, n, f"joint_state.{label}", names, bracket=True)
+              checks.finite_vector(values, n, f"joint_state.{label}", names, bracket=True)
               for label, values in (("position", position), ("velocity", velocity),
                                     ("effort", effort))]
     return _joint_state(names, arrays, stamp, frame_id, "joint_state")
@@ -383,10 +387,10 @@ def _joint_arrays(raw, expected_names, field: str) -> JointArrays:
             raise ValueError(f"{field}.{label}: {len(a)} values for {n} names")
         if not np.isfinite(a).all():
             i = int(np.argwhere(~np.isfinite(a))[0, 0])
-            raise ValueError(f"{field}.{label}[{names[i]}] is {c._kind(float(a[i]))}")
+            raise ValueError(f"{field}.{label}[{names[i]}] is {checks.nonfinite_name(float(a[i]))}")
         arrays.append(a)
     if expected_names is not None and names != tuple(expected_names):
-        order = c._order(names, expected_names, field)
+        order = checks.name_order(names, expected_names, field)
         names = tuple(expected_names)
         arrays = [a[order] for a in arrays]
     return JointArrays(names, *arrays, _stamp_ns(sec, nanosec, field + ".header.stamp"))
@@ -408,7 +412,7 @@ def _one_hot(index: int, n: int) -> list[float]:
 
 def tissue_observation_to_cdr(observation, stamp) -> bytes:
     """`tissue/observation`: the Table II symbol, one-hot over the 11 abbreviations."""
-    symbol = c._enum(Observation, observation, "tissue_observation")
+    symbol = checks.check_enum(Observation, observation, "tissue_observation")
     n = len(OBSERVATION_ABBREVS)
     return _joint_state(OBSERVATION_ABBREVS, (_one_hot(symbol, n), (0.0,) * n, (0.0,) * n),
                         stamp, "", "header")
@@ -416,26 +420,27 @@ def tissue_observation_to_cdr(observation, stamp) -> bytes:
 
 def tissue_observation_from_cdr(data: bytes) -> TissueObservation:
     arrays = _layout(data, OBSERVATION_ABBREVS, "tissue_observation")
-    index = c._hot_index(arrays.position, "tissue_observation.position")
+    index = checks.one_hot_index(arrays.position, "tissue_observation.position")
     return TissueObservation(Observation(index), arrays.stamp_ns)
 
 
 def tissue_state_to_cdr(state, posteriors, stamp, contact=None) -> bytes:
     """`tissue/state`: posteriors, decoded state one-hot, contact flag (Table I)."""
-    decoded = c._enum(TissueState, state, "tissue_state")
+    decoded = checks.check_enum(TissueState, state, "tissue_state")
     n = len(STATE_ABBREVS)
-    p = c._vector(posteriors, n, "tissue_state.position", STATE_ABBREVS, bracket=True)
-    c._posteriors(p, "tissue_state.position")
-    touching = decoded.touching if contact is None else c._bool(contact, "tissue_state.contact")
+    p = checks.finite_vector(posteriors, n, "tissue_state.position", STATE_ABBREVS, bracket=True)
+    checks.check_posteriors(p, "tissue_state.position")
+    touching = (decoded.touching if contact is None
+                else checks.check_bool(contact, "tissue_state.contact"))
     effort = [1.0 if touching else 0.0] + [0.0] * (n - 1)
     return _joint_state(STATE_ABBREVS, (p, _one_hot(decoded, n), effort), stamp, "", "header")
 
 
 def tissue_state_from_cdr(data: bytes) -> TissueEstimate:
     position, velocity, effort, stamp_ns = _layout(data, STATE_ABBREVS, "tissue_state")[1:]
-    c._posteriors(position.tolist(), "tissue_state.position")
-    state = TissueState(c._hot_index(velocity, "tissue_state.velocity"))
-    contact = c._flag(float(effort[0]), "tissue_state.effort[0] (contact)")
+    checks.check_posteriors(position.tolist(), "tissue_state.position")
+    state = TissueState(checks.one_hot_index(velocity, "tissue_state.velocity"))
+    contact = checks.check_flag(float(effort[0]), "tissue_state.effort[0] (contact)")
     if effort[1:].any():
         raise ValueError(f"tissue_state.effort: expected [contact, 0, 0, 0], got {effort.tolist()}")
     return TissueEstimate(state, position, contact, stamp_ns)
@@ -443,20 +448,20 @@ def tissue_state_from_cdr(data: bytes) -> TissueEstimate:
 
 def contact_to_cdr(contact: bool, stamp) -> bytes:
     """`/sim/armN/tip_contact`: the true contact flag, stamped."""
-    touching = c._bool(contact, "contact")
+    touching = checks.check_bool(contact, "contact")
     return _joint_state(("contact",), ((1.0 if touching else 0.0,), (0.0,), (0.0,)), stamp, "",
                         "header")
 
 
 def contact_from_cdr(data: bytes) -> StampedFlag:
     arrays = _layout(data, ("contact",), "contact")
-    return StampedFlag(c._flag(float(arrays.position[0]), "contact.position[contact]"),
+    return StampedFlag(checks.check_flag(float(arrays.position[0]), "contact.position[contact]"),
                        arrays.stamp_ns)
 
 
 def fusion_case_to_cdr(case, arms_used, stamp) -> bytes:
     """`/fulcrum/case`: the Fig. 3 case one-hot, then a used flag per arm (arm1, arm2, ...)."""
-    active = c._enum(FusionCase, case, "fusion_case")
+    active = checks.check_enum(FusionCase, case, "fusion_case")
     if isinstance(arms_used, (str, bytes)) or not isinstance(arms_used, Sequence | np.ndarray):
         raise ValueError("fusion_case.arms_used: expected one bool per arm")
     if len(arms_used) == 0:
@@ -464,7 +469,8 @@ def fusion_case_to_cdr(case, arms_used, stamp) -> bytes:
     names = _case_names(len(arms_used))
     position = _one_hot(active, len(names))
     for i, used in enumerate(arms_used):
-        position[c._CASE_COUNT + i] = 1.0 if c._bool(used, f"fusion_case.arms_used[{i}]") else 0.0
+        position[_CASE_COUNT + i] = (1.0 if checks.check_bool(used, f"fusion_case.arms_used[{i}]")
+                                     else 0.0)
     zeros = (0.0,) * len(names)
     return _joint_state(names, (position, zeros, zeros), stamp, "", "header")
 
@@ -476,7 +482,7 @@ def _case_names(n_arms: int) -> tuple[str, ...]:
 
 def fusion_case_from_cdr(data: bytes) -> FusionReport:
     raw = _read_joint_state(data, _what("fusion_case"))
-    n_arms = len(raw[0]) - c._CASE_COUNT
+    n_arms = len(raw[0]) - _CASE_COUNT
     if n_arms < 1:
         raise ValueError(f"fusion_case.name: expected {list(CASE_ABBREVS)} + arm1..armN, "
                          f"got {list(raw[0])}")
@@ -484,7 +490,8 @@ def fusion_case_from_cdr(data: bytes) -> FusionReport:
         raise ValueError(f"fusion_case.name: expected {list(_case_names(n_arms))}, "
                          f"got {list(raw[0])}")
     arrays = _joint_arrays(raw, None, "fusion_case")
-    case = FusionCase(c._hot_index(arrays.position[:c._CASE_COUNT], "fusion_case.position[0:3]"))
-    used = tuple(c._flag(float(v), f"fusion_case.position[arm{i + 1}]")
-                 for i, v in enumerate(arrays.position[c._CASE_COUNT:]))
+    case = FusionCase(checks.one_hot_index(arrays.position[:_CASE_COUNT],
+                                           "fusion_case.position[0:3]"))
+    used = tuple(checks.check_flag(float(v), f"fusion_case.position[arm{i + 1}]")
+                 for i, v in enumerate(arrays.position[_CASE_COUNT:]))
     return FusionReport(case, used, arrays.stamp_ns)

@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from spas_msgs_py import convert, frames, topics
+from spas_msgs_py import convert, frames, stamps, topics
 from spas_msgs_py.qos import profile_for
 from spas_sim.bridge_node import SimBridge
 
@@ -82,7 +82,7 @@ class AnsweringController(Node):
         names = list(frames.arm_joint_names(arm)) if names is None else names
         msg = JointState(name=names, velocity=[float(v) for v in velocity],
                          position=[0.0] * len(velocity), effort=[0.0] * len(velocity))
-        msg.header.stamp = convert.stamp_to_msg(stamp_ns)
+        msg.header.stamp = stamps.stamp_to_msg(stamp_ns)
         self.pubs[arm].publish(msg)
 
 

@@ -15,7 +15,7 @@ from rclpy.time import Time as RclpyTime
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from spas_msgs_py import cdr, convert
+from spas_msgs_py import cdr, convert, rotations
 from spas_msgs_py.msg_types import type_name
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -32,7 +32,7 @@ CDR_TYPE = {  # the name an error about malformed bytes of each decoder starts w
 
 def rotation(rng) -> np.ndarray:
     q = rng.normal(size=4)
-    return convert.quaternion_to_rotation(*(q / np.linalg.norm(q)))
+    return rotations.quaternion_to_rotation(*(q / np.linalg.norm(q)))
 
 
 def pose(rng) -> np.ndarray:

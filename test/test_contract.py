@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from spas_msgs_py import convert, frames, msg_types, qos, topics
+from spas_msgs_py import convert, frames, msg_types, qos, rotations, stamps, topics, values
 from spas_msgs_py.enums import (
     OBSERVATION_ABBREVS,
     STATE_ABBREVS,
@@ -50,7 +50,7 @@ def random_pose(rng):
 
 
 def random_stamp_ns(rng):
-    return int(rng.integers(0, 2**31 - 1)) * convert.NS_PER_S + int(rng.integers(0, 10**9))
+    return int(rng.integers(0, 2**31 - 1)) * stamps.NS_PER_S + int(rng.integers(0, 10**9))
 
 
 # ----------------------------------------------------------------------------- names
@@ -186,15 +186,15 @@ def test_fig3_cases_from_tissue_contact():
 def test_stamps_and_durations_round_trip_exactly(rng):
     for ns in [0, 1, 10**9 - 1, 10**9, (2**31 - 1) * 10**9 + 10**9 - 1] + [
             random_stamp_ns(rng) for _ in range(N_RANDOM)]:
-        msg = convert.stamp_to_msg(ns)
-        assert convert.stamp_from_msg(msg) == ns
-        assert convert.stamp_to_msg(msg) == msg and convert.stamp_to_msg(msg) is not msg
+        msg = stamps.stamp_to_msg(ns)
+        assert stamps.stamp_from_msg(msg) == ns
+        assert stamps.stamp_to_msg(msg) == msg and stamps.stamp_to_msg(msg) is not msg
         assert convert.clock_from_msg(convert.clock_to_msg(ns)) == ns
-    assert convert.stamp_to_msg(1_500_000_001) == Time(sec=1, nanosec=500_000_001)
+    assert stamps.stamp_to_msg(1_500_000_001) == Time(sec=1, nanosec=500_000_001)
     for ns in rng.integers(0, 10**12, N_RANDOM):  # 1 ns resolution: seconds -> ns -> seconds
         seconds = int(ns) / 1e9
-        assert convert.duration_to_seconds(convert.duration_to_msg(seconds)) == seconds
-    assert convert.duration_to_msg(1.5) == Duration(sec=1, nanosec=500_000_000)
+        assert stamps.duration_to_seconds(stamps.duration_to_msg(seconds)) == seconds
+    assert stamps.duration_to_msg(1.5) == Duration(sec=1, nanosec=500_000_000)
 
 
 def test_rotation_quaternion_agrees_with_scipy(rng):
@@ -202,11 +202,11 @@ def test_rotation_quaternion_agrees_with_scipy(rng):
 
     half_turns = [np.diag(d) for d in ([1, -1, -1], [-1, 1, -1], [-1, -1, 1])]  # trace = -1
     for R in [np.eye(3), *half_turns] + [random_rotation(rng) for _ in range(N_RANDOM)]:
-        q = np.array(convert.rotation_to_quaternion(R))
+        q = np.array(rotations.rotation_to_quaternion(R))
         reference = Rotation.from_matrix(R).as_quat()  # scipy order is x, y, z, w too
         assert min(np.abs(q - reference).max(), np.abs(q + reference).max()) < 1e-12
         assert q[3] >= 0 and abs(np.linalg.norm(q) - 1.0) < 1e-15
-        assert np.abs(convert.quaternion_to_rotation(*q) - R).max() < 1e-12
+        assert np.abs(rotations.quaternion_to_rotation(*q) - R).max() < 1e-12
 
 
 def test_poses_and_transforms_round_trip(rng):
@@ -324,9 +324,9 @@ def test_fusion_case_contact_and_scalars_round_trip():
 
 
 def test_diagnostics_round_trip():
-    entries = [convert.DiagnosticEntry("sim_bridge: command", DiagnosticLevel.WARN,
+    entries = [values.DiagnosticEntry("sim_bridge: command", DiagnosticLevel.WARN,
                                        "rejected 3 commands", {"rejected": "3"}, "arm1"),
-               convert.DiagnosticEntry("estimator", DiagnosticLevel.OK, "ok", {})]
+               values.DiagnosticEntry("estimator", DiagnosticLevel.OK, "ok", {})]
     back = convert.diagnostics_from_msg(convert.diagnostics_to_msg(entries, 5))
     assert back.entries == entries and back.stamp_ns == 5
 
@@ -390,9 +390,9 @@ TO_MESSAGE = [
     (lambda: convert.fusion_case_to_msg(FusionCase.HOLD, [], 0), "fusion_case.arms_used"),
     (lambda: convert.gripper_command_to_msg(1.5), "gripper_command.data: 1.5 is outside"),
     (lambda: convert.gripper_command_to_msg(NAN), "gripper_command.data is NaN"),
-    (lambda: convert.duration_to_msg(INF, "time_from_start"), "time_from_start is Inf"),
-    (lambda: convert.rotation_to_quaternion(2 * np.eye(3)), "rotation: rotation not orthonormal"),
-    (lambda: convert.quaternion_to_rotation(NAN, 0, 0, 1), "quaternion: quaternion (nan"),
+    (lambda: stamps.duration_to_msg(INF, "time_from_start"), "time_from_start is Inf"),
+    (lambda: rotations.rotation_to_quaternion(2 * np.eye(3)), "rotation: rotation not orthonormal"),
+    (lambda: rotations.quaternion_to_rotation(NAN, 0, 0, 1), "quaternion: quaternion (nan"),
 ]
 
 
@@ -464,7 +464,7 @@ FROM_MESSAGE = [
      "trajectory.points[0].time_from_start.nanosec"),
     (lambda: convert.trajectory_from_msg(MultiDOFJointTrajectory(joint_names=["a", "b"])),
      "trajectory.joint_names: expected one joint"),
-    (lambda: convert.stamp_from_msg(Time(sec=1, nanosec=10**9)), "stamp.nanosec"),
+    (lambda: stamps.stamp_from_msg(Time(sec=1, nanosec=10**9)), "stamp.nanosec"),
     (lambda: convert.gripper_command_from_msg(Float64(data=-0.1)), "outside [0, 1]"),
 ]
 

@@ -14,14 +14,14 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from spas_msgs_py import convert, frames, msg_types, qos, topics
+from spas_msgs_py import convert, frames, msg_types, qos, stamps, topics, values
 from spas_msgs_py.enums import DiagnosticLevel, FusionCase, Observation, TissueState
 
 pytestmark = pytest.mark.graph
 
 TIMEOUT_S = 10.0  # wall-clock bound of each wait: a failure fails instead of hanging
 ARM = 1
-STAMP_NS = 12 * convert.NS_PER_S + 345_678_901  # 12.345678901 s: every digit must survive
+STAMP_NS = 12 * stamps.NS_PER_S + 345_678_901  # 12.345678901 s: every digit must survive
 
 T_REFERENCE = np.array([  # 30 deg about y, 0.2 m along the shaft
     [np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6), 0.01],
@@ -34,7 +34,7 @@ Q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.35])  # rad
 FULCRUM = np.array([0.433, 0.0634, -0.4153])  # m, the paper's F
 COVARIANCE = np.array([[4e-6, 1e-7, 0.0], [1e-7, 9e-6, -2e-7], [0.0, -2e-7, 1e-6]])  # m^2
 POSTERIORS = np.array([0.05, 0.15, 0.7, 0.1])
-DIAGNOSTIC = convert.DiagnosticEntry("contract", DiagnosticLevel.WARN, "3 rejected",
+DIAGNOSTIC = values.DiagnosticEntry("contract", DiagnosticLevel.WARN, "3 rejected",
                                      {"rejected": "3"}, "arm1")
 
 
