@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import yaml
 
-from spas_control.tools import topic
+from spas_control.tools import topic, topic_messages
 from spas_msgs_py import convert, frames
 
 pytestmark = pytest.mark.graph
@@ -148,20 +148,21 @@ def test_pub_once_reaches_the_other_process(publisher, capsys):
 def test_yaml_round_trip_and_field_errors():
     msg = convert.joint_state_to_msg(frames.joint_names(1), np.arange(7.0), np.zeros(7),
                                      np.ones(7), 1_500_000_000)
-    data = yaml.safe_load(topic.message_to_yaml(msg))
+    data = yaml.safe_load(topic_messages.message_to_yaml(msg))
     assert data["header"]["stamp"] == {"sec": 1, "nanosec": 500_000_000}
     assert data["position"] == list(np.arange(7.0))
-    back = topic.message_class("sensor_msgs/msg/JointState")()
-    assert topic.set_message_fields(back, data) == []
+    back = topic_messages.message_class("sensor_msgs/msg/JointState")()
+    assert topic_messages.set_message_fields(back, data) == []
     assert back == msg
-    stamped = topic.message_class("geometry_msgs/PointStamped")()
-    setters = topic.set_message_fields(stamped, {"header": "auto", "point": {"x": 1}})
+    stamped = topic_messages.message_class("geometry_msgs/PointStamped")()
+    setters = topic_messages.set_message_fields(stamped, {"header": "auto", "point": {"x": 1}})
     assert len(setters) == 1 and stamped.point.x == 1.0
     with pytest.raises(AttributeError, match="point.w: .* no field 'w'"):
-        topic.set_message_fields(stamped, {"point": {"w": 1.0}})
+        topic_messages.set_message_fields(stamped, {"point": {"w": 1.0}})
     with pytest.raises(TypeError, match="data: cannot make a float"):
-        topic.set_message_fields(topic.message_class("std_msgs/msg/Float64")(), {"data": "x"})
-    assert topic.message_to_yaml(msg, no_arr=True).splitlines()[-1] == \
+        topic_messages.set_message_fields(
+            topic_messages.message_class("std_msgs/msg/Float64")(), {"data": "x"})
+    assert topic_messages.message_to_yaml(msg, no_arr=True).splitlines()[-1] == \
         "effort: '<sequence type: double, length: 7>'"
 
 
