@@ -4,30 +4,7 @@ with the window n.
 Each row times one call of what a node does once per control cycle, on inputs of the paper's
 set-up (arm 1 at its start configuration, fulcrum F, a lateral abdominal force of ~1 N):
 
-- tissue observation: Table II quantizer `tissue_quantizer.quantize`, alone and with the Table II
-  force/velocity components it needs (`force_components`, `shaft_components`);
-- windowed Viterbi of eq. (5), `WindowedViterbi.push` on a full window, n = 10, 20, 50, 100,
-  200 previous observations, both window priors ("pi" = eq. (5) literally, "filtered"), beside
-  `IncrementalWindowedViterbi.push` (the same decoder without the re-decode; its batches
-  average over the pushes that rebuild its front stack, so the figure is the amortised cost;
-  the single push that rebuilds, O(n), is timed apart: its CPU µs, the largest of 3 rebuilds);
-- Kalman fusion of eqs. (6)–(7), `FulcrumFusion.step`: both arms free (6-row update), one
-  arm touching (3-row update), both touching (hold: predict only);
-- eqs. (3)–(4), `fulcrum.measure_fulcrum`;
-- controller cycle: `ArmModel.sensor_pose` (FK) + `shaft_point_jacobian` + the Fig. 5/6 law
-  `ForcePositionController.step`, each alone and together;
-- trajectory reference `FulcrumTrajectory.sample` (and `.velocity`, the feed-forward) during the
-  paper's π/6 rotation about F in 1.5 s;
-- compensation `wrench.compensate` (bias + gravity), alone and with the FK it needs;
-- physics `SpasScene.step(1)`: two arms, port and tissue, a constant joint velocity command
-  (reversed every 500 steps so the shafts stay near the port);
-- every contract message conversion, to and from the message (`spas_msgs_py.convert`).
-
-Baselines in the same run: an empty Python function call (the loop and closure overhead every
-row carries) and a numpy call on 3-vectors (`np.add(a, b, out=c)`); each row shows its median
-in numpy calls. Target: "every per-component step ≤ 100 µs", judged on the median
-CPU time per call. All rows of the three tables are timed in one interleaved pool
-(bench.harness: a batch of each row in turn, `repeats` rounds), CPU and wall clocks.
+The rest of its protocol: bench/README.md "bench.components".
 
 Run alone: `python -m bench.components [--quick]`.
 """

@@ -9,26 +9,7 @@ process; "isolated": one process per node; "composed": one process), a run direc
 temporary directory and, with `record`, a bag (the recorder on) in it or at the case's `bag`
 path, and writes a JSON record:
 
-- the launcher's RunResult: completed, exit code, simulated time of the run phase
-  (`sim_time_s - sim_start_s`), `run_s` (wall s from "all nodes up" to the end), start-up s;
-  real-time factor = simulated s of the run phase / run_s (the launcher's own figure); its
-  LoopReport (cycles, deadline misses, stalls, protective stops, sample -> command latency
-  percentiles as the launcher received them);
-- CPU s of the run phase: the worker's own CPU time (time.process_time) plus, with separate
-  processes, every descendant's user + system time (/proc/PID/stat), polled every 0.1 s, from
-  the launcher's line "all N nodes up and matched" (or "constructed") to the end of the
-  scenario (that line's time + the launcher's run_s), each interpolated between the polls
-  around it: start-up and shutdown (the recorder closing its bag, the nodes' teardown) are
-  not in it; per process beside it; and the CPU to the processes' exit (shutdown included,
-  children reaped: getrusage(RUSAGE_CHILDREN)) as `cpu_to_exit_s`;
-- peak RSS: composed, the worker's ru_maxrss (every node is in it); separate processes, each
-  descendant's VmHWM (/proc/PID/status, polled every 0.1 s; the peak so far, so the last reading
-  before exit is its peak) per process and summed, and the worker (the launcher and its graph
-  probe) beside it;
-- the load average before and after.
-
-The run-phase start is the launcher's own line ("all N nodes constructed" composed, "all N
-nodes up and matched" with processes), seen through the Printer's output stream.
+The rest of its protocol: bench/README.md "bench.graph".
 """
 
 from __future__ import annotations

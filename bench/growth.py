@@ -5,23 +5,7 @@ Per arm count: the physics ceiling's cycle of bench.physics (command every arm, 
 constant 0.01·[1, −1, 1, −1, 1, −1] rad/s reversed at each repeat), µs per physics step and
 real-time factor, and the same world stepped by PyBullet alone (`engine only`).
 
-Arms: 1 = arm 1 of config/platform.yaml; 2 = the paper's platform (both with their bases and
-start joints passed explicitly, as the 4-arm case must be, so "scene build" times the same work).
-config/platform.yaml has only arm1 and arm2, so 4 = those two plus two copies: arm 3 is arm 1
-and arm 4 is arm 2 with their bases turned by π about the vertical axis through the fulcrum F
-(`sim.base_poses`), started at the same joint angles (`sim.start_q`). Their instruments
-therefore pass through F in the same way as arms 1 and 2 (mirrored about F's vertical), each in
-its own port channel (the default, `scenario.shared_port: false`), so every arm meets the
-port of eq. (2) as in the paper's set-up. (Copies translated along x by 0.9 m would leave their
-shafts out of the port: zero port force, the port's contact branch never runs, and the per-arm
-cost would be understated.) There are no collision shapes, so overlapping arms do not
-interact. That platform file and the URDFs `arm3.urdf` (10 mm instrument, as arm 1) and
-`arm4.urdf` (5 mm, as arm 2) are written into a temporary directory by
-`write_turned_copies` of the platform module and given to the scene as `SPAS_PLATFORM` (the shipped
-files are not touched); bench.lockstep runs the whole graph on the same platform. The check
-that make_urdf still generates the shipped arm1.urdf byte for byte is reported.
-
-HMM window growth is measured by bench.components (`WindowedViterbi.push` against n).
+The rest of its protocol: bench/README.md "bench.growth".
 
 Run alone: `python -m bench.growth [--quick]`.
 """

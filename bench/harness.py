@@ -20,10 +20,7 @@ Memory: peak resident set size of the benchmark process (`getrusage(RUSAGE_SELF)
 KiB on Linux; /proc/self/status VmHWM is the same figure). Each group runs in its own process
 under `bench.run`, so the figure is per group.
 
-Results: a group's `main` merges its result into bench/results.json (one entry per group, with
-its own date, load average and peak RSS) and re-renders bench/RESULTS.md from the whole file;
-a `--quick` run prints and writes nothing unless `--results PATH` is given, so a smoke run never
-overwrites the figures of a full one.
+The rest of its protocol: bench/README.md "bench.harness".
 """
 
 from __future__ import annotations

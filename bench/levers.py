@@ -7,26 +7,7 @@ run with PYTHONPATH=<tmp>, this venv, the same launcher CLI as a user would:
 `python -m spas_control.launch.cli exp4 --lockstep --bag <tmp bag> --duration D [flags]`.
 The old code is not instrumented; the figures come from outside:
 
-- CPU per 15 ms cycle: each snapshot runs at two durations (short and long); the CPU of a run
-  is `getrusage(RUSAGE_CHILDREN)` user + system around the launcher's subprocess (it includes
-  every waited descendant: the launcher, every node process, the recorder), and CPU per cycle
-  = ΔCPU / Δcycles between the long and the short run, so start-up and shutdown cancel out.
-  Cycles = the simulated s of the launcher's "timings: ... for X s simulated" line / 15 ms
-  (the old launcher ran past the duration; the line says how far).
-- Wake-ups per cycle: the voluntary context switches (ru_nvcsw) of the same rusage, the same
-  difference: every time a thread of the graph went to sleep (and so woke again).
-- Real-time factor: the launcher's own "(N.NNx real time)" of the long run.
-- Deliveries per cycle: Σ over topics (messages per cycle in the long run's bag × the topic's
-  subscriptions in the graph), a cycle being one /clock message of the bag. Subscriptions: a
-  probe process on the run's ROS_DOMAIN_ID (localhost discovery; it subscribes nothing)
-  polls `count_subscribers` for every topic it discovers every 0.5 s during the run and keeps
-  the largest count per topic; it runs in the short and the long run alike, and is waited for
-  only after the run's rusage is read, so its CPU is not in the figures. /clock's count
-  includes rclpy's own /clock subscription of every node with use_sim_time (the point of that
-  lever). Messages: the bag's count per topic (spas_control.analysis.bag.read_raw_messages).
-
-Rows are cumulative (each commit has every lever before it). The rounds are interleaved (each
-round runs every lever, short then long), median over the rounds.
+The rest of its protocol: bench/README.md "bench.levers".
 
 Run alone: `python -m bench.levers [--quick] [--levers KEY,KEY]`.
 """

@@ -16,24 +16,7 @@ launcher's figure: from "all nodes up" to the end of the scenario; start-up is r
 CPU s per simulated s (every process of the graph, the recorder's included), CPU per cycle of
 each process (stack: the bridge and the stack process apart), and peak RSS per process.
 
-Baselines measured in the same run, in this process between the rounds, one ~1 s repeat each,
-on the wall clock like the lockstep figures (the CPU clock beside): the scene ceiling of
-bench.physics (the scene alone, two arms, 15 steps per cycle, no ROS) and the engine-only
-ceiling (bench.physics' engine-only variant: `p.stepSimulation` alone, 15 per cycle, the same
-two-arm world, none of the scene's per-step Python). Each case is given as a fraction of both.
-
-Determinism: a lockstep run ends on the same sample in every layout, so the bags of the last
-round's three layouts are compared field by field to their last message (no cut), and two stack
-runs of the same seed (the first two rounds; quick: one more run) likewise.
-
-Growth with the arms: the same exp4 with `sim.arm_count` 1 (arm 1 alone), 2 (the paper's two
-arms) and 4, stack and composed, recording. config/platform.yaml has two arms, so the 4-arm runs
-use a platform of four (the platform module's `write_turned_copies`: arms 3 and 4 are arms 1 and 2
-with their bases turned by π about the vertical through F, as in bench.growth), written into a
-temporary directory and given to the run as `SPAS_PLATFORM`.
-
-Where the time goes: one more composed run (recording) under cProfile (CPU clock), top
-functions by own time and own time grouped by package (rclpy, the nodes, the scene, ...).
+The rest of its protocol: bench/README.md "bench.lockstep".
 
 Run alone: `python -m bench.lockstep [--quick]`.
 """

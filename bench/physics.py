@@ -11,18 +11,7 @@ per s), on the CPU clock (the scene's own work, what a dedicated core would give
 wall clock (this shared machine as it was); median and spread over the repeats. The variants
 below are built side by side (PyBullet clients coexist) and interleaved repeat by repeat.
 
-Variants:
-- ceiling: the cycle above. Any lockstep run of the graph is slower than this.
-- + readout: plus what the bridge reads from the scene for each sample (per arm joint state,
-  raw wrench, abdominal force, tip contact, tip force; the true fulcrum), before any message
-  conversion (bench.components times those).
-- tissue contact: the ceiling with `tissue.depth` 0.10 m, so arm 2's tip starts 5 mm into the
-  tissue surface (its contact force is computed and applied every step; arm 1 is free).
-- engine only: `p.stepSimulation` on the same PyBullet world, 15 per cycle: PyBullet's share.
-  It reads the scene's private client id (`scene._client`); nothing is changed through it.
-
-A cProfile of the ceiling says where the step's time goes (cProfile inflates the Python side:
-read the shares, not the absolute µs).
+The rest of its protocol: bench/README.md "bench.physics".
 
 Run alone: `python -m bench.physics [--quick]`.
 """

@@ -14,30 +14,7 @@ deserializing (raw CDR, the stamp read from the bytes, as the recorder does) to 
 every `/armN/joint_command`, and to `/diagnostics`; it keeps only the run phase (after the
 launcher's "all nodes up" line). From its receipt times (time.monotonic_ns):
 
-- cycle interval: wall time between the receipts of consecutive samples (stamps one cycle
-  apart); jitter = interval − period: median, p99 and max of |jitter|, and its standard
-  deviation;
-- sensor-to-command latency: for each arm and sample stamp t_k, the first `joint_command`
-  stamped t_k minus the receipt of `/clock` t_k (both seen by the same subscriber, so the
-  figure is the loop "sample out -> command in" as the bridge sees it, within one callback's
-  scheduling; the recorder's `command_latency` channel is the same measurement): p50, p99, max;
-- deadline misses: the bridge's own count (`/diagnostics` "sim_bridge: loop"
-  `deadline_misses`, the ticks that came a whole period late), its last value in the run phase
-  minus its first (composed: read from the bridge node itself at the start and the end);
-- beside them, the launcher's own LoopReport of the run (RunResult.loop, the figures of its
-  "[launch] loop: ..." line): the bridge's deadline misses and late ticks (> 100 ms) over the
-  whole run, start-up included, and the sample -> command latency as the launcher's node
-  received them (in the same worker process as the probe);
-- the real-time factor over the window (simulated s / wall s): a loop that cannot keep up
-  falls behind (the bridge skips the missed ticks), so its simulated time runs slow.
-
-Timing of a case: the motion (scenario.motion.start) is moved to `lead` s after the bridge
-starts (the start-up of the separate processes takes several seconds, and the realtime clock
-runs from the bridge's start), and the scenario lasts lead + `window` simulated s; a case that
-cannot keep up is cut at `window` + lead + 10 s of wall time (the launcher's --timeout) and its
-figures are over what it ran. Targets (the probe's run-phase figures): 15 ms, 0 deadline misses
-in 60 s and p99 latency ≤ 3 ms, in each of the three runs; 5 ms, 0 misses and p99 ≤ 2 ms; the
-2 ms figures are reported.
+The rest of its protocol: bench/README.md "bench.realtime".
 
 Run alone: `python -m bench.realtime [--quick] [--window S] [--isolated]` (default window 60 s,
 the targets' window; --quick: 2 s).

@@ -16,15 +16,7 @@ each against a baseline of the same run.
    15 ms cycle (all its threads, from /proc/PID/task/*/status and /proc/PID/stat), and the CPU
    per wake-up. bench.levers gives the same graph's wake-ups per cycle at the older commits.
 
-4. A full garbage collection in a node process after its start-up (the fulcrum estimator's
-   node built, as `run_node` builds it, in a process of its own): CPU ms of `gc.collect()`
-   as the objects of the imports and the construction are (the first full collection of a run
-   traverses them all), and after `gc.freeze()` (what `run_node` and the composed launcher do
-   before they spin: `spas_node.runtime.freeze_start_up_objects`).
-
-Voluntary context switches count a thread going to sleep and so its next wake-up. The figures
-are CPU time (user + system) of the processes; a virtual machine's vCPU wake-up cost shows up in
-them as the gap of measurement 1.
+The rest of its protocol: bench/README.md "bench.wakeups".
 
 Run alone: `python -m bench.wakeups [--quick]`.
 """

@@ -1,31 +1,12 @@
-"""One row of the fault matrix (docs/SAFETY.md, "The fault matrix") from the bag of a run with
-an injected fault.
+"""One row of the fault matrix (docs/SAFETY.md, "The fault matrix") from the bag of a run with an
+injected fault, measured from what the graph published, as recorded.
 
-Everything is measured from what the graph published, as recorded:
-- the fault: the fault_injector's `/diagnostics` entry "injected ..." (its `start_ns` is the first
-  sample the fault touched; for kill/signal/fulcrum_shift the simulated time it acted);
-- the reaction: the safety_monitor's "protective stop: ..." entry (cause kind and where, the
-  stamp of the sample that tripped it, `since_ns`), and the controllers' "zero command (...)"
-  entries after the fault;
-- per arm, safe: the first sample from which `/sim/armN/applied_command` (what the physics
-  applies) is exactly zero to the end of the bag (a bag whose bridge was killed: its last
-  sample, no physics runs any more); detection: the earliest of the stop's decision (its
-  `decided_ns`: the tripping sample's stamp, or for a liveness stop taken on the monitor's
-  wall-clock timer the simulated time of that decision, after the newest sample it had), that
-  arm's
-  controller's "zero command" entries after the fault (their `decided_ns` when given: a
-  controller stopping on a signal says the simulated time of its decision, which can be cycles
-  after the newest sample it had), the latest at or before safe (else safe
-  itself: the bridge's watchdog decides and acts in the same cycle; a zero burst its controller
-  moved on from before safe — a "recovered" entry, or a non-zero command stamped after it — is
-  not a detection, `arm_detection`); "within one cycle": safe at most one cycle after the
-  detection, a detection between samples counting from the next sample, where the physics can
-  first act (`applies_within_one_cycle`); the row's safe state is the
-  latest arm's; "stopped before the fault" compares the entries' wall times (`wall_time`);
-- non-finite commands: every `/armN/joint_command` message in the bag with a NaN/Inf velocity;
-- bag readable and complete: `read_bag` reads it, and for every topic the bag holds as many
-  messages as the recorder says it received (`spas.received` in the metadata), i.e. no message
-  that reached the recorder was lost, whatever stopped the run.
+In: the bag (`read_bag`). Out: the fault (the fault_injector's "injected ..." `/diagnostics`
+entry), the reaction (the safety_monitor's "protective stop: ..." entry, the controllers' "zero
+command" entries), per arm the sample from which `/sim/armN/applied_command` is zero to the end
+(safe) and the detection before it, whether safe came within one cycle of the detection, the
+non-finite commands in the bag, and whether the bag is readable and complete (every message that
+reached the recorder is in it). The exact rules: docs/metrics.md "Fault matrix rows".
 """
 
 from __future__ import annotations

@@ -1,66 +1,15 @@
-"""The metrics of a recorded run, computed from arrays (pure numpy; `run_metrics` reads them
-out of a `bag.Bag`). Definitions are part of the contract; the paper's counterparts are Table III
-(peak force, steady-state force, steady-state estimation error) and Fig. 10.
+"""The metrics of a recorded run (docs/ARCHITECTURE.md "Metrics"; the paper's Table III and
+Fig. 10), computed from arrays (pure numpy; `run_metrics` reads them out of a `bag.Bag`).
 
-Time base. Every stream is keyed by its integer-ns sample stamp. The run spans the bag's `/clock`
-samples [t_start, t_end]; `sim_duration_s` = t_end - t_start: what the bag holds, the one
-duration the report ("s simulated") and the figures' time axes (0 to t_end - t_start) use.
-It can exceed the launcher's "X s simulated", taken when the launcher decided to stop: the
-graph keeps stepping while it shuts down (3.795 s recorded against 3.615 s said, one process
-per node). The metrics below are scored up to
-t_score = t_start + `scenario.duration` when the scenario is known and the recording runs past
-it (the graph keeps stepping while the launcher stops it: 0.45 s more of hold with every node in
-its own process, one sample with --composed), else up to t_end; so "the last 0.5 s" and "the
-end" are the scenario's, the same however the run was launched.
-The hold is the part of the run after the last commanded motion ends: hold_start = the latest
-goal end, where a goal ends at its start (its header stamp, or its receipt time when the stamp
-is 0 = "start on receipt") plus its last point's time_from_start, taken from the goals recorded
-on `/armN/trajectory/goal` and, when the scenario is known, from `scenario.motion` (start +
-duration); with neither, the whole run.
-A caller may give hold_start itself (`spas-analyze --hold-start`).
-
-Per arm N:
-- `peak_force_n`: `true` = max over the run of |F| of `/sim/armN/abdominal_force` (the force the
-  port exerts on the instrument, N); `sensor` = max of |F_H| = |force part of
-  `/armN/ft_sensor/wrench`| (compensated: the external force on the instrument, the paper's
-  |F_H|, Fig. 10 rows 1-2).
-- `steady_force_n`: the mean of the same magnitudes over the samples with
-  t_score - 0.5 s <= t <= t_score.
-- `est_error_mm`: error of the arm's measurement-based estimate. The per-arm estimate at sample t
-  is the arm's latest `/armN/fulcrum/measurement` (eqs. (3)-(4)) stamped at or before t: the
-  estimator publishes a measurement only when it is valid, so this is "the latest valid
-  measurement, held". With Kalman estimation disabled (Table III exps 1 and 3) it is what the arm
-  pivots about (fulcrum_estimator's rule); with it enabled the arms pivot about the fused
-  estimate, and this error shows what the arm alone would give. Samples before the arm's first
-  measurement are not scored. Error(t) = |estimate(t) - true fulcrum(t)| against `/sim/fulcrum`
-  at t (it moves when breathing is on). `end` = error at the last scored sample; `rms_hold` =
-  sqrt(mean error^2) over the scored samples with t >= hold_start. mm.
-- `tissue`: the detector's contact flag (`/armN/tissue/state` effort[0]) against the truth
-  (`/sim/armN/tip_contact` position[0]) on the samples both have. `accuracy` = fraction of equal
-  frames (null without both streams); precision, recall and F1 of the touching class; onset
-  latency = mean over true contact onsets (truth rising edges) of the time from the onset to the
-  first sample, before the next onset, at which the detector says touching (0 if it already did);
-  release latency likewise from each true release to the first non-touching sample. All of these
-  but `accuracy` are null when the run has no true contact; a latency is null when no edge was
-  followed by a detection. ms.
-Fused: `est_error_mm` of `/fulcrum/estimate` (eqs. (6)-(7); its position, held) as above.
-Loop: `cycles` = number of distinct `/clock` samples; `deadline_misses` = the last count the bridge
-reported on `/diagnostics` ("sim_bridge: loop", value `deadline_misses`; null without one);
-`latency_ms` {p50, p99} of the recorder's sample -> command latencies
-(`bag.command_latency_topic(N)`, every arm's commands together); null in lockstep, where the bridge
-waits for the commands and sim time says nothing about the loop's speed.
-
-Safety: `stops` = [{"t_s", "cause"}] of every protective stop (`protective_stops`: the
-safety_monitor's "protective stop: <cause>" entry on `/diagnostics`, t = the tripping sample's
-stamp; without the entries, rising edges of the latched `/estop` with cause null), [] for a run
-without one, null when the bag has neither /estop nor the monitor's entries; `deadline_misses`
-as in loop.
-
-`truncated`: null, or for a bag whose MCAP was cut short (recorder killed) the warning
-"bag truncated: read N messages up to T s; the rest is lost" (bag.read_raw_messages): every
-metric is then of the part that was read.
-
-A metric that does not apply is None (JSON null), never left out.
+In: per-sample streams keyed by integer-ns stamps (the bag's `/clock`, `/sim/` truth, the
+compensated wrenches, the fulcrum measurements and estimate, the tissue states, `/diagnostics`).
+Out, per arm: `peak_force_n` and `steady_force_n` (|true abdominal force| and |F_H|, N; steady =
+mean over the last 0.5 s), `est_error_mm` (|estimate − true fulcrum| at the end and its RMS over
+the hold, mm), `tissue` (frame accuracy, precision/recall/F1 of touching, onset/release latency,
+ms); fused `est_error_mm`; loop (cycles, deadline misses, sample → command latency p50/p99, ms);
+safety (protective stops). Scored up to t_start + `scenario.duration` when known; the hold starts
+at the end of the last commanded motion. A metric that does not apply is None (JSON null), never
+left out. The exact definitions (time base, hold, edges, nulls): docs/metrics.md.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Every node of a run with its typed parameters (`node_parameters` → `NodeInstance`s): the
 values of `ROUTES` (scenario keys and derived values) plus its section's keys, each coerced to
 the parameter's declared type, and the remaps of a topic the fault injector relays.
-docs/scenarios.md lists the derived values.
+docs/launcher.md lists the derived values.
 """
 
 from __future__ import annotations

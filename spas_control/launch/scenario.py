@@ -1,7 +1,7 @@
 """A validated scenario (`Scenario`) and `load_scenario`: read a scenario (a name, a path or a
 dict), apply `--set` overrides, and validate EVERYTHING before any process starts.
 
-Each key is checked by its owner (docs/scenarios.md "Who validates what"): scene keys by
+Each key is checked by its owner (docs/launcher.md "Who validates what"): scene keys by
 `spas_sim.scene_config.SceneConfig`, node keys by the receiving node's ParamSpecs (`coerce`),
 the controller's cross-field rules by `ControllerParams`, the launcher's keys by `schema`, the
 rules across sections by `scenario_checks`. A key that fails raises `ScenarioError` naming it and

@@ -1,5 +1,5 @@
 """The scenario file's schema: its sections, the launcher's own keys, and the error that names a
-key (docs/scenarios.md).
+key (docs/launcher.md).
 
 Every other key belongs to a node (`routes.section_target`); the launcher validates only these:
 `scenario.name`, `description`, `mode`, `duration` and `detector.enabled`.

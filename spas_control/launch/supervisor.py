@@ -1,47 +1,18 @@
-"""Process supervision: every node of a scenario as its own process, as `ros2 launch` runs them.
+"""Process supervision: every node of a scenario as its own process, as `ros2 launch` runs them
+(the `stack` and `isolated` layouts; docs/ARCHITECTURE.md "Deployment layouts").
 
-Per node: `<executable> --ros-args -r __node:=NAME -r __ns:=/armN --params-file FILE` (the
-console script of the venv, or `python -m module` when it is not on PATH), in its own session
-(`start_new_session`: a Ctrl-C at the terminal reaches only the launcher, which then stops the
-children in order), with PYTHONUNBUFFERED=1, the run's ROS_DOMAIN_ID, localhost-only discovery
-(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless `network`), ROS_LOG_DIR under the run dir, and
-its output prefixed with its name (coloured on a TTY) and copied to `<run_dir>/logs/<node>.log`.
-With `RunPlan.stack` (`--stack-composed`, `compose_stack`) the nodes it names run composed in one
-process, `stack` (spas_control.launch.container), started at its first member's stage.
+Per node: its console script (or `python -m module`) with `--ros-args` remaps and its params
+file, in its own session, with the run's DDS environment (`dds_environment`), its output
+prefixed with its name and copied to `<run_dir>/logs/<node>.log`. `RunPlan.stack` names the
+nodes that run composed in one process (spas_control.launch.container).
 
-Start-up is ordered in stages (`node_table.start_stages`: in lockstep the bridge and the recorder
-first, then the stack, the controllers last; in realtime the stack first, the bridge last).
-Each stage's processes start
-together; the next stage starts once each of them is up (it appears on the graph and subscribes
-to its trigger input, the first of `NodeKind.inputs`) and every node started so far has its
-inputs matched (each input topic it subscribes, whose producer has started, has a publisher);
-before the last stage the launcher also waits `SETTLE_S` for DDS endpoint matching (a
-subscriber can see a publisher a second after the graph lists it: seen as a recorder with
-0 messages after 1 s of a realtime run). The launcher polls the graph with a small rclpy node of
-its own (`_spas_launch`, hidden; get_node_names_and_namespaces,
-get_subscriber_names_and_types_by_node, count_publishers) and follows /clock. Once the last
-stage has matched, and `START_SETTLE_S` later, it publishes `/sim/start`: the bridge (started
-with `wait_for_start`) sends sample 0 only then, once every subscriber it has discovered is
-matched, so each recorded sample is whole from the first; in realtime its clock starts there.
-
-End of the run: in lockstep the bridge exits 0 once every arm has answered its sample at
-scenario.duration (the experiment logs "scenario complete" at that sample and stays up), so
-every run ends on the same sample; in realtime the experiment node exits 0 at scenario.duration
-of simulated time, or, without an experiment node in the run (`--nodes`), the bridge at its
-`stop_after_s`. Then, as launch does, SIGINT to every child, SIGTERM to those still alive after
-5 s, SIGKILL after 5 more: first the safety monitor (the controllers' exit would read as silent
-streams and latch a stop), then the controllers (each sends a last zero command and waits for it
-to be acknowledged; stopped alone, so it goes out before ten processes exit at once), then the
-rest of the stack, then the bridge, then the recorder. The same happens on Ctrl-C / SIGTERM of
-the launcher (a second Ctrl-C skips to the next step), when a required node dies (every node of
-the run is required; the launcher names it and its exit code; it first gives the stack
-`DEATH_GRACE_S` to react — the safety monitor's protective stop, the bridge's watchdog — so the
-bag records the reaction) and on the wall-clock timeout.
-
-Exit codes: 0 the scenario completed; 1 a node died or the run timed out; 2 a node refused its
-configuration during start-up (its exit code 2); 3 the scenario ran to its end but in a
-protective stop, or over the deadline-miss budget (`max_misses`); 130 interrupted. The last
-line printed says which (`finish_result`), after the loop summary (`LoopReport`).
+Start-up is ordered in stages (`node_table.start_stages`); a stage starts once every node
+started so far is up and has its inputs matched; then `/sim/start` sets the loop going.
+End: the bridge (lockstep) or the experiment (realtime) ends the run; then SIGINT, SIGTERM,
+SIGKILL to the children in order (safety monitor, controllers, the rest, bridge, recorder), as
+on Ctrl-C, a node's death or the timeout. Exit codes: 0 completed; 1 a node died or timed out;
+2 a node refused its configuration; 3 ran to its end in a protective stop or over the miss
+budget; 130 interrupted. The full protocol: docs/launcher.md "Process supervision".
 """
 
 from __future__ import annotations

@@ -1,32 +1,22 @@
-"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector,
-its training on them, and its held-out evaluation against the baselines.
+"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector, its
+training on them, and its held-out evaluation against the baselines (docs/tissue_detection.md).
 
-  generate DIR   run grasp / push / free_motion through spas-launch (lockstep, composed) with
-                 randomised tissue depth and stiffness, press force, speeds (goal durations),
-                 sensor noise and seed, recording one bag per run under DIR/train/,
-                 DIR/heldout/ and DIR/heldout_ff/ (free motion with the force loop on);
-                 DIR/manifest.yaml lists every run with its --set values.
-  train DIR      spas-train-hmm on DIR/train/* (the circular 4-state model; options after `--`
-                 go to spas-train-hmm), the provenance note naming this dataset.
-  cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds
-                 (F_min, F_max, the no-movement force), label margin k, anchor, window n and
-                 prior: how the shipped settings were chosen without the held-out runs.
-  gating DIR     the closed loop: grasp.yaml (plus a lateral move of arm 1 during the grasp)
-                 with the tissue detector in the graph and without; fused estimate error side
-                 by side.
-  evaluate DIR   re-run the detectors offline on DIR/heldout/* (--split heldout_ff, or train for
-                 training-set figures) with the Table II symbols exactly as the node computes
-                 them and eq. (5)'s windowed Viterbi as the node decodes them, and
-                 print frame accuracy, precision / recall / F1 of touching, median and max
-                 onset / release latency (ms) per action and false touching on the contact-free
-                 arms: the circular 4-state HMM (--model), the 2-state HMM (trained here on
-                 DIR/train/* with the same settings, or --two-state-model) and the force-
-                 threshold detector (F_t above F_max on, below F_min off).
+  generate DIR   grasp / push / free_motion runs (lockstep, composed) with randomised tissue,
+                 press force, speeds, sensor noise and seed, one bag per run under DIR/train/,
+                 DIR/heldout/, DIR/heldout_ff/; DIR/manifest.yaml lists every run's --set values
+  train DIR      spas-train-hmm on DIR/train/* (options after `--` go to spas-train-hmm)
+  cv DIR         2-fold cross-validation on DIR/train/* over quantizer thresholds, label
+                 margin k, anchor, window n and prior
+  gating DIR     grasp.yaml with and without the tissue detector in the graph: fused estimate
+                 error side by side
+  evaluate DIR   the detectors re-run offline on DIR/heldout/* (Table II symbols as the node
+                 computes them, eq. (5) as it decodes them): frame accuracy, precision / recall /
+                 F1 of touching, onset / release latency (ms), false touching on contact-free
+                 arms, for the circular 4-state HMM, the 2-state HMM and the force threshold
 
-The split (module constants TRAIN / HELDOUT): held-out runs use other seeds AND parameter
-intervals that no training run uses (interleaved between and beyond the training intervals).
-The draws come from a fixed numpy seed per split, so `generate` writes the same runs every time
-(and the lockstep simulation is deterministic for a given seed).
+The split (TRAIN / HELDOUT): held-out runs use other seeds AND parameter intervals that no
+training run uses. The draws come from a fixed numpy seed per split, so `generate` writes the
+same runs every time.
 """
 
 from __future__ import annotations

@@ -4,30 +4,15 @@ section V.C), and write the result as a tuning file (the format of config/kalman
 the estimator's defaults): under runs/ unless `-o FILE` says where; the tracked
 config/kalman_tuning.yaml changes only when given as `-o` explicitly.
 
-Runs: the paper's control experiment (exp4: force feedback and Kalman fusion on, prior error
-35 mm, π/6 about the fulcrum's Y axis in 1.5 s from 0.5 s, 4 s in all, F/T noise 0.05 N /
-0.002 N·m), and the same with a breathing abdomen (fulcrum ±5 mm along world z at 0.25 Hz,
-6 s) so that Q is not tuned to a fulcrum that never moves. Each run is a closed loop in-process,
-with no ROS graph: the PyBullet scene (spas_sim.scene), the gravity compensation
-(wrench.compensate), the estimator (estimator.FulcrumEstimator), the force-position law
-(force_position, with Table III's scenarios' pivot, `pivot: along_shaft`: the estimate's
-depth along the shaft, followed at most at `pivot_rate_max_m_s`, pivot_along_shaft) and the
-trajectory generator's references (trajectory.FulcrumMove; feed-forward by finite differences
-of the references, as the controller node does), one cycle per 15 ms sample in the cycle
-protocol's order. It follows the graph's data flow, not its
-transport; the launcher's runs are the acceptance runs.
-
-Search: coordinate descent over a grid of (Q_m2, R_scale, R_lateral_m2, min_lateral_force_n):
-each parameter in turn takes the grid value with the lowest score, the others fixed, for
-`--rounds` rounds. Score: the RMS of the fused estimate's error over the hold (end of the motion
-to the end of the run), averaged over the training runs (static and breathing). Candidates are
-scored in closed loop because the estimate steers the arms and so makes the forces it measures:
-replaying recorded measurement streams through other values (open loop) was tried and chose
-values that, run in the loop, doubled the peak abdominal force (1.4 N against 0.75 N).
-Then the chosen values run on held-out seeds (also with the wall at other stiffnesses K_a than
-the estimator's nominal one, `--stiffness-checks`), and are written with their provenance.
-
-The training and held-out seeds are not the 1-10 of the project's exp4 sweep.
+Runs: exp4 (force feedback and Kalman fusion on) and the same with a breathing abdomen, each a
+closed loop in-process with no ROS graph (the scene, the gravity compensation, the estimator of
+eqs. (3), (4), (6), (7), the force-position law and the trajectory references, one cycle per
+15 ms sample in the cycle protocol's order). Search: coordinate descent over a grid of
+(Q_m2, R_scale, R_lateral_m2, min_lateral_force_n) for `--rounds` rounds; score: the RMS of the
+fused estimate's error over the hold, averaged over the training runs, scored in closed loop
+(the estimate steers the arms and so makes the forces it measures). Then the chosen values run
+on held-out seeds (`--stiffness-checks`: also at other K_a) and are written with their
+provenance. The runs, the search and why: docs/tools.md "spas-tune-kalman".
 """
 
 from __future__ import annotations
