@@ -14,13 +14,12 @@ command; one older than `watchdog_period_s` means zero velocity (`bridge_logic.C
 which also rejects malformed commands). Under `/estop` the physics applies zero velocity. With
 `wait_for_start` sample 0 is held until the start (`bridge_start`); realtime tick lateness and
 stall forensics are in `bridge_timing`. Scene parameters: the scenario keys of
-`spas_sim.scene_config.SceneConfig`, same dotted names.
+`spas_sim.scene_config.SceneConfig`, same dotted names (`bridge_scene_params`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 
 import numpy as np
@@ -38,60 +37,9 @@ from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.qos import MODES, profile_for
 from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 from spas_sim.bridge_logic import CommandGate
+from spas_sim.bridge_scene_params import scene_config_from_parameters, scene_specs
 from spas_sim.bridge_start import StartHold
 from spas_sim.bridge_timing import STALL_S, TickTiming
-from spas_sim.scene_config import SceneConfig
-
-_NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
-_SCENE_DESCRIPTIONS = {
-    "arm_count": "number of arms in the scene",
-    "fulcrum_m": "true fulcrum [x, y, z], m, world",
-    "K_a": "abdominal wall stiffness K_a of eq. (2), N/m",
-    "abdomen_damping": "abdominal wall damping, N*s/m",
-    "channel_clearance_m": "radial clearance of each instrument's channel, m (one, or per arm)",
-    "channel_stiffness": "channel wall penalty stiffness, N/m",
-    "breathing_amplitude_m": "breathing motion of the true fulcrum along world z, m (0: off)",
-    "breathing_frequency_hz": "breathing frequency, Hz",
-    "seed": "noise and random-bias seed",
-    "tissue_enabled": "tissue surface present",
-    "tissue_stiffness": "tissue normal stiffness, N/m",
-    "tissue_depth_m": "tissue surface depth below the fulcrum along the port axis, m",
-    "tissue_damping": "tissue damping, N*s/m",
-    "tissue_friction": "tissue Coulomb friction coefficient",
-    "grasp_stiffness": "grasp spring stiffness, N/m",
-    "sensor_bias_random_force_n": "std dev of a random F/T force bias, N",
-    "sensor_bias_random_torque_nm": "std dev of a random F/T torque bias, N*m",
-    "sensor_noise_force_n": "F/T force noise std dev per sample, N",
-    "sensor_noise_torque_nm": "F/T torque noise std dev per sample, N*m",
-    "sensor_time_constant_s": "F/T internal low-pass time constant, s",
-    "physics_dt_s": "physics step, s",
-    "joint_time_constant_s": "first-order joint speed response time constant, s",
-    "gripper_time_constant_s": "gripper jaw response time constant, s",
-}
-
-
-def _scene_specs() -> list[ParamSpec]:
-    specs = []
-    for f in dataclasses.fields(SceneConfig):
-        if f.name in _NOT_PARAMETERS or f.name not in SceneConfig.KEYS:
-            continue
-        default = f.default
-        if f.name == "channel_clearance_m":
-            default = [float(default)]
-        elif isinstance(default, tuple):
-            default = [float(x) for x in default]
-        elif isinstance(default, float) or (isinstance(default, int)
-                                            and not isinstance(default, bool)):
-            default = type(default)(default)
-        specs.append(ParamSpec(SceneConfig.KEYS[f.name], default,
-                               _SCENE_DESCRIPTIONS.get(f.name, f.name),
-                               min=0 if isinstance(default, (int, float))
-                               and not isinstance(default, bool) else None))
-    specs.append(ParamSpec("sensor.bias", [0.0] * 6,
-                           "F/T bias [Fx,Fy,Fz,Mx,My,Mz] (N, N*m): 6 values for every arm, or "
-                           "6 per arm; all zeros: none (then sensor.bias_random applies)"))
-    return specs
-
 
 BRIDGE_PARAMETERS = [
     ParamSpec("mode", "lockstep", "lockstep (advance when every arm answered) or realtime "
@@ -124,11 +72,11 @@ class SimBridge(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sim_bridge", **kwargs)
-        p = declare_all(self, BRIDGE_PARAMETERS + _scene_specs())
+        p = declare_all(self, BRIDGE_PARAMETERS + scene_specs())
         self.mode = p["mode"]
         from spas_sim.scene import SpasScene  # PyBullet: imported where the scene is built
 
-        self.scene = SpasScene(self._scene_config(p), gui=p["gui"])
+        self.scene = SpasScene(scene_config_from_parameters(p), gui=p["gui"])
         self.n_arms = self.scene.arm_count
         steps = p["control_period_s"] / self.scene.dt_s
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
@@ -236,29 +184,6 @@ class SimBridge(Node):
             self._start_realtime()
         elif self.gate.answered(self.scene.sim_time_ns):
             self._lockstep_cycle()  # every arm answered sample 0 before it was sent
-
-    # -- configuration --------------------------------------------------------------------
-    def _scene_config(self, p: dict) -> SceneConfig:
-        values = {key: p[key] for key in SceneConfig.KEYS.values()
-                  if key in p and key != "sensor.bias"}
-        clearance = values.get("scenario.channel_clearance")
-        if clearance is not None and len(clearance) == 1:
-            values["scenario.channel_clearance"] = clearance[0]
-        bias = np.asarray(p["sensor.bias"], dtype=float)
-        n = int(p["sim.arm_count"])
-        if np.any(bias != 0.0):
-            if bias.size == 6:
-                bias = np.tile(bias, (n, 1))
-            elif bias.size == 6 * n:
-                bias = bias.reshape(n, 6)
-            else:
-                raise ConfigError(f"parameter 'sensor.bias': expected 6 or {6 * n} values, got "
-                                  f"{bias.size}")
-            values["sensor.bias"] = bias.tolist()
-        try:
-            return SceneConfig.from_dict(values)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from exc
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_command(self, i: int, data: bytes) -> None:

@@ -86,7 +86,7 @@ NODE_KINDS: tuple[NodeKind, ...] = (
              (0, 0), lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="faults"),
     NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, (1, 0),
              lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"))),
-    NodeKind("sim_bridge", "spas_sim.bridge_node", ("BRIDGE_PARAMETERS", "_scene_specs"), False,
+    NodeKind("sim_bridge", "spas_sim.bridge_node", ("BRIDGE_PARAMETERS", "scene_specs"), False,
              "sim", (0, 1),
              lambda a, n: _per_arm(n, (_t().joint_command, "force_position_controller"),
                                    (_t().gripper_command, "experiment"))),
