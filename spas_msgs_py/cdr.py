@@ -257,7 +257,7 @@ def _stamped_vector(data: bytes, what: str, field: str) -> StampedVector:
 
 
 def _pose_values(T, field: str) -> tuple[float, ...]:
-    """(x, y, z, qx, qy, qz, qw) of a checked 4x4 transform (convert._fill_pose's values)."""
+    """(x, y, z, qx, qy, qz, qw) of a checked 4x4 transform (as convert's poses carry them)."""
     a = checks.check_transform(T, field)
     return (*a[:3, 3].tolist(), *matrix_quaternion(a[:3, :3]))
 
@@ -397,7 +397,7 @@ def _joint_arrays(raw, expected_names, field: str) -> JointArrays:
 
 
 def _layout(data: bytes, names: tuple[str, ...], field: str) -> JointArrays:
-    """position, velocity, effort of a fixed-layout JointState, checked (convert._layout)."""
+    """position, velocity, effort of a fixed-layout JointState, checked (as convert reads them)."""
     raw = _read_joint_state(data, _what(field))
     if raw[0] != tuple(names):
         raise ValueError(f"{field}.name: expected {list(names)}, got {list(raw[0])}")

@@ -1,7 +1,7 @@
 """Every node of a scenario in one process (`spas-launch --composed`), and `run_scenario()`.
 
 The same nodes as the separate-process run, with the same parameters (the dicts of
-`scenario.node_parameters`, given as `parameter_overrides`), names and namespaces
+`node_params.node_parameters`, given as `parameter_overrides`), names and namespaces
 (`Node(..., namespace="/armN")`), on one `rclpy.experimental.EventsExecutor` driven by a
 `spin_once` loop (never `.spin()`: on these Jazzy wheels it busy-loops without running timers;
 docs/CONVENTIONS.md); `executor="single"` puts them on rclpy's SingleThreadedExecutor instead
