@@ -1,8 +1,10 @@
 """The launcher: scenario files, per-node parameters, process supervision and the composed run.
 
-- `scenario`: load a scenario YAML (config/experiments/*.yaml), apply `--set key=value`
-  overrides, validate everything, and produce each node's parameters (the one table that maps
-  scenario keys to node parameters lives there).
+- `scenario` (`load_scenario`): read a scenario YAML (config/experiments/*.yaml), apply
+  `--set key=value` overrides, validate everything; its pieces: `schema`, `scenario_file`,
+  `coerce`, `scenario_checks`; the node table `node_table`, the key → parameter table `routes`,
+  the derived prior `prior`, each node's parameters `node_params` and their files `params_files`
+  (docs/launcher.md).
 - `supervisor`: every node as its own process, as `ros2 launch` would run them.
 - `compose`: every node in one process on the EventsExecutor; `run_scenario()` is the Python API.
 - `cli`: `spas-launch`.
