@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from spas_control.estimator import prior_mean, start_prior_points
 from spas_control.nodes.fulcrum_estimator import FulcrumEstimatorNode
 from spas_description.platform import load_platform
-from spas_msgs_py import convert, frames, qos, stamps, topics
+from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel, FusionCase, TissueState
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import ConfigError
@@ -54,11 +54,11 @@ class Rig:
         sub(message_class(topics.POSE_COVARIANCE_TYPE), topics.FULCRUM_ESTIMATE,
             self._on_estimate, profile)
         sub(js_type, topics.FULCRUM_CASE, lambda m: self.cases.__setitem__(
-            stamps.stamp_from_msg(m.header.stamp), convert.fusion_case_from_msg(m)), profile)
+            convert.stamp_from_msg(m.header.stamp), convert.fusion_case_from_msg(m)), profile)
         for a in ARMS:
             sub(message_class(topics.POINT_TYPE), topics.fulcrum_measurement(a),
                 lambda m, a=a: self.measurements[a].__setitem__(
-                    stamps.stamp_from_msg(m.header.stamp), m), profile)
+                    convert.stamp_from_msg(m.header.stamp), m), profile)
         sub(message_class(topics.DIAGNOSTICS_TYPE), topics.DIAGNOSTICS,
             lambda m: self.diagnostics.append(convert.diagnostics_from_msg(m)),
             qos.profile_for(topics.ROLE_STATUS, mode))
@@ -72,7 +72,7 @@ class Rig:
 
     def _on_estimate(self, msg):
         self.raw_estimates.append(msg)
-        self.estimates[stamps.stamp_from_msg(msg.header.stamp)] = msg
+        self.estimates[convert.stamp_from_msg(msg.header.stamp)] = msg
 
     def spin_until(self, done, limit_s=10.0):
         end = time.monotonic() + limit_s  # a guard against a hang, not a timing assertion
