@@ -1,7 +1,7 @@
 """Every node of a scenario in one process (`spas-launch --composed`), and `run_scenario()`.
 
 The same nodes as the separate-process run, with the same parameters (the dicts of
-`scenario.node_parameters`, given as `parameter_overrides`), names and namespaces
+`node_params.node_parameters`, given as `parameter_overrides`), names and namespaces
 (`Node(..., namespace="/armN")`), on one `rclpy.experimental.EventsExecutor` driven by a
 `spin_once` loop (never `.spin()`: on these Jazzy wheels it busy-loops without running timers;
 docs/CONVENTIONS.md); `executor="single"` puts them on rclpy's SingleThreadedExecutor instead
@@ -31,13 +31,8 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from spas_control.launch.scenario import (
-    EXIT_CONFIG,
-    LAYOUTS,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-)
+from spas_control.launch.scenario import Scenario, load_scenario
+from spas_control.launch.schema import EXIT_CONFIG, LAYOUTS, ScenarioError
 from spas_control.launch.supervisor import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
@@ -195,7 +190,7 @@ def _loop_report(mode: str, nodes: dict) -> LoopReport | None:
     if bridge is None:
         return None
     report = LoopReport(mode, getattr(bridge, "cycles", None),
-                        getattr(bridge, "deadline_misses", None), getattr(bridge, "stalls", None))
+                        getattr(bridge, "deadline_misses", None), bridge.timing.stalls)
     stop = getattr(nodes.get("safety_monitor"), "stop", None)
     if stop is not None and getattr(stop, "trips", 0) and stop.cause is not None:
         report.stops.append(((stop.since_ns or 0) / 1e9, str(stop.cause)))

@@ -1,32 +1,22 @@
-"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector,
-its training on them, and its held-out evaluation against the baselines.
+"""spas-tissue-dataset: simulated, labelled bags for the tissue-interaction detector, its
+training on them, and its held-out evaluation against the baselines (docs/tissue_detection.md).
 
-  generate DIR   run grasp / push / free_motion through spas-launch (lockstep, composed) with
-                 randomised tissue depth and stiffness, press force, speeds (goal durations),
-                 sensor noise and seed, recording one bag per run under DIR/train/,
-                 DIR/heldout/ and DIR/heldout_ff/ (free motion with the force loop on);
-                 DIR/manifest.yaml lists every run with its --set values.
-  train DIR      spas-train-hmm on DIR/train/* (the circular 4-state model; options after `--`
-                 go to spas-train-hmm), the provenance note naming this dataset.
-  cv DIR         2-fold cross-validation on DIR/train/* over a grid of quantizer thresholds
-                 (F_min, F_max, the no-movement force), label margin k, anchor, window n and
-                 prior: how the shipped settings were chosen without the held-out runs.
-  gating DIR     the closed loop: grasp.yaml (plus a lateral move of arm 1 during the grasp)
-                 with the tissue detector in the graph and without; fused estimate error side
-                 by side.
-  evaluate DIR   re-run the detectors offline on DIR/heldout/* (--split heldout_ff, or train for
-                 training-set figures) with the Table II symbols exactly as the node computes
-                 them and eq. (5)'s windowed Viterbi as the node decodes them, and
-                 print frame accuracy, precision / recall / F1 of touching, median and max
-                 onset / release latency (ms) per action and false touching on the contact-free
-                 arms: the circular 4-state HMM (--model), the 2-state HMM (trained here on
-                 DIR/train/* with the same settings, or --two-state-model) and the force-
-                 threshold detector (F_t above F_max on, below F_min off).
+  generate DIR   grasp / push / free_motion runs (lockstep, composed) with randomised tissue,
+                 press force, speeds, sensor noise and seed, one bag per run under DIR/train/,
+                 DIR/heldout/, DIR/heldout_ff/; DIR/manifest.yaml lists every run's --set values
+  train DIR      spas-train-hmm on DIR/train/* (options after `--` go to spas-train-hmm)
+  cv DIR         2-fold cross-validation on DIR/train/* over quantizer thresholds, label
+                 margin k, anchor, window n and prior
+  gating DIR     grasp.yaml with and without the tissue detector in the graph: fused estimate
+                 error side by side
+  evaluate DIR   the detectors re-run offline on DIR/heldout/* (Table II symbols as the node
+                 computes them, eq. (5) as it decodes them): frame accuracy, precision / recall /
+                 F1 of touching, onset / release latency (ms), false touching on contact-free
+                 arms, for the circular 4-state HMM, the 2-state HMM and the force threshold
 
-The split (module constants TRAIN / HELDOUT): held-out runs use other seeds AND parameter
-intervals that no training run uses (interleaved between and beyond the training intervals).
-The draws come from a fixed numpy seed per split, so `generate` writes the same runs every time
-(and the lockstep simulation is deterministic for a given seed).
+The split (TRAIN / HELDOUT): held-out runs use other seeds AND parameter intervals that no
+training run uses. The draws come from a fixed numpy seed per split, so `generate` writes the
+same runs every time.
 """
 
 from __future__ import annotations
@@ -346,7 +336,7 @@ class ArmRun:
 
 def load_runs(bags, thresholds, method) -> list:
     """Bags → per-arm symbol sequences (as the node computes them), contact, F_t."""
-    from spas_control import tissue_hmm as th
+    from spas_control import tissue_quantizer as tq
     from spas_control.analysis.bag import read_bag as read_arrays
     from spas_control.tissue_features import observation_symbols
     from spas_control.tools.train_hmm import read_bag
@@ -367,7 +357,7 @@ def load_runs(bags, thresholds, method) -> list:
             peak = (float(np.linalg.norm(abd.values["vector"], axis=1).max())
                     if abd is not None else None)
             out.append(ArmRun(Path(path).name, action, name, symbols, r.contact,
-                              th.force_components(r.wrench)[2], peak))
+                              tq.force_components(r.wrench)[2], peak))
     return out
 
 
@@ -418,6 +408,7 @@ def markdown(results: dict) -> str:
 
 def cmd_evaluate(args) -> int:
     from spas_control import tissue_hmm as th
+    from spas_control import tissue_viterbi as tv
     from spas_control.tissue_baselines import (
         ForceThresholdDetector,
         TwoStateHMM,
@@ -443,9 +434,9 @@ def cmd_evaluate(args) -> int:
     n, prior = args.window, args.prior
     force = ForceThresholdDetector(F_on_n=q.F_max_n, F_off_n=q.F_min_n)
     detectors = {
-        "circular 4-state HMM": lambda r: th.decode_windowed(model, r.symbols, n, prior)[0]
+        "circular 4-state HMM": lambda r: tv.decode_windowed(model, r.symbols, n, prior)[0]
         == model.touching_state,
-        "2-state HMM": lambda r: th.decode_windowed(two, r.symbols, n, prior)[0]
+        "2-state HMM": lambda r: tv.decode_windowed(two, r.symbols, n, prior)[0]
         == two.touching_state,
         f"force threshold ({q.F_max_n:g} N on / {q.F_min_n:g} N off)":
             lambda r: force.detect(r.F_t),
@@ -473,13 +464,16 @@ def cmd_cv(args) -> int:
     import itertools
 
     from spas_control import tissue_hmm as th
+    from spas_control import tissue_quantizer as tq
+    from spas_control import tissue_training as tt
+    from spas_control import tissue_viterbi as tv
 
     bags = split_bags(args.dir, "train")
     print("| F_min N | F_max N | still force | k | anchor | n | prior | touching F1 | onset ms "
           "median / max | release ms median / max | false touching frames (free arms touched) |")
     print("|---:|---:|---|---:|---:|---:|---|---:|---:|---:|---:|")
     for F_min, F_max, still in itertools.product(args.F_min_n, args.F_max_n, args.still_force):
-        q = th.QuantizerThresholds(F_min, F_max, args.v_min_m_s, still)
+        q = tq.QuantizerThresholds(F_min, F_max, args.v_min_m_s, still)
         runs = load_runs(bags, q, "jacobian")
         names = sorted({r.bag for r in runs})
         folds = (set(names[0::2]), set(names[1::2]))
@@ -487,13 +481,13 @@ def cmd_cv(args) -> int:
             models = []
             for fold in folds:
                 train = [r for r in runs if r.bag not in fold]
-                models.append(th.train_circular_hmm(
-                    [r.symbols for r in train], [th.contact_labels(r.contact, k) for r in train],
+                models.append(tt.train_circular_hmm(
+                    [r.symbols for r in train], [tt.contact_labels(r.contact, k) for r in train],
                     thresholds=q, anchor=anchor)[0])
             for n, prior in itertools.product(args.window, args.prior):
                 def detect(r, n=n, prior=prior, models=models, folds=folds):
                     model = models[0] if r.bag in folds[0] else models[1]
-                    return th.decode_windowed(model, r.symbols, n, prior)[0] == th.S3_TT
+                    return tv.decode_windowed(model, r.symbols, n, prior)[0] == th.S3_TT
 
                 res = evaluate(runs, {"cv": detect}, args.period_s)["cv"]
                 c, free = res["contact"], res["free"]
