@@ -192,7 +192,7 @@ class TeleopMapping:
         problem = sample.problem or self._invalid(sample)
         if problem:
             rejected = "stale" if problem.startswith("stale") else "invalid"
-            reason = problem
+            reason = problem.removeprefix(f"{rejected}: ")
             self.prev_s = self.prev_R = None  # re-anchor on the next good sample
         elif not sample.clutched:
             self.prev_s = self.prev_R = None

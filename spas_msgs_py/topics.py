@@ -169,6 +169,47 @@ def sim_applied_command(arm: "int | str") -> str:
     return f"{sim_arm_namespace(arm)}/{SIM_APPLIED_COMMAND}"
 
 
+# Teleoperation (spas_control/nodes/teleoperation.py). A master N is the haptic device that
+# drives arm N; its topics follow the common haptic-device drivers: the stylus pose in the
+# device's own base frame in, a force command in that frame out.
+TIP_WRENCH_ESTIMATE = "tip/wrench_estimate"  # relative to /armN
+MASTER_POSE = "pose"  # relative to /masterN
+MASTER_CLUTCH = "clutch"
+MASTER_BUTTONS = "buttons"
+MASTER_FORCE_COMMAND = "force_command"
+
+
+def tip_wrench_estimate(arm: "int | str") -> str:
+    """`/armN/tip/wrench_estimate`: the tissue's force on the tip, N, `armN_tip` (teleoperation)."""
+    return f"{arm_namespace(arm)}/{TIP_WRENCH_ESTIMATE}"
+
+
+def master_namespace(master: "int | str") -> str:
+    """`/masterN`: the namespace of master device N (the one that drives arm N)."""
+    index = arm_index(master.replace("master", "arm") if isinstance(master, str) else master)
+    return f"/master{index}"
+
+
+def master_pose(master: "int | str") -> str:
+    """`/masterN/pose`: the stylus pose in the device's base frame, m (the device driver)."""
+    return f"{master_namespace(master)}/{MASTER_POSE}"
+
+
+def master_clutch(master: "int | str") -> str:
+    """`/masterN/clutch`: true while the clutch (pedal or button) is closed."""
+    return f"{master_namespace(master)}/{MASTER_CLUTCH}"
+
+
+def master_buttons(master: "int | str") -> str:
+    """`/masterN/buttons`: the device's buttons, stamped (the clutch is one of them)."""
+    return f"{master_namespace(master)}/{MASTER_BUTTONS}"
+
+
+def master_force_command(master: "int | str") -> str:
+    """`/masterN/force_command`: the force to render on the stylus, N, device base frame."""
+    return f"{master_namespace(master)}/{MASTER_FORCE_COMMAND}"
+
+
 class TopicSpec(NamedTuple):
     """One row of the topic table."""
 
@@ -190,6 +231,7 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 BOOL_TYPE = "std_msgs/msg/Bool"
 TRIGGER_TYPE = "std_srvs/srv/Trigger"
+JOY_TYPE = "sensor_msgs/msg/Joy"
 
 RECEIPT_STAMP_TYPES = frozenset({TRAJECTORY_TYPE})
 """Types whose zero header stamp means "on receipt" (a goal: "start on receipt", as in
@@ -242,6 +284,26 @@ _GLOBAL = (
 
 #: Services of the graph: (name, ROS type name, meaning).
 SERVICES = ((ESTOP_RESET, TRIGGER_TYPE, "clear the protective stop once its cause is gone"),)
+
+
+_TELEOP_PER_ARM = (
+    (tip_wrench_estimate, WRENCH_TYPE, ROLE_SENSOR, "estimated force of the tissue on the tip "
+     "(the wall's force at the fulcrum separated out), N, armN_tip; torque zero"),
+    (master_pose, POSE_TYPE, ROLE_SENSOR, "master stylus pose, m, the device's base frame"),
+    (master_clutch, BOOL_TYPE, ROLE_COMMAND, "master clutch, true while closed"),
+    (master_buttons, JOY_TYPE, ROLE_COMMAND, "master buttons, stamped (clutch = one of them)"),
+    (master_force_command, WRENCH_TYPE, ROLE_COMMAND, "force feedback to render on the stylus, "
+     "N, the device's base frame; torque zero"),
+)
+
+
+def teleop_topic_table(n_arms: int = 2) -> tuple[TopicSpec, ...]:
+    """The teleoperation topics of arms (and masters) 1..n_arms. Not in `topic_table` (yet):
+    a graph without teleoperation has none of them."""
+    if isinstance(n_arms, bool) or not isinstance(n_arms, int) or n_arms < 1:
+        raise ValueError(f"n_arms: expected an integer >= 1, got {n_arms!r}")
+    return tuple(TopicSpec(name(arm), type_, role, text) for arm in range(1, n_arms + 1)
+                 for name, type_, role, text in _TELEOP_PER_ARM)
 
 
 def topic_table(n_arms: int = 2) -> tuple[TopicSpec, ...]:
