@@ -19,6 +19,7 @@ NODES = {
     "tissue_detector": "spas_control.nodes.tissue_detector:main",
     "safety_monitor": "spas_control.nodes.safety_monitor:main",
     "fault_injector": "spas_control.nodes.fault_injector:main",
+    "teleoperation": "spas_control.nodes.teleoperation:main",
 }
 TOOLS = {
     "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",
@@ -31,6 +32,7 @@ TOOLS = {
     "spas-fault-matrix": "spas_control.tools.fault_matrix:main",
     "spas-estop": "spas_control.tools.estop:main",
     "spas-tissue-dataset": "spas_control.tools.tissue_dataset:main",
+    "spas-teleop": "spas_control.tools.teleop:main",
 }
 
 
