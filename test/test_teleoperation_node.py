@@ -5,6 +5,8 @@ compensator, the estimator and the master (hand-made samples), and reads what th
   master pose and a 10 cm master jump are held (the reference does not move) and counted on
   /diagnostics; a re-sent sample is answered with the same bytes; the tip-force estimate
   separates a known tip force from a known wall force, and the stylus feels it;
+- lockstep with the std_msgs/Bool clutch: open holds, closed follows; /estop holds the arm and
+  the master re-anchors after it clears;
 - realtime: a master that goes silent holds the arm and is counted as stale; when it comes back
   the arm re-anchors (no jump) and follows again.
 """
@@ -79,7 +81,8 @@ class Rig:
         self.executor.add_node(self.node)
         self.executor.add_node(self.peer)
         assert self.spin_until(lambda: all(p.get_subscription_count() > 0
-                                           for p in self.pubs.values())
+                                           for k, p in self.pubs.items()
+                                           if k != "buttons" or self.node.use_buttons)
                                and self.node.ref_pub.get_subscription_count() > 0
                                and self.node.force_pub.get_subscription_count() > 0)
 
@@ -229,6 +232,45 @@ def test_realtime_a_silent_master_holds_the_arm_and_is_counted(ros_context):
         assert any(e.message == "recovered after 3 rejected inputs" for e in rig.diags)
         rig.master(7, STYLUS0 + [0.010, 0.0, 0.0])
         np.testing.assert_allclose(tip_of(rig.sample(7)), TIP0 + [0.0009, 0.0, 0.0], atol=1e-9)
+    finally:
+        rig.close()
+
+
+def test_lockstep_bool_clutch_and_the_protective_stop_hold_and_re_anchor(ros_context):
+    """clutch_source clutch: /masterN/clutch (std_msgs/Bool, its latest value); /estop true
+    holds the arm as an open clutch does, and after it clears the master re-anchors."""
+    rig = Rig(ros_context, overrides=[Parameter("clutch_source", value="clutch")])
+    bool_type = message_class(topics.BOOL_TYPE)
+    clutch = rig.peer.create_publisher(bool_type, topics.master_clutch(ARM),
+                                       qos.profile_for(topics.ROLE_COMMAND, "lockstep"))
+    estop = rig.peer.create_publisher(bool_type, topics.ESTOP,
+                                      qos.profile_for(topics.ROLE_LATCHED, "lockstep"))
+    try:
+        assert rig.spin_until(lambda: clutch.get_subscription_count() > 0
+                              and estop.get_subscription_count() > 0)
+
+        def set_flag(pub, value, attr):
+            pub.publish(bool_type(data=value))
+            assert rig.spin_until(lambda: getattr(rig.node, attr) is value)
+
+        def stylus(k, x_mm):  # the pose only: the clutch is the Bool
+            T = np.eye(4)
+            T[:3, 3] = STYLUS0 + [x_mm * 1e-3, 0.0, 0.0]
+            rig.pubs["pose"].publish(convert.pose_stamped_to_msg(T, "master2_base",
+                                                                 k * PERIOD_NS))
+            return rig.sample(k)
+
+        stylus(1, 0.0)  # clutch open: holds
+        np.testing.assert_allclose(tip_of(stylus(2, 5.0)), TIP0, atol=1e-12)
+        set_flag(clutch, True, "clutch_bool")
+        stylus(3, 5.0)  # anchors here
+        np.testing.assert_allclose(tip_of(stylus(4, 6.0)), TIP0 + [0.0003, 0, 0], atol=1e-9)
+        set_flag(estop, True, "estop")
+        for k, x in ((5, 7.0), (6, 9.0)):  # held during the stop
+            np.testing.assert_allclose(tip_of(stylus(k, x)), TIP0 + [0.0003, 0, 0], atol=1e-9)
+        set_flag(estop, False, "estop")
+        stylus(7, 20.0)  # re-anchors: no jump to where the stylus went
+        np.testing.assert_allclose(tip_of(stylus(8, 21.0)), TIP0 + [0.0006, 0, 0], atol=1e-9)
     finally:
         rig.close()
 
