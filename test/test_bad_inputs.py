@@ -138,6 +138,11 @@ CASES = [
     ("spas-tissue-dataset", "train_missing", ["train", "{missing}"]),
     ("spas-tissue-dataset", "evaluate_dir", ["evaluate", "{dir}"]),
     ("spas-tissue-dataset", "cv_empty", ["cv", "{empty}"]),
+    ("spas-teleop", "no_source", []),
+    *[("spas-teleop", f"script_{p}", ["--script", "{" + p + "}"])
+      for p in ("missing", "dir", "empty", "garbage_yaml")],
+    ("spas-teleop", "keyboard_without_a_terminal", ["--keyboard"]),
+    ("spas-teleop", "rate_word", ["--keyboard", "--clock", "wall", "--rate-hz", "fast"]),
 ]
 NODE_CASES = [  # (an empty parameters file is no error: most nodes then run on defaults)
     ("params_missing", ["--ros-args", "--params-file", "{missing}"]),
