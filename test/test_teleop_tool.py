@@ -110,14 +110,14 @@ def test_the_virtual_master_answers_each_clock_and_drives_the_node(ros_context):
     from rclpy.parameter import Parameter
 
     from spas_control.nodes.teleoperation import TeleoperationNode
-    from spas_control.tools.teleop import make_master_node
+    from spas_control.tools.teleop import VirtualMaster
     from spas_description.platform import load_platform
     from spas_msgs_py import convert, frames, qos, topics
     from spas_msgs_py.msg_types import message_class
 
     s = parse_script(script(wp(0.0, [0, 0, 0], False), wp(0.015, [0, 0, 0]),
                             wp(0.165, [0, 0, -0.01])))
-    master = make_master_node(s, 2, s.frame_id, "lockstep", context=ros_context)
+    master = VirtualMaster(s, context=ros_context)
     node = TeleoperationNode(context=ros_context, namespace="/arm2", parameter_overrides=[
         Parameter("arm", value=2), Parameter("wait_for_estimate", value=False)])
     peer = Node("peer", context=ros_context)
@@ -162,3 +162,26 @@ def test_the_virtual_master_answers_each_clock_and_drives_the_node(ros_context):
         executor.shutdown()
         for n in (master, node, peer):
             n.destroy_node()
+
+
+@pytest.mark.graph
+def test_the_virtual_master_as_a_node_of_the_launcher_reads_its_script_parameter(ros_context):
+    """The launcher composes node modules by their one Node subclass and its parameters."""
+    from rclpy.parameter import Parameter
+
+    from spas_control.launch.compose import node_class
+    from spas_control.tools.teleop import VirtualMaster
+    from spas_node.runtime import ConfigError
+
+    assert node_class("spas_control.tools.teleop") is VirtualMaster
+    node = VirtualMaster(context=ros_context, parameter_overrides=[
+        Parameter("script_file", value="teleop/palpate_master.yaml")])  # under config/
+    try:
+        assert node.pose_pub.topic_name == "/master2/pose"
+        assert node.frame_id == "master2_base" and node.source.end_s == 5.6
+    finally:
+        node.destroy_node()
+    for bad, match in (("", "empty"), ("teleop/nope.yaml", "cannot read")):
+        with pytest.raises(ConfigError, match=match):
+            VirtualMaster(context=ros_context,
+                          parameter_overrides=[Parameter("script_file", value=bad)])

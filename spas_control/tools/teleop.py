@@ -37,8 +37,17 @@ import argparse
 import math
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+
+from spas_control.geometry import rot_z, transform
+from spas_msgs_py import cdr, convert, qos, topics
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+from spas_node.runtime import ConfigError, ParamSpec, declare_all
 
 DEFAULT_MASTER = 2
 KEY_AXES = {"a": (0, -1), "d": (0, 1), "s": (1, -1), "w": (1, 1), "f": (2, -1), "r": (2, 1)}
@@ -193,73 +202,107 @@ def status_line(state: KeyboardState, force_n: float | None, depth_m: float | No
             f"{state.step_m * 1e3:g} mm")
 
 
-def make_master_node(source, master: int, frame_id: str, mode: str, clock: str = "sim",
-                     rate_hz: float = 66.7, arm: int | None = None, **kwargs):
-    """The virtual master's rclpy node: publishes `source.sample(t)` per /clock (or timer)."""
-    from rclpy.node import Node
-    from sensor_msgs.msg import Joy
+PARAMS = (
+    ParamSpec("script_file", "", "the master's script (YAML, as spas-teleop --script; a "
+              "relative path not found from the working directory is taken under config/); "
+              "empty: the caller drives it (--keyboard)"),
+    ParamSpec("master", DEFAULT_MASTER, "index N of /masterN (a script's own `master` wins)",
+              min=1, max=64),
+    ParamSpec("arm", 0, "arm whose reference depth is shown; 0: the master's N", min=0, max=64),
+    ParamSpec("frame_id", "", "the device's base frame id; empty: the script's, else "
+              "masterN_base"),
+    ParamSpec("mode", qos.LOCKSTEP_MODE, "QoS of the graph, as the bridge's mode",
+              choices=qos.MODES),
+    ParamSpec("clock", "sim", "sim: one sample per /clock, stamped with it; wall: a timer at "
+              "rate_hz stamped with the node's clock", choices=("sim", "wall")),
+    ParamSpec("rate_hz", 66.7, "clock wall: samples per second, Hz", min=1.0, max=2000.0),
+)
 
-    from spas_control.geometry import rot_z, transform
-    from spas_msgs_py import cdr, convert, qos, topics
-    from spas_msgs_py.msg_types import message_class
 
-    class VirtualMaster(Node):
-        def __init__(self):
-            super().__init__(f"virtual_master{master}", **kwargs)
-            sensor = qos.profile_for(topics.ROLE_SENSOR, mode)
-            command = qos.profile_for(topics.ROLE_COMMAND, mode)
-            self.pose_pub = self.create_publisher(message_class(topics.POSE_TYPE),
-                                                  topics.master_pose(master), sensor)
-            self.joy_pub = self.create_publisher(Joy, topics.master_buttons(master), command)
-            self.bool_pub = self.create_publisher(message_class(topics.BOOL_TYPE),
-                                                  topics.master_clutch(master), command)
-            self.force_n: float | None = None
-            self.depth_m: float | None = None
-            self.published = 0
-            self.last_stamp = -1
-            self.create_subscription(message_class(topics.WRENCH_TYPE),
-                                     topics.master_force_command(master), self.on_force,
-                                     command)
-            self.create_subscription(message_class(topics.POSE_TYPE),
-                                     topics.trajectory_reference(arm or master),
-                                     self.on_reference, sensor, raw=True)
-            if clock == "sim":
-                self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK,
-                                         self.on_clock, sensor, raw=True)
-            else:
-                self.create_timer(1.0 / rate_hz, lambda: self.publish_at(
-                    self.get_clock().now().nanoseconds))
+def _script_path(name: str) -> Path:
+    path = Path(name).expanduser()
+    return path if path.is_absolute() or path.exists() else config_path(name)
 
-        def on_force(self, msg) -> None:
-            f = msg.wrench.force
-            self.force_n = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
 
-        def on_reference(self, data) -> None:
+class VirtualMaster(Node):
+    """The virtual master's rclpy node (module docstring): publishes `source.sample(t)` per
+    /clock (or per timer tick). `source`: a MasterScript or KeyboardState given by the caller;
+    None: the script of the parameter `script_file` (so the launcher can compose it)."""
+
+    def __init__(self, source=None, **kwargs):
+        super().__init__("virtual_master", **kwargs)
+        p = declare_all(self, PARAMS)
+        if source is None:
+            if not p["script_file"]:
+                raise ConfigError("parameter 'script_file': empty, and no source given")
             try:
-                self.depth_m = float(np.linalg.norm(cdr.pose_stamped_from_cdr(data).pose[:3, 3]))
-            except ValueError:
-                pass
+                source = load_script(_script_path(p["script_file"]))
+            except ScriptError as exc:
+                raise ConfigError(f"parameter 'script_file': {exc}") from exc
+        self.source = source
+        master = source.master if isinstance(source, MasterScript) else p["master"]
+        self.frame_id = p["frame_id"] or (source.frame_id if isinstance(source, MasterScript)
+                                          else f"master{master}_base")
+        mode = p["mode"]
+        sensor = qos.profile_for(topics.ROLE_SENSOR, mode)
+        command = qos.profile_for(topics.ROLE_COMMAND, mode)
+        self.pose_pub = self.create_publisher(message_class(topics.POSE_TYPE),
+                                              topics.master_pose(master), sensor)
+        self.joy_pub = self.create_publisher(Joy, topics.master_buttons(master), command)
+        self.bool_pub = self.create_publisher(message_class(topics.BOOL_TYPE),
+                                              topics.master_clutch(master), command)
+        self.force_n: float | None = None
+        self.depth_m: float | None = None
+        self.published = 0
+        self.last_stamp = -1
+        self.create_subscription(message_class(topics.WRENCH_TYPE),
+                                 topics.master_force_command(master), self.on_force, command)
+        self.create_subscription(message_class(topics.POSE_TYPE),
+                                 topics.trajectory_reference(p["arm"] or master),
+                                 self.on_reference, sensor, raw=True)
+        if p["clock"] == "sim":
+            self.create_subscription(message_class(topics.CLOCK_TYPE), topics.CLOCK,
+                                     self.on_clock, sensor, raw=True)
+        else:
+            self.create_timer(1.0 / p["rate_hz"], lambda: self.publish_at(
+                self.get_clock().now().nanoseconds))
 
-        def on_clock(self, data) -> None:
-            try:
-                self.publish_at(cdr.clock_from_cdr(data))
-            except ValueError:
-                pass
+    def on_force(self, msg) -> None:
+        f = msg.wrench.force
+        self.force_n = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
 
-        def publish_at(self, stamp_ns: int) -> None:
-            position, roll, clutched = source.sample(stamp_ns / 1e9)
-            self.pose_pub.publish(cdr.pose_stamped_to_cdr(transform(rot_z(roll), position),
-                                                          frame_id, stamp_ns))
-            joy = Joy()
-            joy.header.stamp = convert.stamp_to_msg(stamp_ns)
-            joy.header.frame_id = frame_id
-            joy.buttons = [int(clutched)]
-            self.joy_pub.publish(joy)
-            self.bool_pub.publish(convert.estop_to_msg(bool(clutched)))
-            self.published += 1
-            self.last_stamp = stamp_ns
+    def on_reference(self, data) -> None:
+        try:
+            self.depth_m = float(np.linalg.norm(cdr.pose_stamped_from_cdr(data).pose[:3, 3]))
+        except ValueError:
+            pass
 
-    return VirtualMaster()
+    def on_clock(self, data) -> None:
+        try:
+            self.publish_at(cdr.clock_from_cdr(data))
+        except ValueError:
+            pass
+
+    def publish_at(self, stamp_ns: int) -> None:
+        position, roll, clutched = self.source.sample(stamp_ns / 1e9)
+        self.pose_pub.publish(cdr.pose_stamped_to_cdr(transform(rot_z(roll), position),
+                                                      self.frame_id, stamp_ns))
+        joy = Joy()
+        joy.header.stamp = convert.stamp_to_msg(stamp_ns)
+        joy.header.frame_id = self.frame_id
+        joy.buttons = [int(clutched)]
+        self.joy_pub.publish(joy)
+        self.bool_pub.publish(convert.estop_to_msg(bool(clutched)))
+        self.published += 1
+        self.last_stamp = stamp_ns
+
+
+def _overrides(args) -> list:
+    from rclpy.parameter import Parameter
+
+    return [Parameter("master", value=args.master), Parameter("arm", value=args.arm or 0),
+            Parameter("frame_id", value=args.frame_id), Parameter("mode", value=args.mode),
+            Parameter("clock", value=args.clock), Parameter("rate_hz", value=args.rate_hz)]
 
 
 def _run(node, stop_when, on_tick=None) -> None:
@@ -286,8 +329,12 @@ def _keyboard(args) -> int:
 
     state = KeyboardState()
     rclpy.init()
-    node = make_master_node(state, args.master, args.frame_id or f"master{args.master}_base",
-                            args.mode, args.clock, args.rate_hz, args.arm)
+    try:
+        node = VirtualMaster(state, parameter_overrides=_overrides(args))
+    except ConfigError as exc:
+        print(f"spas-teleop: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)
     print(__doc__.split("  --keyboard")[1].split("Exit codes")[0].strip(), file=sys.stderr)
@@ -347,8 +394,12 @@ def main(argv=None) -> int:
     import rclpy
 
     rclpy.init()
-    node = make_master_node(script, script.master, args.frame_id or script.frame_id, args.mode,
-                            args.clock, args.rate_hz, args.arm)
+    try:
+        node = VirtualMaster(script, parameter_overrides=_overrides(args))
+    except ConfigError as exc:
+        print(f"spas-teleop: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     end_ns = None if args.exit_after_s is None else round(args.exit_after_s * 1e9)
     try:
         _run(node, lambda: end_ns is not None and node.last_stamp >= end_ns)
