@@ -308,7 +308,10 @@ def test_ctrl_c_in_the_stack_layout_records_the_arms_brought_to_zero(launcher, t
     run = launcher("exp4", "--realtime", "--duration", "10", "--set", "scenario.motion.start=0.5",
                    "--bag", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"))
     assert run.wait_for(r"all \d+ nodes up and matched"), run.text
-    time.sleep(1.5)  # the arms are rotating
+    # the arms are rotating: wait for the generators to take the rotation goal (t = 0.5 s),
+    # not a wall time (on a loaded machine the first samples come late), then let them turn
+    assert run.wait_for(r"arm2.*accepted goal", limit_s=30.0), run.text
+    time.sleep(1.0)
     run.proc.send_signal(signal.SIGINT)
     assert run.wait(limit_s=30.0) == 130, run.text
     bag = read_bag(tmp_path / "bag")
