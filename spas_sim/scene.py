@@ -62,6 +62,8 @@ import pybullet as p
 
 from spas_description.platform import arm_urdf_file, platform_defaults
 from spas_msgs_py.paths import urdf_path
+from spas_sim.effects import Backlash, BiasDrift, CommandDelay, ShaftFriction
+from spas_sim.port_body import PortBody
 from spas_sim.scene_config import SceneConfig
 from spas_sim.scene_models import (
     FTSensorModel,
@@ -198,6 +200,11 @@ class SpasScene:
             b, q = platform_defaults(cfg.arm_count, self._fulcrum0, with_start=starts is None)
             bases = b if bases is None else bases
             starts = q if starts is None else starts
+        if cfg.start_q_rad is None and np.any(cfg.channel_offsets() != 0.0):
+            # each arm starts as the platform has it, moved with its channel (S5): its shaft
+            # through its channel's centre
+            starts = [platform_defaults(cfg.arm_count, self._fulcrum0 + o)[1][i]
+                      for i, o in enumerate(cfg.channel_offsets())]
         self._client = c = p.connect(p.GUI if gui else p.DIRECT)
         if c < 0:
             raise RuntimeError("pybullet: could not connect (a GUI is already open?)")
@@ -222,6 +229,9 @@ class SpasScene:
                           for i in range(cfg.arm_count)]
             self._channel = [(i, 0) for i in range(cfg.arm_count)]
         self._shaft_length = [a.shaft_length_m for a in self.arms]
+        self.bodies = None  # the port bodies of (S5)-(S8) when on: [(PortBody, arm indices)]
+        if cfg.has_port_body:
+            self._make_port_bodies()
         self.tissue_surface_z_m = self._fulcrum0[2] - cfg.tissue_depth_m
         for a in self.arms:
             a.tissue = TissueContact(self.tissue_surface_z_m, cfg.tissue_stiffness,
@@ -349,9 +359,41 @@ class SpasScene:
         a.sensor = FTSensorModel(self.dt_s, cfg.sensor_time_constant_s, bias, noise,
                                  np.random.default_rng(seed_noise))
         a.wrench_true = np.zeros(6)
+        # Simulator effects (docs/SIMULATOR.md): None when off, so the step is today's. Their
+        # random draws come from a generator of their own (the seed's stream (7, arm)).
+        a.delay = CommandDelay(cfg.command_delay_cycles) if cfg.command_delay_cycles else None
+        a.backlash = (Backlash(cfg.joint_backlash_rad, self.dt_s, ARM_DOF)
+                      if cfg.joint_backlash_rad > 0.0 else None)
+        a.drift = None
+        if cfg.has_drift:
+            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(7, n)))
+            f, t = cfg.drift_ramp_force_n_per_s, cfg.drift_ramp_torque_nm_per_s
+            ramp = np.array([f] * 3 + [t] * 3) * rng.standard_normal(6)
+            walk = [cfg.drift_walk_force_n] * 3 + [cfg.drift_walk_torque_nm] * 3
+            a.drift = BiasDrift(self.dt_s, walk, ramp, rng)
+        a.friction_model = (ShaftFriction(
+            cfg.friction_axial_coulomb_n, cfg.friction_axial_viscous, cfg.friction_axial_band_m_s,
+            cfg.friction_torsional_coulomb_nm, cfg.friction_torsional_viscous,
+            cfg.friction_torsional_band_rad_s) if cfg.has_friction else None)
+        a.friction = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # (force, torque) ON the instrument
         # Loads of the current state as 3-tuples of floats (read once a cycle, used every step)
         a.port_force = a.port_point = a.tip_force = (0.0, 0.0, 0.0)
         return a
+
+    def _make_port_bodies(self) -> None:
+        """One body carrying every channel (offset channels, or scenario.shared_port), else one
+        one-channel body per arm; and the effects of each arm that are on (docs/SIMULATOR.md)."""
+        cfg = self.config
+        off = cfg.channel_offsets()
+        groups = ([list(range(cfg.arm_count))] if cfg.shared_port or np.any(off != 0.0)
+                  else [[i] for i in range(cfg.arm_count)])
+        self.bodies = [(PortBody(off[g], [cfg.channel_clearance_m[i] for i in g], cfg.K_a,
+                                 cfg.abdomen_damping, cfg.port_rotational_stiffness,
+                                 cfg.channel_stiffness, cfg.foam_stiffness,
+                                 cfg.wall_stiffening_length_m, cfg.wall_relaxation_fraction,
+                                 cfg.wall_relaxation_time_s, self.dt_s), g) for g in groups]
+        for a in self.arms:
+            a.body_of = next((b, g.index(a.n - 1)) for b, g in self.bodies if a.n - 1 in g)
 
     def _make_visuals(self) -> None:
         c = self._client
@@ -426,6 +468,8 @@ class SpasScene:
                              f"{qdot.shape}")
         if not np.all(np.isfinite(qdot)):
             raise ValueError(f"qdot_rad_s: must be finite (no NaN/Inf), got {qdot.tolist()}")
+        if a.delay is not None:  # (S3): this command acts command_delay_cycles commands later
+            qdot = a.delay.push(qdot)
         a.servo.command = qdot
 
     def set_gripper_command(self, arm: int, closed_0_to_1: float) -> None:
@@ -508,7 +552,10 @@ class SpasScene:
                 v_g = vmax
             if not v_g > -vmax:
                 v_g = -vmax
-            motor = a.servo.step_floats(q) + [v_g]  # the servo's zip takes the first ARM_DOF
+            motor = a.servo.step_floats(q)  # the servo's zip takes the first ARM_DOF
+            if a.backlash is not None:
+                motor = a.backlash.step(motor)
+            motor = motor + [v_g]
             if motor != a.motor_target:  # unchanged targets: no call
                 a.motor_target = motor
                 p.setJointMotorControlArray(a.body, a.motor_joints, p.VELOCITY_CONTROL,
@@ -524,6 +571,12 @@ class SpasScene:
             if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0:
                 p.applyExternalForce(a.body, a.tip_link, f, a.tip, p.WORLD_FRAME,
                                      physicsClientId=c)
+            if a.friction_model is not None:
+                f, m = a.friction
+                p.applyExternalForce(a.body, a.instrument_link, f, a.port_point, p.WORLD_FRAME,
+                                     physicsClientId=c)
+                p.applyExternalTorque(a.body, a.instrument_link, m, p.WORLD_FRAME,
+                                      physicsClientId=c)
             if a.external is not None:
                 F_ext, r_local = a.external
                 point = np.array(a.shaft_origin) + self._shaft_R(a) @ r_local
@@ -543,7 +596,9 @@ class SpasScene:
         """Port (eq. 2) and tissue forces of the state now, at the true fulcrum now; they act
         over the next step."""
         F = self._fulcrum_floats_at(self.sim_time_s)
-        if self.config.shared_port:
+        if self.bodies is not None:
+            self._update_port_bodies(F)
+        elif self.config.shared_port:
             forces, points = self.ports[0].step_floats(
                 F, [a.shaft_origin for a in self.arms], [a.shaft_axis for a in self.arms],
                 self._shaft_length)
@@ -559,6 +614,34 @@ class SpasScene:
                 tissue = a.tissue
                 v = self._tip_velocity(a) if tissue.uses_velocity(a.tip) else None
                 a.tip_force = tissue.update_floats(a.tip, v, a.gripper_command >= 0.5)
+
+    def _update_port_bodies(self, F) -> None:
+        """(S1), (S5)-(S8): friction from each shaft's velocity in its channel (at the contact
+        point of the last step), then each body's step with the friction's reaction on it."""
+        for a in self.arms:
+            body, k = a.body_of
+            if a.friction_model is None or not body.inside[k]:
+                a.friction = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+                continue
+            ls = p.getLinkState(a.body, a.instrument_link, computeLinkVelocity=1,
+                                computeForwardKinematics=1, physicsClientId=self._client)
+            com, v, w = ls[0], ls[6], ls[7]
+            r = [a.port_point[i] - com[i] for i in range(3)]
+            v_q = (v[0] + w[1] * r[2] - w[2] * r[1], v[1] + w[2] * r[0] - w[0] * r[2],
+                   v[2] + w[0] * r[1] - w[1] * r[0])  # the shaft's velocity at the channel
+            ax = a.shaft_axis
+            a.friction = a.friction_model.force_torque(
+                ax[0] * v_q[0] + ax[1] * v_q[1] + ax[2] * v_q[2],
+                ax[0] * w[0] + ax[1] * w[1] + ax[2] * w[2], ax)
+        for body, group in self.bodies:
+            arms = [self.arms[i] for i in group]
+            forces = body.step(F, [a.shaft_origin for a in arms], [a.shaft_axis for a in arms],
+                               [self._shaft_length[i] for i in group],
+                               load_force=[[-x for x in a.friction[0]] for a in arms],
+                               load_torque=[[-x for x in a.friction[1]] for a in arms])
+            for k, a in enumerate(arms):
+                a.port_force = tuple(forces[k].tolist())
+                a.port_point = tuple(body.point[k].tolist())
 
     # -- outputs -------------------------------------------------------------------------
     @property
@@ -580,7 +663,10 @@ class SpasScene:
         """The F/T sensor's output at the current time: [Fx, Fy, Fz, Mx, My, Mz] (N, N·m) the
         instrument exerts ON the sensor, in `armN_ft_sensor`, moment about the sensor origin,
         after the internal low-pass, with bias and noise; contains gravity and inertia."""
-        return self._arm(arm).sensor.sample(self.step_count)
+        a = self._arm(arm)
+        if a.drift is not None:
+            return a.sensor.sample(self.step_count) + a.drift.at(self.step_count)
+        return a.sensor.sample(self.step_count)
 
     def wrench_physical(self, arm: int) -> np.ndarray:
         """The sensing joint's wrench of the last step in the sensor convention, before the
@@ -594,8 +680,33 @@ class SpasScene:
     def port_position(self, arm: int) -> np.ndarray:
         """Centre p (m, world) of the channel `arm`'s instrument passes through: F plus the
         wall's deflection (with a shared port, the one port centre)."""
-        port, _ = self._channel[self._arm(arm).n - 1]
+        a = self._arm(arm)
+        if self.bodies is not None:
+            return self.true_fulcrum() + a.body_of[0].u
+        port, _ = self._channel[a.n - 1]
         return self.true_fulcrum() + self.ports[port].u
+
+    def channel_pivot(self, arm: int) -> np.ndarray:
+        """The centre of `arm`'s channel now (m, world): the point its shaft truly pivots
+        about, (S5) and (S7); with the effects off, `port_position`."""
+        a = self._arm(arm)
+        if self.bodies is None:
+            return self.port_position(arm)
+        body, k = a.body_of
+        return body.pivot[k].copy()
+
+    def friction_wrench(self, arm: int) -> np.ndarray:
+        """[Fx, Fy, Fz, Mx, My, Mz] (N, N·m, world): the channel's friction ON the instrument
+        now (S1), acting over the next step at the shaft point nearest the channel centre."""
+        f, m = self._arm(arm).friction
+        return np.array(list(f) + list(m))
+
+    def sensor_bias(self, arm: int) -> np.ndarray:
+        """The F/T sensor's true bias now (N, N·m, sensor frame): the static bias plus the
+        drift (S2)."""
+        a = self._arm(arm)
+        bias = a.sensor.bias.copy()
+        return bias + a.drift.at(self.step_count) if a.drift is not None else bias
 
     def abdominal_force(self, arm: int) -> np.ndarray:
         """The force the port/abdominal wall exerts ON the instrument now (N, world), at the

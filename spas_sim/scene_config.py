@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from spas_sim.effects import expand_preset
+
 FULCRUM_M = (0.433, 0.0634, -0.4153)
 """The paper's F = (433, 63.4, −415.3) mm in `world` (docs/CONVENTIONS.md)."""
 
@@ -47,9 +49,43 @@ _KEYS = {
     "gripper_time_constant_s": ("sim.gripper_time_constant_s", "a finite number >= 0 (s)"),
     "base_poses": ("sim.base_poses", "null or one 4x4 T_world_base per arm"),
     "start_q_rad": ("sim.start_q", "null or one list of 6 joint angles (rad) per arm"),
+    # simulator effects (docs/SIMULATOR.md), all off by default
+    "channel_offsets_m": ("scenario.port.channel_offsets",
+                          "[x, y] (m, world, from the port axis) for every arm or one per arm, "
+                          "flat [x1, y1, x2, y2, ...], finite"),
+    "port_rotational_stiffness": ("scenario.port.rotational_stiffness",
+                                  "a finite number > 0 (N·m/rad)"),
+    "foam_stiffness": ("scenario.port.foam_stiffness", "a finite number >= 0 (N/m, 0: rigid)"),
+    "wall_stiffening_length_m": ("scenario.wall.stiffening_length",
+                                 "a finite number >= 0 (m, 0: linear)"),
+    "wall_relaxation_fraction": ("scenario.wall.relaxation_fraction",
+                                 "a number in [0, 1) (fraction of K_a)"),
+    "wall_relaxation_time_s": ("scenario.wall.relaxation_time_s", "a finite number > 0 (s)"),
+    "friction_axial_coulomb_n": ("scenario.friction.axial_coulomb_n",
+                                 "a finite number >= 0 (N)"),
+    "friction_axial_viscous": ("scenario.friction.axial_viscous_n_s_per_m",
+                               "a finite number >= 0 (N·s/m)"),
+    "friction_axial_band_m_s": ("scenario.friction.axial_stiction_band_m_s",
+                                "a finite number > 0 (m/s)"),
+    "friction_torsional_coulomb_nm": ("scenario.friction.torsional_coulomb_nm",
+                                      "a finite number >= 0 (N·m)"),
+    "friction_torsional_viscous": ("scenario.friction.torsional_viscous_nm_s_per_rad",
+                                   "a finite number >= 0 (N·m·s/rad)"),
+    "friction_torsional_band_rad_s": ("scenario.friction.torsional_stiction_band_rad_s",
+                                      "a finite number > 0 (rad/s)"),
+    "drift_walk_force_n": ("sensor.drift.random_walk_force_n",
+                           "a finite number >= 0 (N/sqrt(s))"),
+    "drift_walk_torque_nm": ("sensor.drift.random_walk_torque_nm",
+                             "a finite number >= 0 (N·m/sqrt(s))"),
+    "drift_ramp_force_n_per_s": ("sensor.drift.ramp_force_n_per_s",
+                                 "a finite number >= 0 (N/s, std dev of each axis' rate)"),
+    "drift_ramp_torque_nm_per_s": ("sensor.drift.ramp_torque_nm_per_s",
+                                   "a finite number >= 0 (N·m/s, std dev of each axis' rate)"),
+    "command_delay_cycles": ("sim.command_delay_cycles", "an integer in 0..3 (commands)"),
+    "joint_backlash_rad": ("sim.joint_backlash_rad", "a finite number >= 0 (rad)"),
 }
 _FIELD_OF_KEY = {key: field for field, (key, _) in _KEYS.items()}
-_STRICT_SECTIONS = ("tissue", "sensor")
+_STRICT_SECTIONS = ("tissue", "sensor", "scenario.port", "scenario.wall", "scenario.friction")
 """Sections owned by the scene: an unknown key there is an error (a typo would be silent)."""
 
 
@@ -142,8 +178,66 @@ class SceneConfig:
     """Per-arm 4x4 T_world_base; None: config/platform.yaml (spas_description.platform)."""
     start_q_rad: tuple | None = None
     """Per-arm start joint angles (6, rad); None: the platform's start configuration."""
+    # -- simulator effects (docs/SIMULATOR.md, eqs. (S1)-(S8)); the defaults are today's world
+    channel_offsets_m: tuple = (0.0, 0.0)
+    """Each channel's centre from the port axis [x, y] (m, world at rest): one pair for every
+    arm or one per arm; all zero: the channels on the axis, today's ports. Non-zero: one port
+    body carries every channel (S5), each arm starts with its shaft through its channel."""
+    port_rotational_stiffness: float = 0.1
+    """K_r of the port body's rotation in the wall, N·m/rad (S5; acts with the port body)."""
+    foam_stiffness: float = 0.0
+    """k_f of the foam each channel sits in, N/m (S7); 0: channels rigid in the body."""
+    wall_stiffening_length_m: float = 0.0
+    """r_0 of the exponential wall (S6), m; 0: the linear eq. (2)."""
+    wall_relaxation_fraction: float = 0.0
+    """β: the fraction of K_a that relaxes (S6); 0: elastic."""
+    wall_relaxation_time_s: float = 2.0
+    """τ of the relaxation (S6), s."""
+    friction_axial_coulomb_n: float = 0.0
+    """Coulomb friction of a shaft along its channel (S1), N; 0 with the viscous term: off."""
+    friction_axial_viscous: float = 0.0
+    friction_axial_band_m_s: float = 0.001
+    friction_torsional_coulomb_nm: float = 0.0
+    friction_torsional_viscous: float = 0.0
+    friction_torsional_band_rad_s: float = 0.01
+    drift_walk_force_n: float = 0.0
+    """Random-walk intensity σ_w of each force channel's bias (S2), N/sqrt(s)."""
+    drift_walk_torque_nm: float = 0.0
+    drift_ramp_force_n_per_s: float = 0.0
+    """Std dev of each force channel's bias ramp rate, drawn once per arm (S2), N/s."""
+    drift_ramp_torque_nm_per_s: float = 0.0
+    command_delay_cycles: int = 0
+    """Commands a joint command waits before it acts (S3): 0..3."""
+    joint_backlash_rad: float = 0.0
+    """Dead band h of every arm joint (S4), rad; 0: none."""
 
     KEYS = {field: key for field, (key, _) in _KEYS.items()}
+
+    # -- which effects are on (docs/SIMULATOR.md); off, the scene runs today's code path
+    def channel_offsets(self) -> np.ndarray:
+        """(arm_count, 3) each channel's offset o_i from the port axis, m, world at rest."""
+        xy = np.array(self.channel_offsets_m).reshape(-1, 2)
+        xy = np.broadcast_to(xy, (self.arm_count, 2))
+        return np.hstack([xy, np.zeros((self.arm_count, 1))])
+
+    @property
+    def has_friction(self) -> bool:
+        return any(getattr(self, f) > 0.0 for f in (
+            "friction_axial_coulomb_n", "friction_axial_viscous",
+            "friction_torsional_coulomb_nm", "friction_torsional_viscous"))
+
+    @property
+    def has_port_body(self) -> bool:
+        """The port body of (S5)-(S8) instead of today's `PortModel`s."""
+        return (any(x != 0.0 for x in self.channel_offsets_m) or self.foam_stiffness > 0.0
+                or self.wall_stiffening_length_m > 0.0 or self.wall_relaxation_fraction > 0.0
+                or self.has_friction)
+
+    @property
+    def has_drift(self) -> bool:
+        return any(getattr(self, f) > 0.0 for f in (
+            "drift_walk_force_n", "drift_walk_torque_nm", "drift_ramp_force_n_per_s",
+            "drift_ramp_torque_nm_per_s"))
 
     def __post_init__(self):
         put = object.__setattr__  # frozen
@@ -189,6 +283,28 @@ class SceneConfig:
         if self.start_q_rad is not None:
             put(self, "start_q_rad",
                 tuple(map(tuple, _array("start_q_rad", self.start_q_rad, (n, 6)).tolist())))
+        off = self.channel_offsets_m
+        if isinstance(off, (str, bytes)) or np.ndim(off) != 1 or len(off) not in (2, 2 * n):
+            raise _bad("channel_offsets_m", off)
+        off = _array("channel_offsets_m", off, (len(off),))
+        put(self, "channel_offsets_m", tuple(off.tolist()))
+        for f in ("port_rotational_stiffness", "wall_relaxation_time_s",
+                  "friction_axial_band_m_s", "friction_torsional_band_rad_s"):
+            put(self, f, _number(f, getattr(self, f), 0.0, lo_open=True))
+        for f in ("foam_stiffness", "wall_stiffening_length_m", "friction_axial_coulomb_n",
+                  "friction_axial_viscous", "friction_torsional_coulomb_nm",
+                  "friction_torsional_viscous", "drift_walk_force_n", "drift_walk_torque_nm",
+                  "drift_ramp_force_n_per_s", "drift_ramp_torque_nm_per_s",
+                  "joint_backlash_rad"):
+            put(self, f, _number(f, getattr(self, f), 0.0))
+        beta = _number("wall_relaxation_fraction", self.wall_relaxation_fraction, 0.0)
+        if beta >= 1.0:
+            raise _bad("wall_relaxation_fraction", self.wall_relaxation_fraction)
+        put(self, "wall_relaxation_fraction", beta)
+        k = _integer("command_delay_cycles", self.command_delay_cycles, 0)
+        if k > 3:
+            raise _bad("command_delay_cycles", self.command_delay_cycles)
+        put(self, "command_delay_cycles", k)
         if round(self.physics_dt_s * 1e9) != self.physics_dt_s * 1e9:
             raise _bad("physics_dt_s", self.physics_dt_s)
 
@@ -202,6 +318,7 @@ class SceneConfig:
             return cls()
         if not isinstance(config, dict):
             raise ValueError(f"config: expected a dict of scenario keys, got {config!r}")
+        config = expand_preset(config)  # scenario.preset: its keys under the scenario's own
         flat: dict = {}
 
         def walk(prefix, value):
@@ -219,8 +336,9 @@ class SceneConfig:
             field = _FIELD_OF_KEY.get(key)
             if field is not None:
                 kwargs[field] = value
-            elif key.split(".", 1)[0] in _STRICT_SECTIONS:
-                section = key.split(".", 1)[0] + "."
+            elif any(key == s or key.startswith(s + ".") for s in _STRICT_SECTIONS):
+                section = next(s for s in _STRICT_SECTIONS
+                               if key == s or key.startswith(s + ".")) + "."
                 known = sorted(k for k in _FIELD_OF_KEY if k.startswith(section))
                 raise ValueError(f"{key}: unknown key (known: {', '.join(known)})")
         return cls(**kwargs)
