@@ -89,6 +89,9 @@ SIM_ABDOMINAL_FORCE = "abdominal_force"  # relative to /sim/armN
 SIM_TIP_CONTACT = "tip_contact"
 SIM_TIP_FORCE = "tip_force"
 SIM_APPLIED_COMMAND = "applied_command"  # relative to /sim/armN
+SIM_CHANNEL_PIVOT = "channel_pivot"  # the simulator effects' truth (docs/SIMULATOR.md)
+SIM_FRICTION = "friction"
+SIM_SENSOR_BIAS = "sensor_bias"
 SIM_FAULT_FULCRUM_OFFSET = "/sim/fault/fulcrum_offset"  # fault injection: the patient moves
 SIM_START = "/sim/start"  # the launcher says the graph has matched: sample 0 goes, the clock runs
 
@@ -169,6 +172,24 @@ def sim_applied_command(arm: "int | str") -> str:
     return f"{sim_arm_namespace(arm)}/{SIM_APPLIED_COMMAND}"
 
 
+def sim_channel_pivot(arm: "int | str") -> str:
+    """`/sim/armN/channel_pivot`: centre of the arm's port channel, the point its shaft truly
+    pivots about, m, `world` (published with the port body of docs/SIMULATOR.md on)."""
+    return f"{sim_arm_namespace(arm)}/{SIM_CHANNEL_PIVOT}"
+
+
+def sim_friction(arm: "int | str") -> str:
+    """`/sim/armN/friction`: the channel's friction ON the instrument, N and N*m, `world`
+    (published with trocar friction on)."""
+    return f"{sim_arm_namespace(arm)}/{SIM_FRICTION}"
+
+
+def sim_sensor_bias(arm: "int | str") -> str:
+    """`/sim/armN/sensor_bias`: the F/T sensor's true bias (static + drift), N and N*m,
+    `armN_ft_sensor` (published with bias drift on)."""
+    return f"{sim_arm_namespace(arm)}/{SIM_SENSOR_BIAS}"
+
+
 class TopicSpec(NamedTuple):
     """One row of the topic table."""
 
@@ -223,6 +244,13 @@ _PER_ARM = (
     # stop from it, and a best-effort depth-1 stream could lose the very cycles an arm stopped in
     (sim_applied_command, JOINT_STATE_TYPE, ROLE_COMMAND, "ground truth: joint velocities the "
      "physics applies from this sample on (after watchdog and protective stop), rad/s"),
+    # the simulator effects' truth, published only while the effect is on (docs/SIMULATOR.md)
+    (sim_channel_pivot, POINT_TYPE, ROLE_SENSOR, "ground truth: centre of the arm's port "
+     "channel (its true pivot), m, world"),
+    (sim_friction, WRENCH_TYPE, ROLE_SENSOR, "ground truth: trocar friction on the "
+     "instrument, N and N*m, world"),
+    (sim_sensor_bias, WRENCH_TYPE, ROLE_SENSOR, "ground truth: F/T bias with its drift, "
+     "N and N*m, armN_ft_sensor"),
 )
 
 _GLOBAL = (

@@ -60,6 +60,7 @@ from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.qos import MODES, profile_for
 from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 from spas_sim.bridge_logic import CommandGate
+from spas_sim.effects import PARAMETER_DESCRIPTIONS
 from spas_sim.scene_config import SceneConfig
 
 _NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
@@ -87,6 +88,7 @@ _SCENE_DESCRIPTIONS = {
     "physics_dt_s": "physics step, s",
     "joint_time_constant_s": "first-order joint speed response time constant, s",
     "gripper_time_constant_s": "gripper jaw response time constant, s",
+    **PARAMETER_DESCRIPTIONS,  # the simulator effects' keys (docs/SIMULATOR.md)
 }
 
 
@@ -203,6 +205,18 @@ class SimBridge(Node):
         if self.ground_truth:
             self.pub_fulcrum = self.create_publisher(PointStamped, topics.SIM_FULCRUM,
                                                      qos(topics.SIM_FULCRUM))
+        # the simulator effects' truth, only for the effects that are on (docs/SIMULATOR.md)
+        cfg = self.scene.config
+        self.pub_effects = [
+            (self.create_publisher(kind, name(a), qos(name(a))), a, make)
+            for on, kind, name, make in (
+                (cfg.has_port_body, PointStamped, topics.sim_channel_pivot, lambda a, t: cdr.
+                 point_to_cdr(self.scene.channel_pivot(a), frames.WORLD, t)),
+                (cfg.has_friction, WrenchStamped, topics.sim_friction, lambda a, t: cdr.
+                 wrench_to_cdr(self.scene.friction_wrench(a), frames.WORLD, t)),
+                (cfg.has_drift, WrenchStamped, topics.sim_sensor_bias, lambda a, t: cdr.
+                 wrench_to_cdr(self.scene.sensor_bias(a), frames.ft_sensor_frame(a), t)))
+            if on and self.ground_truth for a in range(1, self.n_arms + 1)]
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos(topics.DIAGNOSTICS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -260,7 +274,8 @@ class SimBridge(Node):
     def _unmatched(self) -> list[str]:
         """Output topics with a discovered subscriber that is not yet matched."""
         pubs = [self.pub_clock, *self.pub_joint, *self.pub_wrench,
-                *(p for group in self.pub_truth for p in group)]
+                *(p for group in self.pub_truth for p in group),
+                *(p for p, _a, _make in self.pub_effects)]
         return [p.topic_name for p in pubs
                 if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
 
@@ -508,6 +523,8 @@ class SimBridge(Node):
                 send(contact, lambda a=arm: cdr.contact_to_cdr(s.tip_contact(a), t))
                 send(tip, lambda a=arm: cdr.vector_to_cdr(s.tip_force(a), frames.WORLD, t))
             send(self.pub_fulcrum, lambda: cdr.point_to_cdr(s.true_fulcrum(), frames.WORLD, t))
+            for pub, arm, make in self.pub_effects:
+                send(pub, lambda a=arm, make=make: make(a, t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
 

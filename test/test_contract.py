@@ -102,7 +102,8 @@ def test_design_md_names():
     assert topics.sim_applied_command(2) == "/sim/arm2/applied_command"
     assert topics.SIM_FAULT_FULCRUM_OFFSET == "/sim/fault/fulcrum_offset"
     assert topics.SIM_START == "/sim/start"
-    assert len(topics.TOPICS) == 8 + 2 * 14
+    assert topics.sim_channel_pivot(1) == "/sim/arm1/channel_pivot"
+    assert len(topics.TOPICS) == 8 + 2 * 17
 
 
 def test_arm_is_named_by_index_name_or_namespace():

@@ -105,6 +105,13 @@ CASES = {
         convert.joint_state_to_msg(frames.arm_joint_names(ARM), velocity=-Q[:6], stamp=STAMP_NS),
         convert.joint_state_from_msg,
         (frames.arm_joint_names(ARM), np.zeros(6), -Q[:6], np.zeros(6), STAMP_NS)),
+    topics.sim_channel_pivot(ARM): (
+        convert.point_to_msg(FULCRUM - 0.01, WORLD, STAMP_NS), convert.point_from_msg,
+        (FULCRUM - 0.01, WORLD, STAMP_NS)),
+    topics.sim_friction(ARM): (convert.wrench_to_msg(0.5 * WRENCH, WORLD, STAMP_NS),
+                               convert.wrench_from_msg, (0.5 * WRENCH, WORLD, STAMP_NS)),
+    topics.sim_sensor_bias(ARM): (convert.wrench_to_msg(0.1 * WRENCH, FT_SENSOR, STAMP_NS),
+                                  convert.wrench_from_msg, (0.1 * WRENCH, FT_SENSOR, STAMP_NS)),
     topics.SIM_FAULT_FULCRUM_OFFSET: (
         convert.point_to_msg([0.04, 0.0, -0.01], WORLD, STAMP_NS), convert.point_from_msg,
         ([0.04, 0.0, -0.01], WORLD, STAMP_NS)),
