@@ -264,6 +264,8 @@ LAUNCHER_KEYS = {
     "scenario.duration": LauncherKey("float", "simulated duration of the run, s", None,
                                      minimum=0.0, minimum_open=True),
     "detector.enabled": LauncherKey("bool", "run a tissue_detector per arm", False),
+    "scenario.preset": LauncherKey("str", "simulator effects preset: off or realistic "
+                                   "(spas_sim.effects.PRESETS, docs/SIMULATOR.md)"),
 }
 NOT_BRIDGE_PARAMETERS = ("sim.base_poses", "sim.start_q")
 """Scene keys the bridge has no parameter for (the platform's bases and start joints are used,
@@ -654,6 +656,13 @@ def load_scenario(scenario: str | Path | Mapping, overrides: Iterable = (), *,
                 return f"--set {k}"
         return source
 
+    from spas_sim.effects import expand_preset  # its keys under the scenario's own
+
+    try:
+        data = expand_preset(data)
+    except ValueError as exc:
+        raise ScenarioError(str(exc).partition(": ")[2], "scenario.preset",
+                            source_of("scenario.preset")) from None
     for section in data:
         if section not in SECTIONS:
             raise ScenarioError(f"unknown section (sections: {', '.join(SECTIONS)})", section,
