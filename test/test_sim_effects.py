@@ -287,3 +287,81 @@ def test_scene_command_acts_delay_cycles_later():
             seen.append(scene.joint_state(1)[2][0])
         # the command of cycle 1 acts in cycle 3 (PyBullet leaves 1e-14 rad/s at rest)
         assert np.abs(seen[:3]).max() < 1e-12 and seen[3] == pytest.approx(0.01, rel=1e-6)
+
+
+# -------------------------------------------------------------------------- on the graph
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize("effects_on", [True, False])
+def test_bridge_publishes_the_effects_truth_only_while_they_are_on(ros_context, effects_on):
+    """sim_bridge with the preset's keys as its parameters (as the launcher sets them) answers
+    /sim/armN/{channel_pivot, friction, sensor_bias}; without them it offers none of them."""
+    import time
+
+    from geometry_msgs.msg import PointStamped, WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from spas_msgs_py import convert, frames, topics
+    from spas_msgs_py.qos import profile_for
+    from spas_sim.bridge_node import SimBridge
+
+    params = dict(PRESETS["realistic"]) if effects_on else {}
+    params.update({"mode": "lockstep", "tissue.enabled": False})
+    bridge = SimBridge(context=ros_context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+    node = Node("effects_listener", context=ros_context)
+    got = {}
+    names = [(topics.sim_channel_pivot, PointStamped, convert.point_from_msg),
+             (topics.sim_friction, WrenchStamped, convert.wrench_from_msg),
+             (topics.sim_sensor_bias, WrenchStamped, convert.wrench_from_msg)]
+    for arm in (1, 2):
+        for name, cls, decode in names:
+            topic = name(arm)
+            node.create_subscription(
+                cls, topic, lambda m, n=topic, d=decode: got.setdefault(n, []).append(d(m)),
+                profile_for("sensor", "lockstep"))
+        pub = node.create_publisher(JointState, topics.joint_command(arm),
+                                    profile_for("command", "lockstep"))
+
+        def answer(msg, pub=pub, arm=arm):
+            out = JointState(name=list(frames.arm_joint_names(arm)), velocity=[0.0] * 6,
+                             position=[0.0] * 6, effort=[0.0] * 6)
+            out.header.stamp = msg.header.stamp
+            pub.publish(out)
+
+        node.create_subscription(JointState, topics.joint_states(arm), answer,
+                                 profile_for("sensor", "lockstep"))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(bridge)
+    ex.add_node(node)
+    try:
+        deadline = time.monotonic() + 30.0
+        while bridge.cycles < 10 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert bridge.cycles >= 10
+        for _ in range(20):
+            ex.spin_once(timeout_sec=0.01)
+        offered = {n for n, _types in bridge.get_topic_names_and_types()}
+        for arm in (1, 2):
+            for name, _cls, _decode in names:
+                if not effects_on:
+                    assert name(arm) not in got
+                    assert bridge.count_publishers(name(arm)) == 0
+                    continue
+                values = got[name(arm)]
+                assert name(arm) in offered and len(values) >= 5
+                assert all(np.all(np.isfinite(v[0])) for v in values)
+        if effects_on:
+            pivot = got[topics.sim_channel_pivot(1)][0]
+            np.testing.assert_allclose(pivot[0], np.array(SceneConfig.fulcrum_m) + [0, -0.01, 0],
+                                       atol=1e-9)  # arms at rest: arm 1's channel, unloaded
+            assert got[topics.sim_sensor_bias(2)][0][1] == frames.ft_sensor_frame(2)
+    finally:
+        ex.remove_node(bridge)
+        ex.remove_node(node)
+        bridge.destroy_node()
+        node.destroy_node()
