@@ -41,6 +41,11 @@ Port: by default each instrument's channel is held by the abdominal wall on its 
 `scenario.shared_port: true` puts all channels in one rigid port body instead (see
 `SceneConfig.shared_port` for why that is not the default).
 
+Simulator effects (docs/SIMULATOR.md, all off by default, and off the steps above are exactly
+today's): a port body with offset channels on a stiffening, relaxing wall (`PortBody`, in place
+of the `PortModel`s), trocar friction applied with the port force, F/T bias drift added to the
+reading, command delay, joint backlash after the servo.
+
 Time is the integer step count: `sim_time_ns` = steps × dt_ns exactly, `sim_time_s` =
 steps × dt. Two scenes with the same config and the same call sequence are bit-identical.
 
