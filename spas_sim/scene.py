@@ -508,7 +508,8 @@ class SpasScene:
 
     def reset_arm(self, arm: int, q_rad) -> None:
         """Place `arm` at joint angles q (6, rad) at rest (start-up and tests; the servo state
-        and the command are zeroed, the port and tissue state are kept)."""
+        and the command are zeroed, pending delayed commands dropped, the port and tissue state
+        are kept)."""
         a = self._arm(arm)
         q = np.asarray(q_rad, dtype=float)
         if q.shape != (ARM_DOF,) or not np.all(np.isfinite(q)):
@@ -516,6 +517,10 @@ class SpasScene:
         for j, qj in zip(a.arm_joints, q):
             p.resetJointState(a.body, j, float(qj), 0.0, physicsClientId=self._client)
         a.servo.reset()
+        if a.delay is not None:  # no command pending either (S3), the play centred (S4)
+            a.delay = CommandDelay(a.delay.cycles)
+        if a.backlash is not None:
+            a.backlash.gap = [0.0] * ARM_DOF
         self._read_arm(a)
 
     # -- stepping ------------------------------------------------------------------------
