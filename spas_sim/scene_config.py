@@ -10,8 +10,6 @@ import math
 
 import numpy as np
 
-from spas_sim.effects import expand_preset
-
 FULCRUM_M = (0.433, 0.0634, -0.4153)
 """The paper's F = (433, 63.4, −415.3) mm in `world` (docs/CONVENTIONS.md)."""
 
@@ -318,6 +316,8 @@ class SceneConfig:
             return cls()
         if not isinstance(config, dict):
             raise ValueError(f"config: expected a dict of scenario keys, got {config!r}")
+        from spas_sim.effects import expand_preset
+
         config = expand_preset(config)  # scenario.preset: its keys under the scenario's own
         flat: dict = {}
 
