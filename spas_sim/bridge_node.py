@@ -127,6 +127,18 @@ class SimBridge(Node):
         if self.ground_truth:
             self.pub_fulcrum = self.create_publisher(PointStamped, topics.SIM_FULCRUM,
                                                      qos(topics.SIM_FULCRUM))
+        # the simulator effects' truth, only for the effects that are on (docs/SIMULATOR.md)
+        cfg = self.scene.config
+        self.pub_effects = [
+            (self.create_publisher(kind, name(a), qos(name(a))), a, make)
+            for on, kind, name, make in (
+                (cfg.has_port_body, PointStamped, topics.sim_channel_pivot, lambda a, t: cdr.
+                 point_to_cdr(self.scene.channel_pivot(a), frames.WORLD, t)),
+                (cfg.has_friction, WrenchStamped, topics.sim_friction, lambda a, t: cdr.
+                 wrench_to_cdr(self.scene.friction_wrench(a), frames.WORLD, t)),
+                (cfg.has_drift, WrenchStamped, topics.sim_sensor_bias, lambda a, t: cdr.
+                 wrench_to_cdr(self.scene.sensor_bias(a), frames.ft_sensor_frame(a), t)))
+            if on and self.ground_truth for a in range(1, self.n_arms + 1)]
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                               qos(topics.DIAGNOSTICS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -138,7 +150,8 @@ class SimBridge(Node):
         if p["wait_for_start"]:
             self.hold = StartHold(
                 self, lambda: [self.pub_clock, *self.pub_joint, *self.pub_wrench,
-                               *(pub for group in self.pub_truth for pub in group)],
+                               *(pub for group in self.pub_truth for pub in group),
+                               *(pub for pub, _a, _make in self.pub_effects)],
                 p["start_timeout_s"], min(0.05, p["republish_period_s"]), self._start,
                 self._publish_sample if self.mode == "realtime" else None)
             self.create_subscription(Bool, topics.SIM_START, self._on_start,
@@ -328,6 +341,8 @@ class SimBridge(Node):
                 send(contact, lambda a=arm: cdr.contact_to_cdr(s.tip_contact(a), t))
                 send(tip, lambda a=arm: cdr.vector_to_cdr(s.tip_force(a), frames.WORLD, t))
             send(self.pub_fulcrum, lambda: cdr.point_to_cdr(s.true_fulcrum(), frames.WORLD, t))
+            for pub, arm, make in self.pub_effects:
+                send(pub, lambda a=arm, make=make: make(a, t))
         if self.mode == "lockstep":
             self._last_publish_wall = time.monotonic()
 

@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 from spas_node.runtime import ConfigError, ParamSpec
+from spas_sim.effects import PARAMETER_DESCRIPTIONS
 from spas_sim.scene_config import SceneConfig
 
 _NOT_PARAMETERS = ("base_poses", "start_q_rad", "sensor_bias")
@@ -39,6 +40,7 @@ _SCENE_DESCRIPTIONS = {
     "physics_dt_s": "physics step, s",
     "joint_time_constant_s": "first-order joint speed response time constant, s",
     "gripper_time_constant_s": "gripper jaw response time constant, s",
+    **PARAMETER_DESCRIPTIONS,  # the simulator effects' keys (docs/SIMULATOR.md)
 }
 
 

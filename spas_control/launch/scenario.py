@@ -146,6 +146,13 @@ def load_scenario(scenario: str | Path | Mapping, overrides: Iterable = (), *,
                 return f"--set {k}"
         return source
 
+    from spas_sim.effects import expand_preset  # its keys under the scenario's own
+
+    try:
+        data = expand_preset(data)
+    except ValueError as exc:
+        raise ScenarioError(str(exc).partition(": ")[2], "scenario.preset",
+                            source_of("scenario.preset")) from None
     for section in data:
         if section not in SECTIONS:
             raise ScenarioError(f"unknown section (sections: {', '.join(SECTIONS)})", section,

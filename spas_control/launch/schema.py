@@ -51,6 +51,8 @@ LAUNCHER_KEYS = {
     "scenario.duration": LauncherKey("float", "simulated duration of the run, s", None,
                                      minimum=0.0, minimum_open=True),
     "detector.enabled": LauncherKey("bool", "run a tissue_detector per arm", False),
+    "scenario.preset": LauncherKey("str", "simulator effects preset: off or realistic "
+                                   "(spas_sim.effects.PRESETS, docs/SIMULATOR.md)"),
 }
 NOT_BRIDGE_PARAMETERS = ("sim.base_poses", "sim.start_q")
 """Scene keys the bridge has no parameter for (the platform's bases and start joints are used,
