@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -76,7 +76,8 @@ import numpy as np
 
 from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulcrum
 from spas_control.fusion import FulcrumFusion
-from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
+from spas_control.params import ParamSpec, parameter_table, ranged, validate_ranged_fields
+from spas_control.streams import StampSync
 from spas_msgs_py.enums import FusionCase
 
 TUNING_FILE = "kalman_tuning.yaml"
@@ -85,44 +86,40 @@ TUNED_FIELDS = ("Q_m2", "R_scale", "R_lateral_m2", "min_lateral_force_n")
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-def _p(default, lo, hi, unit: str, description: str):
-    return field(default=default,
-                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
-
-
 @dataclass(frozen=True)
 class EstimatorParams:
     """Parameters of the estimator (module docstring); validated on construction, ValueError
     naming the field and its range. `PARAMETER_SPEC` lists them for the node."""
 
-    kalman: bool = _p(True, None, None, "", "Kalman measurement fusion of the arms (eqs. 6-7); "
-                      "false: each arm pivots about its own latest raw measurement (Table III)")
-    Q_m2: float = _p(1e-9, 0.0, 1e-2, "m²", "random-walk variance of the fulcrum per cycle and "
-                     "axis, Q of eq. (6)")
-    R_scale: float = _p(1.0, 1e-3, 1e4, "", "factor on the eq. (3) noise variance σ_d² along "
-                        "the shaft")
-    R_lateral_m2: float = _p(4e-6, 1e-10, 1e-2, "m²", "measurement variance across the shaft "
-                             "(port deflection and clearance)")
-    R_floor_m2: float = _p(1e-8, 1e-12, 1e-4, "m²", "added to both R variances (keeps R "
-                           "positive definite with sensor noise off)")
-    sensor_noise_force_n: float = _p(0.05, 0.0, 10.0, "N", "F/T force noise σ_F per axis and "
-                                     "sample")
-    sensor_noise_torque_nm: float = _p(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
-                                       "and sample")
-    min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no eq. (3) measurement enters the "
-                                    "fusion below this lateral force |z × F|")
-    measurement_min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no published eq. (3)-(4) "
-                                                "measurement (nor pivot without Kalman) below "
-                                                "this lateral force")
-    max_distance_m: float = _p(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
-                               "(sensor to fulcrum along the shaft)")
-    abdomen_stiffness_n_m: float = _p(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
-                                      "fused point is moved by F_lat/K_a towards the fulcrum "
-                                      "(0: no correction)")
-    prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "size of the prior's error: P0 = "
-                              "max(prior_error², R_floor)·I (a scenario's launcher also moves the "
-                              "prior points by it along each start shaft, +: into the body)")
-    control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
+    kalman: bool = ranged(True, None, None, "", "Kalman measurement fusion of the arms (eqs. 6-7); "
+                          "false: each arm pivots about its own latest raw measurement (Table III)")
+    Q_m2: float = ranged(1e-9, 0.0, 1e-2, "m²", "random-walk variance of the fulcrum per cycle and "
+                         "axis, Q of eq. (6)")
+    R_scale: float = ranged(1.0, 1e-3, 1e4, "", "factor on the eq. (3) noise variance σ_d² along "
+                            "the shaft")
+    R_lateral_m2: float = ranged(4e-6, 1e-10, 1e-2, "m²", "measurement variance across the shaft "
+                                 "(port deflection and clearance)")
+    R_floor_m2: float = ranged(1e-8, 1e-12, 1e-4, "m²", "added to both R variances (keeps R "
+                               "positive definite with sensor noise off)")
+    sensor_noise_force_n: float = ranged(0.05, 0.0, 10.0, "N", "F/T force noise σ_F per axis and "
+                                         "sample")
+    sensor_noise_torque_nm: float = ranged(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
+                                           "and sample")
+    min_lateral_force_n: float = ranged(0.5, 0.0, 100.0, "N", "no eq. (3) measurement enters the "
+                                        "fusion below this lateral force |z × F|")
+    measurement_min_lateral_force_n: float = ranged(0.5, 0.0, 100.0, "N", "no published eq. "
+                                                    "(3)-(4) measurement (nor pivot without "
+                                                    "Kalman) below this lateral force")
+    max_distance_m: float = ranged(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
+                                   "(sensor to fulcrum along the shaft)")
+    abdomen_stiffness_n_m: float = ranged(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
+                                          "fused point is moved by F_lat/K_a towards the fulcrum "
+                                          "(0: no correction)")
+    prior_error_m: float = ranged(0.035, -0.5, 0.5, "m", "size of the prior's error: P0 = "
+                                  "max(prior_error², R_floor)·I (a scenario's launcher also "
+                                  "moves the prior points by it along each start shaft, +: into "
+                                  "the body)")
+    control_period_s: float = ranged(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
 
     def __post_init__(self):
         validate_ranged_fields(self)
@@ -147,7 +144,7 @@ class EstimatorParams:
         return int(round(self.control_period_s * 1e9))
 
 
-def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParameterSpec, ...]:
+def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParamSpec, ...]:
     """(name, default, min, max, unit, description) of every field, defaults from `params`
     (default: `EstimatorParams.tuned()`)."""
     return parameter_table(params if params is not None else EstimatorParams.tuned())
@@ -457,87 +454,30 @@ def noise_corrected_distance(distance_m: float, lateral_force_n: float,
 
 # ------------------------------------------------------------------------------- protocol
 
-
-class Release(NamedTuple):
-    """A sample ready to process: its stamp, one {kind: value} dict per arm (a kind missing
-    from a dict never arrived), and whether it repeats the last processed stamp (answer
-    again with the same outputs)."""
-
-    stamp_ns: int
-    inputs: list
-    repeat: bool
-
-    def missing(self, kinds: Sequence[str]) -> list[tuple[int, str]]:
-        """(arm index 0-based, kind) of every input that did not arrive."""
-        return [(i, k) for i, d in enumerate(self.inputs) for k in kinds if k not in d]
+JOINT_STATE, WRENCH, TISSUE = "joint_state", "wrench", "tissue"
+"""The kinds of input of one arm; a channel of the estimator's stamp matching is (arm 0-based,
+kind)."""
 
 
-class CycleSync:
-    """The stamp-keyed input buffer of the cycle protocol (docs/CONVENTIONS.md).
+def input_sync(n_arms: int, use_tissue: bool, period_ns: int, keep_cycles: int = 10,
+               stale_cycles: int | None = None) -> StampSync:
+    """The estimator's stamp matching (docs/ARCHITECTURE.md "Stamp matching and bursts"): a
+    sample is ready once every arm has its joint state and wrench (and tissue state with
+    `use_tissue`); the bridge's re-sent sample is a repeat once all of them came again;
+    realtime (`stale_cycles`, None in lockstep): a sample still incomplete that many cycles
+    after a newer input is released as it is, so one silent arm cannot stop the estimate."""
+    kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
+    return StampSync([(i, k) for i in range(n_arms) for k in kinds],
+                     keep_ns=keep_cycles * period_ns,
+                     stale_ns=None if stale_cycles is None else stale_cycles * period_ns)
 
-    `add(arm, kind, stamp_ns, value)` stores one input (arm 0-based, kind one of `kinds`) and
-    returns the samples that became ready, oldest first:
-    - a sample is ready when every arm has every kind for its stamp; when it is newer than the
-      last processed one it is processed (older incomplete samples are dropped: in lockstep they
-      cannot exist, in realtime they are obsolete); when it is the last processed stamp again
-      (the bridge re-sent the sample) it is released with `repeat=True`;
-    - `stale_cycles` (realtime only; None in lockstep): an incomplete sample is released as it
-      is once an input `stale_cycles` cycles newer has arrived, so one silent arm cannot stop the
-      others' estimate (its missing inputs count as "no measurement");
-    - inputs older than the last processed stamp are ignored, and entries older than the newest
-      stamp by more than `keep_cycles` cycles are dropped.
-    `dropped` counts the samples dropped incomplete.
-    """
 
-    def __init__(self, n_arms: int, kinds: Sequence[str], period_ns: int, keep_cycles: int = 10,
-                 stale_cycles: int | None = None):
-        if n_arms < 1 or not kinds or period_ns <= 0 or keep_cycles < 1:
-            raise ValueError("CycleSync: n_arms, kinds, period_ns and keep_cycles must be "
-                             "positive")
-        if stale_cycles is not None and stale_cycles < 1:
-            raise ValueError(f"stale_cycles: expected None or >= 1, got {stale_cycles}")
-        self.n_arms = n_arms
-        self.kinds = tuple(kinds)
-        self.period_ns = int(period_ns)
-        self.keep_ns = keep_cycles * self.period_ns
-        self.stale_ns = None if stale_cycles is None else stale_cycles * self.period_ns
-        self.pending: dict[int, list[dict]] = {}
-        self.last_done_ns: int | None = None
-        self.newest_ns: int | None = None
-        self.dropped = 0
-
-    def _complete(self, entry: list[dict]) -> bool:
-        return all(len(d) == len(self.kinds) for d in entry)
-
-    def add(self, arm: int, kind: str, stamp_ns: int, value) -> list[Release]:
-        if not 0 <= arm < self.n_arms:
-            raise ValueError(f"arm: expected 0..{self.n_arms - 1}, got {arm}")
-        if kind not in self.kinds:
-            raise ValueError(f"kind: expected one of {self.kinds}, got {kind!r}")
-        stamp_ns = int(stamp_ns)
-        if self.last_done_ns is not None and stamp_ns < self.last_done_ns:
-            return []
-        self.newest_ns = stamp_ns if self.newest_ns is None else max(self.newest_ns, stamp_ns)
-        entry = self.pending.setdefault(stamp_ns, [{} for _ in range(self.n_arms)])
-        entry[arm][kind] = value
-        out = []
-        if self.stale_ns is not None:
-            for s in sorted(self.pending):
-                if s < stamp_ns and self.newest_ns - s >= self.stale_ns:
-                    out.extend(self._release(s))
-        if stamp_ns in self.pending and self._complete(self.pending[stamp_ns]):
-            out.extend(self._release(stamp_ns))
-        for s in [s for s in self.pending if self.newest_ns - s > self.keep_ns]:
-            del self.pending[s]
-            self.dropped += 1
-        return out
-
-    def _release(self, stamp_ns: int) -> list[Release]:
-        entry = self.pending.pop(stamp_ns)
-        if stamp_ns == self.last_done_ns:
-            return [Release(stamp_ns, entry, True)] if self._complete(entry) else []
-        for s in [s for s in self.pending if s < stamp_ns]:
-            del self.pending[s]
-            self.dropped += 1
-        self.last_done_ns = stamp_ns
-        return [Release(stamp_ns, entry, False)]
+def arm_samples(values: dict, n_arms: int, use_tissue: bool) -> list[ArmSample]:
+    """One ArmSample per arm from a match's {(arm, kind): value}; a missing input is None (an
+    unknown tissue state counts as touching), without `use_tissue` the tips are free."""
+    samples = []
+    for i in range(n_arms):
+        q, qdot = values.get((i, JOINT_STATE)) or (None, None)
+        touching = values.get((i, TISSUE)) if use_tissue else False
+        samples.append(ArmSample(q, qdot, values.get((i, WRENCH)), touching))
+    return samples

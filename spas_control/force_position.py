@@ -135,19 +135,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
-from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
+from spas_control.geometry import as_scalar, cross3
+from spas_control.params import ParamSpec, parameter_table, ranged, validate_ranged_fields
 
 N_JOINTS = 6
-
-
-def _p(default, lo, hi, unit: str, description: str):
-    return field(default=default,
-                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
 
 
 @dataclass(frozen=True)
@@ -158,43 +155,43 @@ class ControllerParams:
     `PARAMETER_SPEC` lists the same table for the node's ROS parameter declarations.
     """
 
-    K_J: float = _p(10.0, 0.1, 60.0, "1/s",
-                    "position-loop gain: first-order closed loop with time constant 1/K_J "
-                    "(Fig. 6, ref. [19])")
-    force_feedback: bool = _p(True, None, None, "",
-                              "apply the force-feedback increment ΔP_F (Table III column)")
-    feed_forward: bool = _p(True, None, None, "",
-                            "add the reference velocity (ω_ref, dδ_ref/dt) to the twist")
-    dls_sigma_threshold: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
-                                    "damped least squares: damping starts when the smallest "
-                                    "singular value of J falls below this ε")
-    dls_lambda_max: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
-                               "damped least squares: damping λ at a singularity (σ_min = 0)")
-    delta_P_max_m: float = _p(0.04, 0.0, 0.2, "m",
-                              "bound on |ΔP_F|, the force loop's pivot correction")
-    F_small_n: float = _p(0.1, 0.0, 20.0, "N",
-                          "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
-    F_medium_n: float = _p(0.5, 0.0, 20.0, "N",
-                           "fuzzy tuner: |F_lat| where the force is fully Medium")
-    F_large_n: float = _p(3.0, 0.0, 50.0, "N",
-                          "fuzzy tuner: |F_lat| from which the force is fully Large")
-    trend_n_per_s: float = _p(2.0, 1e-3, 1000.0, "N/s",
-                              "fuzzy tuner: |d|F_lat|/dt| from which the force is fully "
-                              "Increasing or Decreasing")
-    trend_filter_s: float = _p(0.1, 0.0, 5.0, "s",
-                               "time constant τ_D of the filtered derivative d|F_lat|/dt")
-    g_small_m_per_n_s: float = _p(0.0, 0.0, 0.1, "m/(N·s)",
-                                  "fuzzy tuner output for Small forces (clearance band)")
-    g_moderate_m_per_n_s: float = _p(0.004, 0.0, 0.1, "m/(N·s)",
-                                     "fuzzy tuner output for decreasing or medium forces")
-    g_high_m_per_n_s: float = _p(0.01, 0.0, 0.1, "m/(N·s)",
-                                 "fuzzy tuner output for large or increasing forces")
-    pivot_rate_max_m_s: float = _p(0.03, 1e-4, 10.0, "m/s",
-                                   "along_shaft pivot: the fastest the pivot follows a new "
-                                   "fulcrum estimate along the shaft (pivot_along_shaft)")
-    dt_max_s: float = _p(0.1, 1e-3, 1.0, "s",
-                         "a longer cycle is integrated as this long, so a stall does not "
-                         "throw the pivot")
+    K_J: float = ranged(10.0, 0.1, 60.0, "1/s",
+                        "position-loop gain: first-order closed loop with time constant 1/K_J "
+                        "(Fig. 6, ref. [19])")
+    force_feedback: bool = ranged(True, None, None, "",
+                                  "apply the force-feedback increment ΔP_F (Table III column)")
+    feed_forward: bool = ranged(True, None, None, "",
+                                "add the reference velocity (ω_ref, dδ_ref/dt) to the twist")
+    dls_sigma_threshold: float = ranged(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                                        "damped least squares: damping starts when the smallest "
+                                        "singular value of J falls below this ε")
+    dls_lambda_max: float = ranged(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                                   "damped least squares: damping λ at a singularity (σ_min = 0)")
+    delta_P_max_m: float = ranged(0.04, 0.0, 0.2, "m",
+                                  "bound on |ΔP_F|, the force loop's pivot correction")
+    F_small_n: float = ranged(0.1, 0.0, 20.0, "N",
+                              "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
+    F_medium_n: float = ranged(0.5, 0.0, 20.0, "N",
+                               "fuzzy tuner: |F_lat| where the force is fully Medium")
+    F_large_n: float = ranged(3.0, 0.0, 50.0, "N",
+                              "fuzzy tuner: |F_lat| from which the force is fully Large")
+    trend_n_per_s: float = ranged(2.0, 1e-3, 1000.0, "N/s",
+                                  "fuzzy tuner: |d|F_lat|/dt| from which the force is fully "
+                                  "Increasing or Decreasing")
+    trend_filter_s: float = ranged(0.1, 0.0, 5.0, "s",
+                                   "time constant τ_D of the filtered derivative d|F_lat|/dt")
+    g_small_m_per_n_s: float = ranged(0.0, 0.0, 0.1, "m/(N·s)",
+                                      "fuzzy tuner output for Small forces (clearance band)")
+    g_moderate_m_per_n_s: float = ranged(0.004, 0.0, 0.1, "m/(N·s)",
+                                         "fuzzy tuner output for decreasing or medium forces")
+    g_high_m_per_n_s: float = ranged(0.01, 0.0, 0.1, "m/(N·s)",
+                                     "fuzzy tuner output for large or increasing forces")
+    pivot_rate_max_m_s: float = ranged(0.03, 1e-4, 10.0, "m/s",
+                                       "along_shaft pivot: the fastest the pivot follows a new "
+                                       "fulcrum estimate along the shaft (pivot_along_shaft)")
+    dt_max_s: float = ranged(0.1, 1e-3, 1.0, "s",
+                             "a longer cycle is integrated as this long, so a stall does not "
+                             "throw the pivot")
 
     def __post_init__(self):
         validate_ranged_fields(self)
@@ -219,7 +216,7 @@ class ControllerParams:
         return cls(**dict(values))
 
 
-PARAMETER_SPEC: tuple[ParameterSpec, ...] = parameter_table(ControllerParams())
+PARAMETER_SPEC: tuple[ParamSpec, ...] = parameter_table(ControllerParams())
 """(name, default, min, max, unit, description) of every `ControllerParams` field; min/max are
 None for the booleans."""
 
@@ -281,7 +278,7 @@ def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor, max_step_m=None) -> np.
     z = np.asarray(T_world_sensor, dtype=float)[:3, 2]
     step = float(z @ (p - A))
     if max_step_m is not None:
-        limit = _as_scalar(max_step_m, "max_step_m")
+        limit = as_scalar(max_step_m, "max_step_m", finite=False)
         if not limit >= 0.0:
             raise ValueError(f"max_step_m: expected a number >= 0 m, got {max_step_m!r}")
         step = max(-limit, min(limit, step))
@@ -300,39 +297,8 @@ def reference_rates(R_prev, delta_prev_m, R_now, delta_now_m, dt_s):
 
 def rotation_log(R) -> np.ndarray:
     """Rotation vector ω (rad) with exp([ω]×) = R, |ω| ∈ [0, π]: the SO(3) logarithm used for
-    the orientation error e_ω = log(R_ref·Rᵀ) of Fig. 6 (R a proper 3x3 rotation)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=float).tolist()
-    return np.array(_log3(r00, r01, r02, r10, r11, r12, r20, r21, r22))
-
-
-def _log3(r00, r01, r02, r10, r11, r12, r20, r21, r22) -> tuple[float, float, float]:
-    c = max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
-    vx, vy, vz = r21 - r12, r02 - r20, r10 - r01        # 2·sin θ · axis
-    theta = math.acos(c)
-    if theta < 1e-4:
-        k = 0.5 + theta * theta / 12.0                   # θ / (2 sin θ), series
-        return k * vx, k * vy, k * vz
-    if theta < math.pi - 1e-3:
-        k = theta / (2.0 * math.sin(theta))
-        return k * vx, k * vy, k * vz
-    # Near π the antisymmetric part vanishes: the axis comes from the symmetric part,
-    # a·aᵀ = ((R + Rᵀ)/2 − cos θ·I) / (1 − cos θ); the sign from sin θ·a.
-    inv = 1.0 / (1.0 - c)
-    b00, b11, b22 = (r00 - c) * inv, (r11 - c) * inv, (r22 - c) * inv
-    b01, b02, b12 = 0.5 * (r01 + r10) * inv, 0.5 * (r02 + r20) * inv, 0.5 * (r12 + r21) * inv
-    if b00 >= b11 and b00 >= b22:
-        ax = math.sqrt(max(b00, 0.0))
-        ay, az = b01 / ax, b02 / ax
-    elif b11 >= b22:
-        ay = math.sqrt(max(b11, 0.0))
-        ax, az = b01 / ay, b12 / ay
-    else:
-        az = math.sqrt(max(b22, 0.0))
-        ax, ay = b02 / az, b12 / az
-    n = math.sqrt(ax * ax + ay * ay + az * az)
-    if ax * vx + ay * vy + az * vz < 0.0:
-        n = -n
-    return theta * ax / n, theta * ay / n, theta * az / n
+    the orientation error e_ω = log(R_ref·Rᵀ) of Fig. 6 (R a proper 3x3 rotation; pin.log3)."""
+    return pin.log3(np.asarray(R, dtype=float))
 
 
 # --------------------------------------------------------------------------- the law
@@ -384,10 +350,6 @@ def _perp(v, z) -> tuple[float, float, float]:
     return v[0] - k * z[0], v[1] - k * z[1], v[2] - k * z[2]
 
 
-def _cross(a, b) -> tuple[float, float, float]:
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
-
-
 def _as_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
@@ -396,13 +358,6 @@ def _as_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     return arr
-
-
-def _as_scalar(value, name: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
 
 
 class ForcePositionController:
@@ -471,11 +426,11 @@ class ForcePositionController:
         p_F = _as_array(p_F_hat, (3,), "p_F_hat")
         R_ref = _as_array(R_ref, (3, 3), "R_ref")
         w = _as_array(wrench_sensor, (6,), "wrench_sensor")
-        d = _as_scalar(d_HF_m, "d_HF_m")
-        delta_ref = _as_scalar(delta_ref_m, "delta_ref_m")
-        L_tip = _as_scalar(L_tip_m, "L_tip_m")
-        dt = _as_scalar(dt_s, "dt_s")
-        delta_dot = _as_scalar(delta_dot_ref_m_s, "delta_dot_ref_m_s")
+        d = as_scalar(d_HF_m, "d_HF_m", False)
+        delta_ref = as_scalar(delta_ref_m, "delta_ref_m", False)
+        L_tip = as_scalar(L_tip_m, "L_tip_m", False)
+        dt = as_scalar(dt_s, "dt_s", False)
+        delta_dot = as_scalar(delta_dot_ref_m_s, "delta_dot_ref_m_s", False)
         omega_ref = (self._zero3 if omega_ref_rad_s is None
                      else _as_array(omega_ref_rad_s, (3,), "omega_ref_rad_s"))
         qdot_max = self._qdot_max if qdot_max_rad_s is None else self._limits(qdot_max_rad_s)
@@ -531,17 +486,16 @@ class ForcePositionController:
         insertion_error = delta_ref - (L_tip - s)
         dP_lat = _perp(dP, z)
         e_p = tuple(lateral[i] + dP_lat[i] + insertion_error * z[i] for i in range(3))
-        E = (R_ref @ T[:3, :3].T).tolist()
-        e_w = _log3(*E[0], *E[1], *E[2])
+        e_w = pin.log3(R_ref @ T[:3, :3].T)
         K_d = -math.expm1(-p.K_J * dt) / dt
         v = [K_d * e for e in e_p]
-        omega = [K_d * e for e in e_w]
+        omega = [K_d * e for e in e_w.tolist()]
         if p.feed_forward:
             v = [v[i] + delta_dot * z[i] for i in range(3)]
             omega = [omega[i] + omega_ref_l[i] for i in range(3)]
         lever = d - s                         # carry the twist from {F''} to J's point
         if lever != 0.0:
-            c = _cross(omega, z)
+            c = cross3(np.array(omega), T[:3, 2]).tolist()
             v = [v[i] + lever * c[i] for i in range(3)]
         twist = np.array(v + omega)
 
@@ -563,7 +517,7 @@ class ForcePositionController:
 
         return ControlOutput(
             qdot_rad_s=qdot, valid=True, invalid_input="", e_p_m=np.array(e_p),
-            e_omega_rad=np.array(e_w), insertion_error_m=insertion_error, twist=twist,
+            e_omega_rad=e_w, insertion_error_m=insertion_error, twist=twist,
             delta_P_F_m=np.array(dP), F_lat_n=F_lat_n, F_lat_trend_n_per_s=self._trend,
             gain_m_per_n_s=gain, sigma_min=sigma_min, damping_lambda=math.sqrt(lam2),
             velocity_scale=scale, velocity_limited=scale < 1.0)

@@ -28,13 +28,14 @@ def as_vector3(value, name: str) -> np.ndarray:
     return v
 
 
-def as_scalar(value, name: str) -> float:
-    """`value` as a finite float, else ValueError naming `name`."""
+def as_scalar(value, name: str, finite: bool = True) -> float:
+    """`value` as a float (finite unless `finite` is False), else ValueError naming `name`."""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}") from None
-    if not math.isfinite(x):
+        raise ValueError(f"{name}: expected a {'finite ' if finite else ''}number, got "
+                         f"{value!r}") from None
+    if finite and not math.isfinite(x):
         raise ValueError(f"{name}: expected a finite number, got {value!r}")
     return x
 

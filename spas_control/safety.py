@@ -11,9 +11,9 @@ Causes of a protective stop (`Cause.kind`):
 - `force_limit`: |F| of a compensated wrench above `force_limit_n` (default 10 N): the force the
   instrument exerts on the abdomen and tissue, as the sensor sees it (the paper's |F_H|).
 - `joint_limit`: a joint position outside [lower + margin, upper − margin] (URDF limits).
-- `burst`: `burst_samples` consecutive invalid samples of one input — non-finite values, a wrench
-  beyond the sensor's rated range (the paper's ATI Gamma SI-65-5: 65 N, 5 N·m), a malformed or
-  non-finite command. A shorter burst is rejected and counted, not a stop.
+- `burst`: `burst_samples` consecutive invalid samples of one input (a `streams.BurstCounter`
+  per input) — non-finite values, a wrench beyond the sensor's rated range (the paper's ATI
+  Gamma SI-65-5: 65 N, 5 N·m), a malformed or non-finite command. Fewer are counted only.
 - `silent`: realtime only — a stream the control depends on (joint states, wrenches, commands,
   the estimate, tissue states) more than `timeout_cycles` cycles behind the newest sample, or
   `/clock` not advancing for `clock_timeout_s` of wall time while the run is going (killed node,
@@ -82,32 +82,6 @@ def joint_fault(q_rad, lower_rad, upper_rad, margin_rad: float = 0.0) -> str | N
         return (f"joint {j + 1} at {q[j]:.4f} rad outside [{lo[j]:.4f}, {hi[j]:.4f}] rad"
                 + (f" (+{len(out) - 1} more)" if len(out) > 1 else ""))
     return None
-
-
-class BurstCounter:
-    """Consecutive invalid samples of one input; `bad()` returns True when the burst reaches
-    `length` (once per burst), `good()` ends the burst."""
-
-    def __init__(self, length: int):
-        if length < 1:
-            raise ValueError(f"burst length: expected >= 1, got {length}")
-        self.length = int(length)
-        self.run = 0
-        self.total = 0
-        self.last_reason = ""
-
-    def bad(self, reason: str) -> bool:
-        self.run += 1
-        self.total += 1
-        self.last_reason = reason
-        return self.run == self.length
-
-    def good(self) -> None:
-        self.run = 0
-
-    @property
-    def ongoing(self) -> bool:
-        return self.run >= self.length
 
 
 class StreamWatch:
@@ -194,5 +168,5 @@ class ProtectiveStop:
         return True, f"protective stop cleared (was {was})"
 
 
-__all__ = ["Cause", "wrench_fault", "joint_fault", "BurstCounter", "StreamWatch",
-           "ProtectiveStop", "RATED_FORCE_N", "RATED_TORQUE_NM"]
+__all__ = ["Cause", "wrench_fault", "joint_fault", "StreamWatch", "ProtectiveStop",
+           "RATED_FORCE_N", "RATED_TORQUE_NM"]

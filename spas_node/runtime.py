@@ -15,7 +15,6 @@ import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import rclpy
@@ -30,64 +29,32 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from spas_control.params import ConfigurationError
+from spas_control.params import ConfigError, ConfigurationError, ParamSpec
+from spas_control.streams import BurstCounter
 from spas_msgs_py.enums import DiagnosticLevel
 
 EXIT_CONFIG = 2
 RCLError = _rclpy.RCLError
 
+__all__ = ["BurstRejects", "ConfigError", "ParamSpec", "declare_all", "descriptor", "run_node",
+           "run_nodes"]
 
-class ConfigError(ConfigurationError):
-    """A parameter, config file or model file is unusable; the node must not start."""
 
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One declared parameter. The type is the default's type (float, int, bool, str, list)."""
-
-    name: str
-    default: Any
-    description: str
-    min: float | None = None
-    max: float | None = None
-    choices: Sequence[Any] | None = None
-
-    def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(name=self.name, description=self.description,
-                                type=_ros_type(self.default))
-        constraints = []
-        if isinstance(self.default, float) and (self.min is not None or self.max is not None):
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(self.min if self.min is not None else -math.inf),
-                to_value=float(self.max if self.max is not None else math.inf), step=0.0)]
-        elif (isinstance(self.default, int) and not isinstance(self.default, bool)
-              and (self.min is not None or self.max is not None)):
-            d.integer_range = [IntegerRange(
-                from_value=int(self.min if self.min is not None else -(2**62)),
-                to_value=int(self.max if self.max is not None else 2**62), step=1)]
-        if self.choices is not None:
-            constraints.append(f"one of {list(self.choices)}")
-        d.additional_constraints = "; ".join(constraints)
-        return d
-
-    def check(self, value: Any) -> Any:
-        """Validate one value; returns it (ints accepted for float parameters)."""
-        where = f"parameter '{self.name}'"
-        if isinstance(self.default, float):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{where}: expected a float, got {value!r}")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ConfigError(f"{where}: must be finite, got {value}")
-        if self.min is not None and value < self.min:
-            raise ConfigError(f"{where} = {value} is below its minimum {self.min} "
-                              f"(allowed [{self.min}, {self.max}]): {self.description}")
-        if self.max is not None and value > self.max:
-            raise ConfigError(f"{where} = {value} is above its maximum {self.max} "
-                              f"(allowed [{self.min}, {self.max}]): {self.description}")
-        if self.choices is not None and value not in self.choices:
-            raise ConfigError(f"{where} = {value!r} is not one of {list(self.choices)}")
-        return value
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The typed ROS ParameterDescriptor of a ParamSpec (range, choices, unit)."""
+    d = ParameterDescriptor(name=spec.name, description=spec.text, type=_ros_type(spec.default))
+    if isinstance(spec.default, float) and (spec.min is not None or spec.max is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.min if spec.min is not None else -math.inf),
+            to_value=float(spec.max if spec.max is not None else math.inf), step=0.0)]
+    elif (isinstance(spec.default, int) and not isinstance(spec.default, bool)
+          and (spec.min is not None or spec.max is not None)):
+        d.integer_range = [IntegerRange(
+            from_value=int(spec.min if spec.min is not None else -(2**62)),
+            to_value=int(spec.max if spec.max is not None else 2**62), step=1)]
+    d.additional_constraints = ("" if spec.choices is None
+                                else f"one of {list(spec.choices)}")
+    return d
 
 
 def _ros_type(default: Any) -> int:
@@ -115,7 +82,7 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     values = {}
     for spec in specs:
         try:
-            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            param = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except Exception as exc:  # rclpy raises several types for a bad override
             raise ConfigError(f"parameter '{spec.name}': {exc}") from exc
         values[spec.name] = spec.check(param.value)
@@ -123,22 +90,22 @@ def declare_all(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
 
 
 class BurstRejects:
-    """Input rejections of a node: counted per cause, logged and reported on /diagnostics once
-    per burst; the burst ends at the next accepted sample (`end_burst`). The node provides
-    `report(level, message, stamp)` and calls `init_rejects()` in its constructor. A burst's
-    first report is stamped with the last accepted sample (0 before any): the nodes run on
-    sample stamps, not on a clock of their own (they do not need `use_sim_time`)."""
+    """Log and /diagnostics side of a node's rejected input, counted by a
+    `spas_control.streams.BurstCounter` (`self.rejects`): the first reject of a burst is logged
+    and reported (WARN), the rest counted; `end_burst(stamp)` at the next accepted sample logs
+    and reports its end (OK). The node provides `report(level, message, stamp)` and calls
+    `init_rejects()` in its constructor. A burst's first report is stamped with the last
+    accepted sample (0 before any): the nodes run on sample stamps, not on a clock of their
+    own (they do not need `use_sim_time`)."""
 
     def init_rejects(self) -> None:
-        self.rejected: dict[str, int] = {}  # cause -> count since start
-        self.burst = 0  # rejects since the last accepted sample
+        self.rejects = BurstCounter()
         self.accepted_stamp = 0  # ns (or a builtin_interfaces Time) of the last accepted sample
 
     def reject(self, cause: str, reason) -> None:
-        """Count a rejected input; log and report only the first of a burst."""
-        self.rejected[cause] = self.rejected.get(cause, 0) + 1
-        self.burst += 1
-        if self.burst == 1:
+        """Count a rejected input; log and report only the first of a burst. Returns None (the
+        value a rejected input carries on)."""
+        if self.rejects.reject(str(reason), cause):
             self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
                                       f"burst are counted, not logged)")
             self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}",
@@ -147,11 +114,11 @@ class BurstRejects:
     def end_burst(self, stamp) -> None:
         """An input was accepted: a burst of rejects, if any, is over (logged and reported)."""
         self.accepted_stamp = stamp
-        if self.burst:
-            self.get_logger().info(f"accepting input again after {self.burst} rejected")
-            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs",
-                        stamp)
-            self.burst = 0
+        if self.rejects.run:
+            self.get_logger().info(f"accepting input again after {self.rejects.run} rejected")
+            self.report(DiagnosticLevel.OK,
+                        f"recovered after {self.rejects.run} rejected inputs", stamp)
+            self.rejects.accept()
 
 
 def freeze_start_up_objects() -> None:

@@ -9,13 +9,16 @@
 - realtime: the latest valid command is applied while it is fresh; a command whose sample stamp is
   older than the watchdog period (or no command at all) means zero joint velocity.
 
-Rejections are counted per arm, with the last reason; `burst_started` tells the node to log once
-per burst of consecutive rejections (the burst ends at the next valid command).
+Rejections are counted per arm (a `spas_control.streams.BurstCounter`, with the last reason);
+`reject` tells the node to log once per burst of consecutive rejections (the burst ends at the
+next valid command).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from spas_control.streams import BurstCounter
 
 
 class ArmCommandState:
@@ -24,10 +27,8 @@ class ArmCommandState:
     def __init__(self, n_joints: int):
         self.qdot = np.zeros(n_joints)
         self.stamp_ns = -1  # sample stamp the command answered; -1: none yet
-        self.rejected = 0
+        self.rejects = BurstCounter()  # rejected commands: total, last reason, the burst
         self.accepted = 0
-        self.last_reason = ""
-        self.in_burst = False
         self.watchdog_trips = 0
         self._stale = True
 
@@ -48,21 +49,17 @@ class CommandGate:
         a.qdot[:] = qdot
         a.stamp_ns = int(stamp_ns)
         a.accepted += 1
-        a.in_burst = False
+        a.rejects.accept()
 
     def reject(self, arm_index: int, reason: str, stamp_ns: int | None) -> bool:
         """An invalid command: counted, zero velocity from now on. Returns True when this
         rejection starts a burst (log it), False inside a burst. With a readable stamp the
         rejection answers that sample (lockstep keeps running, at zero velocity)."""
         a = self.arms[arm_index]
-        a.rejected += 1
-        a.last_reason = reason
         a.qdot[:] = 0.0
         if stamp_ns is not None:
             a.stamp_ns = int(stamp_ns)
-        started = not a.in_burst
-        a.in_burst = True
-        return started
+        return a.rejects.reject(reason)
 
     def answered(self, sample_ns: int) -> bool:
         """Lockstep: has every arm answered the sample stamped `sample_ns`?"""

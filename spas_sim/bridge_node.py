@@ -528,12 +528,12 @@ class SimBridge(Node):
     def _publish_diagnostics(self) -> None:
         entries = []
         for i, a in enumerate(self.gate.arms):
-            level = DiagnosticLevel.WARN if a.in_burst else DiagnosticLevel.OK
+            level = DiagnosticLevel.WARN if a.rejects.ongoing else DiagnosticLevel.OK
             entries.append(convert.DiagnosticEntry(
                 f"sim_bridge: arm{i + 1} commands", level,
-                a.last_reason if a.in_burst else "ok",
-                {"accepted": str(a.accepted), "rejected": str(a.rejected),
-                 "last_reject_reason": a.last_reason,
+                a.rejects.last_reason if a.rejects.ongoing else "ok",
+                {"accepted": str(a.accepted), "rejected": str(a.rejects.total),
+                 "last_reject_reason": a.rejects.last_reason,
                  "watchdog_trips": str(a.watchdog_trips)}))
         entries.append(convert.DiagnosticEntry(
             "sim_bridge: loop", DiagnosticLevel.OK, self.mode,

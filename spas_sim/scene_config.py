@@ -10,8 +10,7 @@ import math
 
 import numpy as np
 
-FULCRUM_M = (0.433, 0.0634, -0.4153)
-"""The paper's F = (433, 63.4, −415.3) mm in `world` (docs/CONVENTIONS.md)."""
+from spas_description import PAPER_FULCRUM_M as FULCRUM_M  # the paper's F, m, world
 
 # ------------------------------------------------------------------------------ configuration
 

@@ -281,7 +281,7 @@ def test_bad_commands_are_rejected_counted_logged_once_per_burst(ros_context, ca
     finally:
         bridge.destroy_node()
         ctrl.destroy_node()
-    assert bridge.gate.arms[0].rejected == len(bad)
+    assert bridge.gate.arms[0].rejects.total == len(bad)
     for js in ctrl.states[1]:
         assert np.all(np.abs(js.velocity[:6]) < 1e-9), "a rejected command reached the physics"
     err = capfd.readouterr().err
@@ -289,7 +289,7 @@ def test_bad_commands_are_rejected_counted_logged_once_per_burst(ros_context, ca
     entry = next(e for d in ctrl.diagnostics for e in d.entries
                  if e.name == "sim_bridge: arm1 commands" and e.values["rejected"] == "5")
     print(f"\n{len(bad)} bad commands (NaN, Inf, 5 joints, unknown joint, 5 velocities for 6 "
-          f"names): rejected {bridge.gate.arms[0].rejected}, logged {logged} time(s), "
+          f"names): rejected {bridge.gate.arms[0].rejects.total}, logged {logged} time(s), "
           f"/diagnostics: rejected={entry.values['rejected']}, last reason "
           f"'{entry.values['last_reject_reason']}'")
     assert logged == 1, "one log line per burst"

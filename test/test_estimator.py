@@ -6,11 +6,15 @@ import numpy as np
 import pytest
 
 from spas_control.estimator import (
+    JOINT_STATE,
+    TISSUE,
+    WRENCH,
     ArmSample,
-    CycleSync,
     EstimatorArm,
     EstimatorParams,
     FulcrumEstimator,
+    arm_samples,
+    input_sync,
     load_tuning,
     noise_corrected_distance,
     prior_mean,
@@ -273,45 +277,37 @@ def test_parameters_are_validated_and_the_tuning_file_gives_the_defaults(tmp_pat
     assert EstimatorParams.tuned().Q_m2 == shipped.get("Q_m2", EstimatorParams().Q_m2)
 
 
-# ----------------------------------------------------------------------------- CycleSync
+# ----------------------------------------------------------------------------- stamp matching
 
 
 def test_a_sample_is_released_once_every_arm_has_every_input():
-    sync = CycleSync(2, ("js", "w"), PERIOD_NS)
-    assert sync.add(0, "js", 15, "a") == []
-    assert sync.add(1, "w", 15, "b") == []
-    assert sync.add(0, "w", 15, "c") == []
-    (r,) = sync.add(1, "js", 15, "d")
-    assert (r.stamp_ns, r.repeat, r.inputs) == (15, False, [{"js": "a", "w": "c"},
-                                                           {"w": "b", "js": "d"}])
+    """input_sync: channels (arm, kind); a repeat only once every input came again."""
+    sync = input_sync(2, False, PERIOD_NS)
+    assert sync.add((0, JOINT_STATE), 15, ("q0", "qd0")) == []
+    assert sync.add((1, WRENCH), 15, "w1") == []
+    assert sync.add((0, WRENCH), 15, "w0") == []
+    (m,) = sync.add((1, JOINT_STATE), 15, ("q1", "qd1"))
+    assert (m.stamp_ns, m.repeat, m.missing) == (15, False, ())
+    assert arm_samples(m.values, 2, False) == [ArmSample("q0", "qd0", "w0", False),
+                                               ArmSample("q1", "qd1", "w1", False)]
     # the bridge re-sends the sample: answered again, flagged as a repeat
-    for arm, kind in ((0, "js"), (0, "w"), (1, "js")):
-        assert sync.add(arm, kind, 15, "x") == []
-    (r,) = sync.add(1, "w", 15, "x")
-    assert r.repeat and r.stamp_ns == 15
-    assert sync.add(0, "js", 0, "old") == []  # older than the last processed: ignored
-
-
-def test_a_newer_complete_sample_drops_older_incomplete_ones():
-    sync = CycleSync(1, ("js", "w"), PERIOD_NS)
-    sync.add(0, "js", PERIOD_NS, 1)
-    sync.add(0, "js", 2 * PERIOD_NS, 2)
-    (r,) = sync.add(0, "w", 2 * PERIOD_NS, 3)
-    assert r.stamp_ns == 2 * PERIOD_NS and sync.dropped == 1 and sync.pending == {}
+    for ch in ((0, JOINT_STATE), (0, WRENCH), (1, JOINT_STATE)):
+        assert sync.add(ch, 15, "x") == []
+    (m,) = sync.add((1, WRENCH), 15, "x")
+    assert m.repeat and m.stamp_ns == 15
+    assert sync.add((0, JOINT_STATE), 0, "old") == []  # older than the last processed: ignored
 
 
 def test_realtime_releases_a_sample_missing_an_arm_after_stale_cycles():
-    sync = CycleSync(2, ("js", "w"), PERIOD_NS, stale_cycles=3)
+    sync = input_sync(2, True, PERIOD_NS, stale_cycles=3)
     for k in range(1, 4):  # arm 2 is silent
-        assert sync.add(0, "js", k * PERIOD_NS, k) == []
-        assert sync.add(0, "w", k * PERIOD_NS, k) == []
-    out = sync.add(0, "js", 4 * PERIOD_NS, 4)
-    assert [r.stamp_ns for r in out] == [PERIOD_NS]
-    assert out[0].missing(("js", "w")) == [(1, "js"), (1, "w")]
-    lockstep = CycleSync(2, ("js", "w"), PERIOD_NS, keep_cycles=10)
-    for k in range(1, 13):
-        lockstep.add(0, "js", k * PERIOD_NS, k)
-    assert min(lockstep.pending) == 2 * PERIOD_NS and lockstep.dropped == 1  # kept 10 cycles
+        for kind, value in ((JOINT_STATE, ("q", "qd")), (WRENCH, "w"), (TISSUE, False)):
+            assert sync.add((0, kind), k * PERIOD_NS, value) == []
+    out = sync.add((0, JOINT_STATE), 4 * PERIOD_NS, ("q", "qd"))
+    assert [m.stamp_ns for m in out] == [PERIOD_NS]
+    assert out[0].missing == ((1, JOINT_STATE), (1, WRENCH), (1, TISSUE))
+    # arm 2's samples: no joint state, no wrench, an unknown tissue state (counts as touching)
+    assert arm_samples(out[0].values, 2, True)[1] == ArmSample(None, None, None, None)
 
 
 # ----------------------------------------------------------------------------- the tuning

@@ -177,8 +177,9 @@ def test_non_finite_input_never_produces_a_non_finite_output(ros_context):
         assert rig.cases[stamps[3]].arms_used == (False, True)
         assert rig.spin_until(lambda: any(e.level == DiagnosticLevel.WARN and "wrench" in
                                           e.message for d in rig.diagnostics for e in d.entries))
-        print("\nrejected:", rig.node.rejected)
-        assert rig.node.rejected == {"arm1 wrench": 2, "arm2 wrench": 1, "arm1 joint_state": 1}
+        print("\nrejected:", rig.node.rejects.by_cause)
+        assert rig.node.rejects.by_cause == {"arm1 wrench": 2, "arm2 wrench": 1,
+                                             "arm1 joint_state": 1}
     finally:
         rig.close()
 
@@ -208,8 +209,8 @@ def test_realtime_a_silent_arm_does_not_stop_the_estimate_the_other_arm_carries_
         var = rig.estimates[2 * PERIOD_NS].pose.covariance[0]
         stamps = [rig.sample(k, silent=(2,), wait=False) for k in range(3, 9)]
         # sample k is processed, without arm 2, once sample k + 3 has arrived (stale_cycles 3)
-        assert rig.spin_until(lambda: rig.node.sync.last_done_ns == stamps[2])
-        assert rig.node.rejected["stale"] == 3
+        assert rig.spin_until(lambda: rig.node.sync.last_ns == stamps[2])
+        assert rig.node.rejects.by_cause["stale"] == 3
         rig.spin_until(lambda: stamps[2] in rig.estimates and stamps[2] in rig.cases, 2.0)
         # best effort, depth 1: a listener may miss some; what arrives says arm 2 is unused
         late = [s for s in stamps[:3] if s in rig.cases]

@@ -9,7 +9,6 @@ import pytest
 
 from spas_control import faults as fl
 from spas_control.safety import (
-    BurstCounter,
     Cause,
     ProtectiveStop,
     StreamWatch,
@@ -36,18 +35,6 @@ def test_joint_limits_with_a_margin():
     assert joint_fault(q, lo, hi) == "joint 4 at -1.2000 rad outside [-1.0000, 1.0000] rad"
     q[4] = math.inf
     assert "non-finite joint position(s) [4]" == joint_fault(q, lo, hi)
-
-
-def test_a_burst_trips_once_at_its_length_and_ends_at_a_good_sample():
-    b = BurstCounter(3)
-    assert [b.bad("nan"), b.bad("nan")] == [False, False] and not b.ongoing
-    assert b.bad("nan") and b.ongoing  # the 3rd consecutive bad sample
-    assert not b.bad("nan")  # reported once per burst
-    b.good()
-    assert not b.ongoing and b.total == 4
-    assert not b.bad("nan") and not b.bad("nan")  # a new burst counts from 1
-    with pytest.raises(ValueError):
-        BurstCounter(0)
 
 
 def test_a_stream_behind_the_newest_sample_and_a_stopped_clock_are_silent():

@@ -185,11 +185,11 @@ def test_bad_input_is_counted_and_never_published(ros_context):
         q, qd, w = run["q"][0], run["qd"][0], run["wrench"][0]
         rig.sample(q, qd, [np.nan, *w[1:]], 15_000_000)
         rig.sample(q, qd, w, 30_000_000, frame="arm2_ft_sensor")
-        rig.spin_until(lambda: sum(rig.node.rejected.values()) == 2)
-        assert rig.node.rejected == {"wrench": 1, "frame": 1} and rig.states == []
+        rig.spin_until(lambda: sum(rig.node.rejects.by_cause.values()) == 2)
+        assert rig.node.rejects.by_cause == {"wrench": 1, "frame": 1} and rig.states == []
         rig.sample(q, qd, w, 45_000_000)
         assert rig.spin_until(lambda: len(rig.states) == 1)
-        assert rig.node.burst == 0
+        assert rig.node.rejects.run == 0
     finally:
         rig.close()
 

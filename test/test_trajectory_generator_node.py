@@ -12,12 +12,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.geometry import rotation_about_axis, transform
-from spas_control.nodes.trajectory_generator import (
-    PAPER_FULCRUM_M,
-    TrajectoryGenerator,
-    cone_angle_rad,
-)
+from spas_control.nodes.trajectory_generator import TrajectoryGenerator, cone_angle_rad
 from spas_control.trajectory import fulcrum_tip_pose, insertion_depth
+from spas_description import PAPER_FULCRUM_M
 from spas_description.platform import load_platform
 from spas_msgs_py import convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel

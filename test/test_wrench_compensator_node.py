@@ -145,12 +145,12 @@ def test_non_finite_input_is_counted_and_never_published(ros_context, arm1):
             rig.wrench(bad if k != 1 else np.full(6, np.inf), 15_000_000)
         rig.joint_state(np.array([np.inf, *q[1:]]), 30_000_000)
         rig.wrench(weight, 15_000_000, frame="arm2_ft_sensor")
-        rig.spin_until(lambda: sum(rig.node.rejected.values()) == 5)
-        assert rig.node.rejected == {"wrench_raw": 3, "joint_state": 1, "frame": 1}
+        rig.spin_until(lambda: sum(rig.node.rejects.by_cause.values()) == 5)
+        assert rig.node.rejects.by_cause == {"wrench_raw": 3, "joint_state": 1, "frame": 1}
         assert rig.received == []
         rig.wrench(weight, 15_000_000)  # a good sample after the burst goes through
         assert rig.spin_until(lambda: len(rig.received) == 1)
-        assert rig.node.burst == 0 and np.isfinite(rig.received[0].wrench).all()
+        assert rig.node.rejects.run == 0 and np.isfinite(rig.received[0].wrench).all()
     finally:
         rig.close()
 

@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -74,15 +73,16 @@ from spas_control.force_position import (
     reference_rates,
 )
 from spas_control.geometry import axis_point_distance
+from spas_control.streams import BurstCounter, StampSync
 from spas_control.trajectory import insertion_depth
+from spas_description import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
 
-#: The paper's fulcrum F (config/platform.yaml), the prior when none is given.
-PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
 BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
+HISTORY = ("reference", "estimate", "measurement")  # looked up by stamp, not matched
 SHUTDOWN_ACK_S = 0.2  # wall time the last zero command may take to be acknowledged
 
 PARAMS = (
@@ -103,14 +103,13 @@ PARAMS = (
               "depth along the shaft moves the pivot, eq. (4); lateral correction by the force "
               "loop) or point (the shaft is driven through the estimated point itself)",
               choices=("along_shaft", "point")),
-    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "fulcrum estimate [x, y, z] before any "
-              "message, m, world"),
+    ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "fulcrum estimate [x, y, z] before "
+              "any message, m, world"),
     ParamSpec("stale_cycles", 3, "realtime: sensor input older than this many cycles gives a "
               "zero command", min=1, max=1000),
     ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
               min=0.001, max=3600.0),
-    *(ParamSpec(s.name, s.default, f"{s.description} [{s.unit}]" if s.unit else s.description,
-                min=s.min, max=s.max) for s in PARAMETER_SPEC),
+    *PARAMETER_SPEC,
 )
 _LAW_NAMES = tuple(s.name for s in PARAMETER_SPEC)
 
@@ -153,19 +152,20 @@ class ForcePositionControllerNode(Node):
         self.diag_period_ns = int(round(p["diagnostics_period_s"] * 1e9))
         self.joint_names = frames.arm_joint_names(self.arm)
         self.required = ["joint_states", "wrench", "reference"]
-        if p["wait_for_estimate"]:
-            self.required += ["estimate"] if self.kalman else ["estimate", "case"]
+        if p["wait_for_estimate"]:  # kalman off: the case, and the measurement it announces
+            self.required += ["estimate"] if self.kalman else ["estimate", "case", "measurement"]
         if p["use_tissue_state"]:
             self.required.append("tissue")
+        keep_ns = BUFFER_CYCLES * self.period_ns
         self.p_F_hat = prior
         self.pivot_mode = p["pivot"]
         self.pivot = None  # along_shaft: the point the shaft is held through (m, world)
         self.fulcrum_source = "prior"
-        self.samples: OrderedDict[int, dict] = OrderedDict()  # stamp -> {input: value}
-        self.answers: OrderedDict[int, bytes] = OrderedDict()  # stamp -> command CDR sent
-        self.references: OrderedDict[int, object] = OrderedDict()  # stamp -> (R, δ)
-        self.estimates: OrderedDict[int, np.ndarray] = OrderedDict()  # stamp -> p̂_F (m)
-        self.measurements: OrderedDict[int, np.ndarray] = OrderedDict()  # kalman off
+        # lockstep: the sample's inputs by stamp; the answer to the last one is sent again
+        self.sync = StampSync(self.required, keep_ns=keep_ns, repeat_on="wrench")
+        self.history = StampSync(HISTORY, required=(), keep_ns=keep_ns)  # valid values only
+        self.answer_cdr: bytes | None = None  # the command CDR of the last answered sample
+        self.answered_ns = -1  # its stamp
         self.latest: dict = {}  # realtime: input -> (stamp, value)
         self.stopped = False  # stop(): the last zero went out, nothing more is commanded
         self.counts = dict(cycles=0, zero=0, invalid=0, stale=0, limited=0, estop=0)
@@ -173,7 +173,7 @@ class ForcePositionControllerNode(Node):
         self.newest_ns = 0  # newest sample stamp seen on any input
         self.wrench_wall_s: float | None = None  # realtime: wall time of the newest wrench
         self.last_out = None
-        self.burst_reason = ""
+        self.zeros = BurstCounter()  # zero commands (and unreadable inputs) since the last law
         self.next_diag_ns = 0
         self.clock_zero_ns = -1  # realtime: stamp of the last watchdog zero
 
@@ -246,41 +246,26 @@ class ForcePositionControllerNode(Node):
         self.newest_ns = max(self.newest_ns, stamp)
         if name == "wrench":
             self.wrench_wall_s = time.monotonic()
-        if not isinstance(value, _Invalid):
-            if name == "reference":
-                _put(self.references, stamp, value, self.period_ns)
-            elif name == "estimate":
-                _put(self.estimates, stamp, value, self.period_ns)
-            elif name == "measurement":
-                _put(self.measurements, stamp, value, self.period_ns)
-        if name == "measurement":  # read when the sample is computed; may complete one
-            if stamp in self.samples and self.mode == qos.LOCKSTEP_MODE:
-                self.try_answer(stamp)
-            return None
+        invalid = isinstance(value, _Invalid)
+        if name in HISTORY and not invalid:
+            self.history.add(name, stamp, value)
         if self.mode == qos.REALTIME_MODE:
-            self.latest[name] = (stamp, value)
-            if name == "wrench":
-                self.realtime_cycle(stamp)
+            if name != "measurement":  # read from the history when a sample is computed
+                self.latest[name] = (stamp, value)
+                if name == "wrench":
+                    self.realtime_cycle(stamp)
             return None
-        if stamp in self.answers:  # a re-sent sample: answer again, never recompute
-            if name == "wrench":
-                self.cmd_pub.publish(self.answers[stamp])
+        if name not in self.sync.channels:
             return None
-        if self.answers and stamp < next(reversed(self.answers)):
-            return None  # older than the last answer: nothing asks for it any more
-        self.samples.setdefault(stamp, {})[name] = value
-        _prune(self.samples, self.period_ns)
-        self.try_answer(stamp)
-
-    def try_answer(self, stamp: int) -> None:
-        """Lockstep: answer sample `stamp` if everything it waits for is in."""
-        slots = self.samples.get(stamp, {})
-        if not all(k in slots for k in self.required):
-            return
-        if slots.get("case") is True and stamp not in self.measurements:
-            return  # the estimator published this arm's measurement(t_k): wait for it
-        del self.samples[stamp]
-        self.answer(stamp, slots)
+        matches = self.sync.add(name, stamp, value)
+        if name == "case" and value is not True and "measurement" in self.sync.channels:
+            matches += self.sync.add("measurement", stamp, None)  # none announced: none due
+        for match in matches:
+            if not match.repeat:
+                self.answer(match.stamp_ns, match.values)
+            elif match.stamp_ns == self.answered_ns:  # a re-sent sample: never recompute
+                self.cmd_pub.publish(self.answer_cdr)
+        return None
 
     def on_estop(self, msg) -> None:
         active = convert.estop_from_msg(msg)
@@ -318,7 +303,7 @@ class ForcePositionControllerNode(Node):
 
     # -- cycles ---------------------------------------------------------------------------
     def realtime_cycle(self, stamp: int) -> None:
-        if self.answers and stamp <= next(reversed(self.answers)):
+        if stamp <= self.answered_ns:
             return  # repeated or late sample: already answered
         slots = {k: v for k, (s, v) in self.latest.items() if k != "joint_states"}
         js = self.latest.get("joint_states")
@@ -359,9 +344,9 @@ class ForcePositionControllerNode(Node):
         self.counts["cycles"] += 1
         self.counts["limited"] += out.velocity_limited
         self.send(stamp, out.qdot_rad_s)
-        if self.burst_reason:
-            self.get_logger().info(f"commanding again after: {self.burst_reason}")
-            self.burst_reason = ""
+        if self.zeros.run:
+            self.get_logger().info(f"commanding again after: {self.zeros.first_reason}")
+            self.zeros.accept()
             self.report(stamp, DiagnosticLevel.OK, "recovered")
         elif stamp >= self.next_diag_ns:
             self.report(stamp, DiagnosticLevel.OK, "ok")
@@ -369,19 +354,18 @@ class ForcePositionControllerNode(Node):
     def update_fulcrum(self, stamp: int) -> None:
         """p̂_F for sample `stamp`: the newest estimate (kalman) or this arm's measurement
         (kalman off) stamped at or before it; unchanged (the prior at first) if none."""
-        source = self.estimates if self.kalman else self.measurements
-        stamps = [s for s in source if s <= stamp]
-        if stamps:
-            self.p_F_hat = source[max(stamps)]
+        found = self.history.latest("estimate" if self.kalman else "measurement", stamp)
+        if found is not None:
+            self.p_F_hat = found[1]
             self.fulcrum_source = "estimate" if self.kalman else "measurement"
 
     def reference_rates(self, stamp: int, R_ref, delta_ref):
         """Backward difference of the references of t_k and t_k-1 (module docstring)."""
-        before = [s for s in self.references if s < stamp]
-        if not before or not 0 < stamp - max(before) <= 2 * self.period_ns:
+        before = self.history.latest("reference", stamp, before=True)
+        if before is None or not 0 < stamp - before[0] <= 2 * self.period_ns:
             return None, 0.0
-        R_prev, delta_prev = self.references[max(before)]
-        return reference_rates(R_prev, delta_prev, R_ref, delta_ref, (stamp - max(before)) / 1e9)
+        (R_prev, delta_prev), dt_ns = before[1], stamp - before[0]
+        return reference_rates(R_prev, delta_prev, R_ref, delta_ref, dt_ns / 1e9)
 
     # -- outputs --------------------------------------------------------------------------
     def send(self, stamp: int, qdot, remember: bool = True) -> None:
@@ -389,8 +373,7 @@ class ForcePositionControllerNode(Node):
             return
         data = cdr.joint_state_to_cdr(self.joint_names, velocity=qdot, stamp=stamp)
         if remember:  # the answer to sample `stamp`, re-sent if the sample is re-sent
-            self.answers[stamp] = data
-            _prune(self.answers, self.period_ns)
+            self.answer_cdr, self.answered_ns = data, stamp
         self.cmd_pub.publish(data)
 
     def zero(self, stamp: int, kind: str, reason: str, remember: bool = True) -> None:
@@ -398,8 +381,7 @@ class ForcePositionControllerNode(Node):
         self.counts["zero"] += 1
         self.counts[kind] += 1
         self.send(stamp, np.zeros(len(self.joint_names)), remember)
-        if not self.burst_reason:
-            self.burst_reason = reason
+        if self.zeros.reject(reason, kind):
             self.get_logger().warning(f"zero command ({kind}): {reason} (the rest of this "
                                       "burst is counted, not logged)")
             self.report(stamp, DiagnosticLevel.WARN, f"zero command ({kind}): {reason}")
@@ -437,8 +419,7 @@ class ForcePositionControllerNode(Node):
 
     def note_bad(self, name: str, reason: str) -> None:
         self.counts["invalid"] += 1
-        if not self.burst_reason:
-            self.burst_reason = f"{name}: {reason}"
+        if self.zeros.reject(f"{name}: {reason}", "invalid"):
             self.get_logger().warning(f"dropped {name}: {reason}")
 
     def report(self, stamp: int, level: DiagnosticLevel, message: str,
@@ -461,18 +442,6 @@ class ForcePositionControllerNode(Node):
         entry = convert.DiagnosticEntry(f"{topics.arm_name(self.arm)}/force_position_controller",
                                         level, message, values, topics.arm_name(self.arm))
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
-
-
-def _put(buffer: OrderedDict, stamp: int, value, period_ns: int) -> None:
-    buffer[stamp] = value
-    _prune(buffer, period_ns)
-
-
-def _prune(buffer: OrderedDict, period_ns: int) -> None:
-    """Drop entries older than the newest stamp by more than BUFFER_CYCLES cycles."""
-    newest = max(buffer)
-    for s in [s for s in buffer if s < newest - BUFFER_CYCLES * period_ns]:
-        del buffer[s]
 
 
 def main(args=None) -> int:

@@ -56,18 +56,20 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from spas_control.estimator import (
-    ArmSample,
-    CycleSync,
+    JOINT_STATE,
+    TISSUE,
+    WRENCH,
     EstimatorArm,
     EstimatorParams,
     FulcrumEstimator,
+    arm_samples,
+    input_sync,
     parameter_spec,
 )
-from spas_control.nodes.trajectory_generator import PAPER_FULCRUM_M
+from spas_description import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
-from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
 
 NODE_PARAMS = (
     ParamSpec("arm_count", 2, "number of arms (/arm1 ... /armN)", min=1, max=64),
@@ -75,10 +77,11 @@ NODE_PARAMS = (
               "(best effort)", choices=qos.MODES),
     ParamSpec("use_tissue_state", False, "gate each arm's measurement by /armN/tissue/state "
               "(wait for it every sample); false: no detector, tips free"),
-    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "prior fulcrum [x, y, z], m, world: where the "
-              "fusion starts (x0)"),
-    ParamSpec("start_pivots_m", PAPER_FULCRUM_M, "kalman false: where each arm pivots before its "
-              "first measurement, [x1, y1, z1, x2, ...] m, world (3 per arm, or 3 for all arms)"),
+    ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "prior fulcrum [x, y, z], m, world: "
+              "where the fusion starts (x0)"),
+    ParamSpec("start_pivots_m", list(PAPER_FULCRUM_M), "kalman false: where each arm pivots "
+              "before its first measurement, [x1, y1, z1, x2, ...] m, world (3 per arm, or 3 "
+              "for all arms)"),
     ParamSpec("stale_cycles", 3, "realtime: process a sample still incomplete this many cycles "
               "after a newer input", min=1, max=1000),
     ParamSpec("buffer_cycles", 10, "drop unmatched inputs older than the newest by this many "
@@ -87,12 +90,10 @@ NODE_PARAMS = (
 
 
 def _param_specs() -> tuple[ParamSpec, ...]:
-    return NODE_PARAMS + tuple(
-        ParamSpec(s.name, s.default, f"{s.description} ({s.unit})" if s.unit else s.description,
-                  min=s.min, max=s.max) for s in parameter_spec())
+    return NODE_PARAMS + parameter_spec()
 
 
-JOINT_STATE, WRENCH, TISSUE = "joint_state", "wrench", "tissue"
+__all__ = ["JOINT_STATE", "TISSUE", "WRENCH", "FulcrumEstimatorNode", "prior_parameters"]
 
 
 def prior_parameters(p: dict, n: int) -> tuple[list, list]:
@@ -110,7 +111,7 @@ def prior_parameters(p: dict, n: int) -> tuple[list, list]:
     return prior, [flat[3 * i:3 * i + 3] for i in range(n)]
 
 
-class FulcrumEstimatorNode(Node):
+class FulcrumEstimatorNode(BurstRejects, Node):
     def __init__(self, **kwargs):
         super().__init__("fulcrum_estimator", **kwargs)
         p = declare_all(self, _param_specs())
@@ -129,16 +130,14 @@ class FulcrumEstimatorNode(Node):
                                            params, prior, pivots)
         self.n = n
         self.use_tissue = p["use_tissue_state"]
-        self.kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if self.use_tissue else ())
         realtime = p["mode"] == qos.REALTIME_MODE
-        self.sync = CycleSync(n, self.kinds, params.period_ns, p["buffer_cycles"],
-                              p["stale_cycles"] if realtime else None)
+        self.sync = input_sync(n, self.use_tissue, params.period_ns, p["buffer_cycles"],
+                               p["stale_cycles"] if realtime else None)
         self.joint_names = [frames.arm_joint_names(i) for i in range(1, n + 1)]
         self.sensor_frames = [frames.ft_sensor_frame(i) for i in range(1, n + 1)]
         self.cache: list = []  # (publisher, CDR) of the last processed sample, for a repeat
-        self.rejected: dict[str, int] = {}
-        self.burst = 0  # rejects since the last sample that had none
-        self.burst_seen = 0  # self.burst when the previous sample was processed
+        self.init_rejects()
+        self.rejects_seen = 0  # rejects.total when the previous sample was processed
         self.case = None
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -213,25 +212,20 @@ class FulcrumEstimatorNode(Node):
         self.add(i, TISSUE, stamp, value)
 
     def add(self, i: int, kind: str, stamp_ns: int, value) -> None:
-        for release in self.sync.add(i, kind, stamp_ns, value):
-            if release.repeat:
+        for match in self.sync.add((i, kind), stamp_ns, value):
+            if match.repeat:
                 self.publish(self.cache)
             else:
-                self.process(release)
+                self.process(match)
 
     # -- one sample -----------------------------------------------------------------------
-    def process(self, release) -> None:
-        samples = []
-        for d in release.inputs:
-            q, qdot = d.get(JOINT_STATE) or (None, None)
-            touching = d.get(TISSUE) if self.use_tissue else False
-            samples.append(ArmSample(q, qdot, d.get(WRENCH), touching))
-        missing = release.missing(self.kinds)
-        if missing:
-            self.reject("stale", "no " + ", ".join(f"arm{i + 1} {k}" for i, k in missing)
-                        + f" for {release.stamp_ns} ns")
-        out = self.estimator.step(release.stamp_ns, samples)
-        stamp = release.stamp_ns
+    def process(self, match) -> None:
+        samples = arm_samples(match.values, self.n, self.use_tissue)
+        if match.missing:
+            self.reject("stale", "no " + ", ".join(f"arm{i + 1} {k}" for i, k in match.missing)
+                        + f" for {match.stamp_ns} ns")
+        out = self.estimator.step(match.stamp_ns, samples)
+        stamp = match.stamp_ns
         messages = []
         try:
             for i, point in enumerate(out.published):
@@ -250,33 +244,19 @@ class FulcrumEstimatorNode(Node):
             self.case = out.case
             self.get_logger().info(f"{stamp / 1e9:.3f} s: case {out.case.abbrev} "
                                    f"({out.case.figure}), arms used {list(out.used)}")
-        if self.burst and self.burst == self.burst_seen:  # a whole sample without a reject
-            self.get_logger().info(f"inputs complete again after {self.burst} rejected")
-            self.report(DiagnosticLevel.OK, f"recovered after {self.burst} rejected inputs")
-            self.burst = 0
-        self.burst_seen = self.burst
+        if self.rejects.total == self.rejects_seen:  # a whole sample without a reject
+            self.end_burst(stamp)
+        self.rejects_seen = self.rejects.total
 
     def publish(self, messages) -> None:
         for pub, msg in messages:
             pub.publish(msg)
 
-    def reject(self, cause: str, reason) -> None:
-        """Count a rejected input (its part of the sample becomes "no measurement"); log and
-        report the first of a burst. Returns None, the value the input then carries."""
-        self.rejected[cause] = self.rejected.get(cause, 0) + 1
-        self.burst += 1
-        if self.burst == 1:
-            self.get_logger().warning(f"rejected {cause}: {reason} (further rejects of this "
-                                      f"burst are counted, not logged)")
-            self.report(DiagnosticLevel.WARN, f"rejected {cause}: {reason}")
-        return None
-
-    def report(self, level, message: str) -> None:
-        values = {f"rejected {k}": str(v) for k, v in sorted(self.rejected.items())}
-        values["burst"] = str(self.burst)
+    def report(self, level, message: str, stamp) -> None:
+        values = {f"rejected {k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
+        values["burst"] = str(self.rejects.run)
         values["dropped incomplete samples"] = str(self.sync.dropped)
         entry = convert.DiagnosticEntry("fulcrum_estimator", level, message, values)
-        stamp = self.sync.newest_ns or 0
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
 
 

@@ -36,13 +36,13 @@ from rclpy.node import Node
 from spas_control.safety import (
     RATED_FORCE_N,
     RATED_TORQUE_NM,
-    BurstCounter,
     Cause,
     ProtectiveStop,
     StreamWatch,
     joint_fault,
     wrench_fault,
 )
+from spas_control.streams import BurstCounter
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
@@ -160,11 +160,12 @@ class SafetyMonitor(Node):
         """One sample of an input: valid (reason None) or not; a long enough burst trips."""
         burst = self.bursts.setdefault(topic, BurstCounter(self.p["burst_samples"]))
         if reason is None:
-            burst.good()
+            burst.accept()
             self.present.pop(f"burst:{topic}", None)
             return
         self.counts["invalid"] += 1
-        if burst.bad(reason) or burst.ongoing:
+        burst.reject(reason)
+        if burst.ongoing:  # from the `burst_samples`-th invalid sample on, every one trips
             cause = Cause("burst", topic, f"{burst.run} consecutive invalid samples, last: "
                                           f"{reason}")
             self.present[f"burst:{topic}"] = cause

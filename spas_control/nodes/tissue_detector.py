@@ -36,11 +36,11 @@ Parameters (validated before the first sample; a bad value or model file exits w
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from pathlib import Path
 
 from rclpy.node import Node
 
+from spas_control.streams import StampSync
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import (
     DECODERS,
@@ -61,8 +61,8 @@ from spas_node.runtime import (
 )
 
 BUFFER = 11
-"""Samples kept per input stream while waiting for the other half of a pair: the protocol's
-"drop entries older than the newest by > 10 cycles" at one sample per cycle."""
+"""Samples kept while waiting for the other half of a pair: the protocol's "drop entries older
+than the newest by > 10 cycles" at one sample per cycle."""
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm this detector serves (namespace /armN)",
@@ -140,11 +140,10 @@ class TissueDetector(BurstRejects, Node):
         self.decoder = DECODERS[p["decoder"]](self.model, p["window"], p["prior"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
-        self.joints: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (q, qd)
-        self.wrenches: OrderedDict[int, object] = OrderedDict()  # stamp ns -> wrench (6,)
+        # (q, qd) and the wrench (6,) by stamp; a re-sent wrench gets the same two messages
+        self.sync = StampSync(("joint_state", "wrench"), keep=BUFFER, repeat_on="wrench")
         self.closure = 0.0  # latest gripper command, 0 open … 1 closed
-        self.last_stamp_ns = -1
-        self.last_out = None  # (observation, state) CDR bytes of last_stamp_ns
+        self.last_out = None  # (observation, state) CDR bytes of the last decoded sample
         self.decoded = 0
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
@@ -179,7 +178,7 @@ class TissueDetector(BurstRejects, Node):
             index = [js.names.index(n) for n in self.joint_names]
         except ValueError as exc:
             return self.reject("joint_state", exc)
-        self.store(self.joints, js.stamp_ns, (js.position[index], js.velocity[index]))
+        self.match("joint_state", js.stamp_ns, (js.position[index], js.velocity[index]))
 
     def on_wrench(self, data: bytes) -> None:
         try:
@@ -188,25 +187,17 @@ class TissueDetector(BurstRejects, Node):
             return self.reject("wrench", exc)
         if w.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {w.frame_id!r}, expected {self.frame_id!r}")
-        if w.stamp_ns == self.last_stamp_ns and self.last_out is not None:
-            return self.publish(*self.last_out)  # the re-sent sample: answer again
-        self.store(self.wrenches, w.stamp_ns, w.wrench)
+        self.match("wrench", w.stamp_ns, w.wrench)
 
-    def store(self, buffer: OrderedDict, stamp_ns: int, value) -> None:
-        if stamp_ns <= self.last_stamp_ns:
-            return None  # decoded already, or older than the last decoded sample
-        buffer[stamp_ns] = value
-        while len(buffer) > BUFFER:
-            buffer.popitem(last=False)
-        if stamp_ns in self.joints and stamp_ns in self.wrenches:
-            self.decode(stamp_ns)
+    def match(self, channel: str, stamp_ns: int, value) -> None:
+        """Samples are decoded in stamp order, each once (module docstring)."""
+        for m in self.sync.add(channel, stamp_ns, value):
+            if not m.repeat:
+                self.decode(m.stamp_ns, *m.values["joint_state"], m.values["wrench"])
+            elif self.last_out is not None:  # the re-sent sample: answer again
+                self.publish(*self.last_out)
 
-    def decode(self, stamp_ns: int) -> None:
-        q, qd = self.joints[stamp_ns]
-        wrench = self.wrenches[stamp_ns]
-        for buffer in (self.joints, self.wrenches):
-            while buffer and next(iter(buffer)) <= stamp_ns:
-                buffer.popitem(last=False)
+    def decode(self, stamp_ns: int, q, qd, wrench) -> None:
         try:
             inputs = self.features.update(stamp_ns, q, qd, wrench, self.closure)
             symbol = inputs.symbol(self.model.thresholds)
@@ -214,8 +205,9 @@ class TissueDetector(BurstRejects, Node):
             out = (cdr.tissue_observation_to_cdr(symbol, stamp_ns),
                    cdr.tissue_state_to_cdr(state, self.decoder.posteriors.copy(), stamp_ns))
         except ValueError as exc:
+            self.last_out = None
             return self.reject("sample", exc)
-        self.last_stamp_ns, self.last_out = stamp_ns, out
+        self.last_out = out
         self.decoded += 1
         self.publish(*out)
         self.end_burst(stamp_ns)
@@ -225,8 +217,8 @@ class TissueDetector(BurstRejects, Node):
         self.state_pub.publish(state)
 
     def report(self, level, message: str, stamp) -> None:
-        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
-        values.update(burst=str(self.burst), decoded=str(self.decoded))
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
+        values.update(burst=str(self.rejects.run), decoded=str(self.decoded))
         entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/tissue_detector",
                                         level, message, values, self.frame_id)
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))

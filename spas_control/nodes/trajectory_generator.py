@@ -67,13 +67,11 @@ from spas_control.trajectory import (
     fulcrum_tip_pose,
     insertion_depth,
 )
+from spas_description import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
-
-PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
-"""The paper's F (docs/CONVENTIONS.md), the default of `fulcrum_prior_m`."""
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm (namespace /armN)", min=1, max=64),
@@ -92,7 +90,7 @@ PARAMS = (
               min=0.0, max=1.0),
     ParamSpec("insertion_max_m", 0.25, "largest insertion (tip beyond the fulcrum), m",
               min=0.0, max=1.0),
-    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "the point the controller "
+    ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "the point the controller "
               "starts pivoting about [x, y, z], m, world: the start insertion is measured from "
               "it"),
     ParamSpec("goal_orientation", "full", "full: a goal point's rotation is the sensor frame's "

@@ -28,13 +28,13 @@ Parameters (validated before the first sample; a bad value exits with code 2):
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
+from spas_control.streams import StampSync
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
@@ -96,9 +96,10 @@ class WrenchCompensator(BurstRejects, Node):
         self.model, self.params, source = load_arm(p["arm"], p["calibration_file"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joint_names = frames.arm_joint_names(p["arm"])
-        self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
-        self.waiting: OrderedDict[int, bytes] = OrderedDict()  # stamp ns -> raw wrench CDR
-        self.buffer = p["joint_state_buffer"]
+        # q (6,) rad and the raw wrench by stamp; a re-sent raw wrench gets the same answer
+        self.sync = StampSync(("joint_state", "wrench_raw"), keep=p["joint_state_buffer"],
+                              repeat_on="wrench_raw")
+        self.last_out: bytes | None = None  # CDR published for the last matched stamp
         self.rated = (p["rated_force_n"], p["rated_torque_nm"])
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
@@ -122,12 +123,7 @@ class WrenchCompensator(BurstRejects, Node):
             q = js.position[[js.names.index(n) for n in self.joint_names]]
         except ValueError as exc:
             return self.reject("joint_state", exc)
-        self.q_by_stamp[js.stamp_ns] = q
-        while len(self.q_by_stamp) > self.buffer:
-            self.q_by_stamp.popitem(last=False)
-        waiting = self.waiting.pop(js.stamp_ns, None)
-        if waiting is not None:
-            self.on_wrench_raw(waiting)
+        self.match("joint_state", js.stamp_ns, q)
 
     def on_wrench_raw(self, data: bytes) -> None:
         try:
@@ -139,30 +135,34 @@ class WrenchCompensator(BurstRejects, Node):
             return self.reject("out_of_range", out_of_range)
         if raw.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {raw.frame_id!r}, expected {self.frame_id!r}")
-        q = self.q_by_stamp.get(raw.stamp_ns)
-        if q is None:
-            if self.q_by_stamp and raw.stamp_ns < next(reversed(self.q_by_stamp)):
-                return self.reject("no_joint_state",
-                                   f"no joint state with stamp {raw.stamp_ns} ns")
-            self.waiting[raw.stamp_ns] = data  # its joint state has not arrived yet
-            while len(self.waiting) > self.buffer:
-                stamp_ns, _ = self.waiting.popitem(last=False)
-                self.reject("no_joint_state", f"no joint state with stamp {stamp_ns} ns")
-            return None
-        R_world_sensor = self.model.sensor_pose(q)[:3, :3]
-        try:
-            out = cdr.wrench_to_cdr(compensate(raw.wrench, R_world_sensor, self.params),
-                                    raw.frame_id, raw.stamp_ns)
-        except ValueError as exc:
-            return self.reject("output", exc)
-        self.pub.publish(out)
-        while self.q_by_stamp and next(iter(self.q_by_stamp)) < raw.stamp_ns:
-            self.q_by_stamp.popitem(last=False)  # older samples will not be asked for
-        self.end_burst(raw.stamp_ns)
+        self.match("wrench_raw", raw.stamp_ns, raw.wrench)
+
+    def match(self, channel: str, stamp_ns: int, value) -> None:
+        lacking = self.sync.dropped_missing.get("joint_state", 0)
+        matches = self.sync.add(channel, stamp_ns, value)
+        for _ in range(self.sync.dropped_missing.get("joint_state", 0) - lacking):
+            self.reject("no_joint_state",
+                        f"no joint state with stamp {self.sync.last_dropped_ns} ns")
+        for m in matches:
+            if m.repeat:  # the bridge re-sent the sample: the same answer
+                if self.last_out is not None:
+                    self.pub.publish(self.last_out)
+                continue
+            R_world_sensor = self.model.sensor_pose(m.values["joint_state"])[:3, :3]
+            try:
+                out = cdr.wrench_to_cdr(compensate(m.values["wrench_raw"], R_world_sensor,
+                                                   self.params), self.frame_id, m.stamp_ns)
+            except ValueError as exc:
+                self.last_out = None
+                self.reject("output", exc)
+                continue
+            self.last_out = out
+            self.pub.publish(out)
+            self.end_burst(m.stamp_ns)
 
     def report(self, level, message: str, stamp) -> None:
-        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
-        values["burst"] = str(self.burst)
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
+        values["burst"] = str(self.rejects.run)
         entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/wrench_compensator",
                                         level, message, values, self.frame_id)
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))

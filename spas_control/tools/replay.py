@@ -7,9 +7,9 @@ or play a bag back onto the graph (README "Running, watching, recording, analysi
 
 Offline (`--offline`, no graph, no rclpy executor): the estimator of section IV (eqs. (3)-(4)
 per arm, the Kalman fusion of eqs. (6)-(7), the cases of Fig. 3) is
-`spas_control.estimator.FulcrumEstimator`, fed sample by sample through the same
-`CycleSync` the `fulcrum_estimator` node uses, from the recorded `/armN/joint_states` and
-`/armN/ft_sensor/wrench` (compensated). When the run had a tissue detector (`detector.enabled`),
+`spas_control.estimator.FulcrumEstimator`, fed sample by sample through the same stamp matching
+the `fulcrum_estimator` node uses (`estimator.input_sync`), from the recorded `/armN/joint_states`
+and `/armN/ft_sensor/wrench` (compensated). When the run had a tissue detector (`detector.enabled`),
 or with `--detector`, the detector of section III (Table II observation,
 `tissue_features.OnlineTableIIInputs`; windowed Viterbi of eq. (5), `tissue_hmm.WindowedViterbi`)
 is re-run per arm on the same streams, and its contact flags gate the estimator as
@@ -199,19 +199,17 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
     tissue: {arm (1-based): DetectorResult} of an offline detector to gate with instead of the
     recorded /armN/tissue/state (used only when `use_tissue_state`)."""
     from spas_control.estimator import (
-        ArmSample,
-        CycleSync,
-        EstimatorArm,
-        EstimatorParams,
-        FulcrumEstimator,
-        parameter_spec,
-    )
-    from spas_control.nodes.fulcrum_estimator import (
         JOINT_STATE,
         TISSUE,
         WRENCH,
-        prior_parameters,
+        EstimatorArm,
+        EstimatorParams,
+        FulcrumEstimator,
+        arm_samples,
+        input_sync,
+        parameter_spec,
     )
+    from spas_control.nodes.fulcrum_estimator import prior_parameters
     from spas_description.platform import load_platform
     from spas_msgs_py import frames, qos, topics
 
@@ -224,10 +222,9 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
     estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups], params, prior,
                                  pivots)
     use_tissue = bool(p["use_tissue_state"])
-    kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
     realtime = p["mode"] == qos.REALTIME_MODE
-    sync = CycleSync(n, kinds, params.period_ns, p["buffer_cycles"],
-                     p["stale_cycles"] if realtime else None)
+    sync = input_sync(n, use_tissue, params.period_ns, p["buffer_cycles"],
+                      p["stale_cycles"] if realtime else None)
 
     events = []  # (log ns, stamp ns, arm, kind, value): the order the node received them
     for i in range(n):
@@ -262,21 +259,16 @@ def run_offline(bag, parameters: dict, tissue: dict | None = None) -> OfflineRes
     stamps, means, covs = [], [], []
     meas = [([], []) for _ in range(n)]
     for _log, stamp, i, kind, value in events:
-        for release in sync.add(i, kind, stamp, value):
-            if release.repeat:
+        for match in sync.add((i, kind), stamp, value):
+            if match.repeat:
                 continue
-            samples = []
-            for d in release.inputs:
-                q, qdot = d.get(JOINT_STATE) or (None, None)
-                touching = d.get(TISSUE) if use_tissue else False
-                samples.append(ArmSample(q, qdot, d.get(WRENCH), touching))
-            out = estimator.step(release.stamp_ns, samples)
-            stamps.append(release.stamp_ns)
+            out = estimator.step(match.stamp_ns, arm_samples(match.values, n, use_tissue))
+            stamps.append(match.stamp_ns)
             means.append(out.mean_m)
             covs.append(out.covariance_m2)
             for j, point in enumerate(out.published):
                 if point is not None:
-                    meas[j][0].append(release.stamp_ns)
+                    meas[j][0].append(match.stamp_ns)
                     meas[j][1].append(point)
     return OfflineResult(np.asarray(stamps, dtype=np.int64), np.asarray(means).reshape(-1, 3),
                          np.asarray(covs).reshape(-1, 3, 3),
