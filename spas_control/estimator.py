@@ -1,67 +1,25 @@
 """Per-cycle logic of the fulcrum estimator (section IV, Fig. 3, eqs. (3)-(4), (6)-(7)), pure
-of rclpy: what `spas_control.nodes.fulcrum_estimator` does with one sample of every arm, and the
-stamp bookkeeping of the cycle protocol (docs/CONVENTIONS.md), testable with arrays.
+of rclpy: what `spas_control.nodes.fulcrum_estimator` does with one sample of every arm, and its
+stamp matching (`input_sync`, `arm_samples`), testable with arrays.
 
-One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i:
+One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i (`ArmSample`):
 
 1. FK of the joint state: T_world_sensor (kinematics.ArmModel.sensor_pose).
 2. Eqs. (3)-(4) on the compensated wrench: the arm's raw measurement p_Fi = T·[0, 0, d, 1]
-   (fulcrum.measure_fulcrum, valid for 0 <= d <= `max_distance_m`), not used at all while the
-   arm's tissue state says touching (T_i = 1, Table I: F_P ≠ 0 makes eq. (3) wrong). Two gates
-   on the lateral force |z × F|: from `measurement_min_lateral_force_n` (0.5 N) it is the arm's
-   published `fulcrum/measurement` (and its pivot without Kalman: one sample, used as it is);
-   from `min_lateral_force_n` (tuned, lower) it enters the fusion, weighted by its R_i.
-3. Fig. 3 case from the tissue states (enums.FusionCase.from_touching): (a) no arm touching,
-   (b) some touching, (c) all touching.
+   (fulcrum.measure_fulcrum), not used while the arm touches tissue (T_i = 1, Table I); gated
+   by the lateral force |z × F| (`measurement_min_lateral_force_n` to publish it,
+   `min_lateral_force_n` to fuse it, weighted by its R_i).
+3. Fig. 3 case from the tissue states: (a) no arm touching, (b) some, (c) all.
 4. `kalman: true`: Kalman measurement fusion (fusion.FulcrumFusion, eqs. 6-7) of the usable
-   arms, each with its own R_i (below); the estimate and every arm's pivot is the fused mean.
-   `kalman: false` (Table III "Kalman estimation disabled"): no filter; each arm's pivot is its
-   own latest published raw measurement (its prior point until the first one).
+   arms; `kalman: false` (Table III): each arm pivots about its own latest raw measurement.
 
-Measurement covariance R_i (the "quality" of step 2)
----------------------------------------------------
-A measurement lies on the arm's shaft line, so its error has two parts:
-- along the shaft z: the error of d. With sensor noise σ_F (N, per force axis) and σ_M (N·m)
-  the first-order error of eq. (3) is σ_d² = (σ_M² + d²·σ_F²) / |z × F|² (test_fulcrum.py
-  checks this). Each d alone is unbiased to second order, but the fusion averages them with
-  weights 1/σ_d² ∝ f² (f = |z × F|): the least-squares d = Σ(z × F)·M / Σ f², and the noise
-  inflates each f² by 2σ_F² on average (two lateral axes; errors in variables): −10 mm at
-  0.3 N, 0.05 N, d = 0.2 m. So the fusion takes the weight f_c² = f² − 2σ_F² and the value
-  d' = d·f²/f_c², whose weighted sum is Σ(z × F)·M / Σ(f² − 2σ_F²), unbiased; a measurement
-  with f_c² < f²/2 (mostly noise) is not fused. The instrument's inertia is not compensated
-  (wrench.py), and eq. (3) is static: the inertial wrench m·a at the COM (c along z) and
-  (m·L²/12)·α adds σ_F,dyn = m·|a| and σ_M,dyn = m·(c·|a| + (L²/12)·|α|), with a and α the
-  COM's linear and angular acceleration from the finite difference of J_com·q̇ over one cycle
-  (0 after a gap or at the first sample).
-- across the shaft: the point lies on the shaft, and the shaft is not at the fulcrum: the wall
-  pulls the instrument back towards the fulcrum with F_m = K_a·r_m (eq. 2), so the fulcrum
-  lies r_m = F_lat/K_a from the shaft, in the direction of the force on the instrument. The
-  fusion therefore takes the point moved by F_lat/K_a (F_lat = the compensated force in
-  `world` without its component along z; K_a = `abdomen_stiffness_n_m`, a nominal value, not
-  the scenario's; 0 turns the correction off).
-  A wrong nominal costs little because the loop drives F_lat down: with 350 N/m, held-out exp4
-  runs end 0.33 mm from F at K_a = 350, 1.01 mm at 200 and 0.31 mm at 1000 N/m (means,
-  config/kalman_tuning.yaml). What is left (clearance, a wrong K_a, the port's own motion) is
-  `R_lateral_m2`.
+    R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)   (m²)
+    σ_d² = (σ_M² + d²·σ_F²) / |z × F|²,    Q = Q_m2·I per cycle (n·Q after a gap of n)
 
-    R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)      (m²)
-
-With two non-parallel shafts the fusion is a triangulation: each arm pins the fulcrum close to
-its (corrected) shaft line and the other arm's line fixes where along it; d matters most in
-case (b). The published `fulcrum/measurement` is the raw eq. (3)-(4) point, without either
-correction.
-
-Q (eq. 6) is `Q_m2`·I per cycle; a gap of n cycles between processed samples (realtime drops)
-adds n·Q before the update, so a stale input inflates the covariance, never the confidence.
-Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning
-(`spas-tune-kalman`, config/kalman_tuning.yaml; `EstimatorParams.tuned()`).
-
-Prior: the estimator is given a prior fulcrum x0 (`prior_m`, the fusion's start) and each
-arm's start pivot (`start_pivots_m`, where each arm pivots until its first measurement with
-`kalman: false`), with P0 = max(prior_error², R_floor)·I; it knows no true fulcrum. A launcher
-of a simulated scenario builds them from the scenario's fulcrum (`prior_points`, `start_pivots`):
-each arm's prior point is the true fulcrum displaced by `prior_error_m` along that arm's start
-shaft axis (+ = along z, into the body), x0 their mean.
+Out (`EstimatorOutput`): the measurements, the published points, the case, the fused mean and
+covariance, each arm's pivot. Parameters: `EstimatorParams` (tuned Q, R: config/
+kalman_tuning.yaml). Why R_i has these terms, the noise and wall corrections, and the prior:
+docs/ARCHITECTURE.md "The fulcrum estimator".
 """
 
 from __future__ import annotations

@@ -1,50 +1,23 @@
 """Experiment plan: a scenario's timed actions as trajectory goals and gripper commands, and the
-logic that sequences them on simulated time (docs/CONVENTIONS.md "Scenario
-files"). Pure: no rclpy; the `experiment` node feeds it stamps and references and publishes
-what it returns.
+logic that sequences them on simulated time (docs/CONVENTIONS.md "Scenario files"). Pure: no
+rclpy; the `experiment` node feeds it stamps and references and publishes what it returns.
 
-Input: the scenario mapping (the launcher's validated YAML with every `--set` applied). Only two
-sections are read here:
+In: the scenario mapping (the launcher's validated YAML): `scenario.duration` (s),
+`scenario.motion` ({axis, angle, duration, start}: one goal of EVERY arm, the paper's π/6 about
+the fulcrum's Y axis in 1.5 s, section V.C), `actions` ({time, arm, goal: {...}} or {time, arm,
+gripper: 0..1}) and `sim.arm_count`. A goal is relative to the arm's reference when it is sent
+(rotation R_ref, insertion δ_ref, trajectory.fulcrum_tip_pose); each point, relative to the
+previous one:
 
-    scenario.duration   s, > 0: the run ends when this much simulated time has passed
-    scenario.motion     {axis: [x, y, z], angle: rad, duration: s, start: s (default 0)}:
-                        shorthand for one goal of EVERY arm at `start`, the paper's control
-                        experiment (section V.C: π/6 about the fulcrum's Y axis in 1.5 s)
-    actions             list of {time: s, arm: N | all, goal: {...}}
-                        or      {time: s, arm: N | all, gripper: 0..1}  (0 open ... 1 closed)
-                        (`arm` defaults to all; an optional `label` names the action in logs)
-    sim.arm_count       the arms 1..N when the caller does not give them (default 2)
+    R_i = Rot(axis, angle)·R_{i-1}       (rad; a rotation about an axis through the fulcrum)
+    δ_i = insertion  or  δ_{i-1} + insertion_delta       (m, tip beyond the fulcrum)
 
-A goal is relative to the arm's reference at the time it is sent (the last pose of the
-`trajectory/reference` stream, a tip pose in the `fulcrum` frame: rotation R_ref, insertion
-depth δ_ref along its z; trajectory.fulcrum_tip_pose). One point, or `points: [...]` of them,
-each relative to the previous one:
-
-    axis             [x, y, z], world (= fulcrum frame) axes, any length > 0; required with angle
-    angle            rad (default 0): R_i = Rot(axis, angle)·R_{i-1}, a rotation of the whole
-                     instrument about that axis through the fulcrum (roll included)
-    insertion        m, absolute insertion depth δ_i (tip beyond the fulcrum), or
-    insertion_delta  m (default 0): δ_i = δ_{i-1} + insertion_delta (+ deeper, − withdraw)
-    duration         s, > 0: time_from_start of the point (one-point form), or
-    time             s, > 0 and increasing: time_from_start of each point (`points` form)
-
-so `scenario.motion` = {axis, angle, duration} is the goal R_goal = Rot(axis, angle)·R_ref with
-the same insertion, for every arm. Times in the plan are kept as integer nanoseconds, like the
-stamps they are compared with (a float second is not exact; 0.5 s is 500_000_000 ns exactly).
-
-Sequencing (`PlanRunner`), keyed by the stamps t_k of the samples:
-- a goal action fires on the arm's first reference stamped t_k ≥ its time and ≥ the end of the
-  arm's previous goal (the trajectory generator refuses a goal while a motion runs, "busy");
-  its poses come from that reference and the goal message carries the stamp t_k (its start
-  time). Using the reference of the same sample makes the goal independent of message
-  arrival order: the trajectory generator has already published t_k's reference (the goal's
-  start pose), and the goal shapes the references from t_{k+1} on. A goal must therefore
-  not start before the arm's previous goal has ended (time + duration): refused by the parser;
-- a gripper action fires on the first /clock t_k ≥ its time;
-- a goal is reported `reached` when a reference stamped at or after its end equals its final
-  pose (within tolerance), `not reached` if that has not happened `grace` after its end (the
-  trajectory generator refused it, see /diagnostics);
-- the run is finished at the first /clock t_k ≥ scenario.duration.
+at `duration` / `time` (s). Times are kept as integer ns, like the stamps they are compared
+with. Out (`PlanRunner`, keyed by the sample stamps t_k): the goal messages (fired on the arm's
+first reference t_k ≥ the action's time and the end of its previous goal, stamped t_k), the
+gripper commands (first /clock ≥ their time), each goal `reached` or `not reached`, and the
+end of the run (first /clock ≥ scenario.duration). The key table and the sequencing rules:
+docs/ARCHITECTURE.md "Experiment plans".
 """
 
 from __future__ import annotations

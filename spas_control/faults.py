@@ -1,36 +1,19 @@
-"""Fault injection plans, pure of rclpy: what a scenario's `faults:` list may say,
-its validation, and which topics the fault_injector node must relay to corrupt them.
+"""Fault injection plans, pure of rclpy: what a scenario's `faults:` list may say, its
+validation (`parse_faults`), and which topics the fault_injector node must relay to corrupt
+them (`relayed_topics`, `relay_input`).
 
-A scenario names its faults as a list, each at a simulated time (s):
+In: the scenario's list, each fault at a simulated time (s), e.g.
+`{time: 1.0, kind: nan_wrench, arm: 1, duration: 0.15}` or
+`{time: 1.0, kind: kill, node: arm1/force_position_controller}`. Out: validated `Fault`s
+(a bad entry is refused naming its field). Kinds: `nan_wrench`, `inf_wrench`, `spike_wrench`,
+`inf_joint_state`, `drop`, `delay`, `freeze_clock`, `malformed_command`, `kill`, `signal`,
+`fulcrum_shift`; a `duration` of 0 means "until the end of the run".
 
-```yaml
-faults:
-  - {time: 1.0, kind: nan_wrench, arm: 1, duration: 0.15}
-  - {time: 1.0, kind: kill, node: arm1/force_position_controller}
-```
-
-Kinds (fields besides `time`):
-- `nan_wrench`, `inf_wrench` (arm, duration): `/armN/ft_sensor/wrench_raw` carries NaN / +Inf
-  forces.
-- `spike_wrench` (arm, duration, force_n = 100.0): the raw force x reads `force_n` (beyond the
-  rated 65 N).
-- `inf_joint_state` (arm, duration): `/armN/joint_states` positions are +Inf.
-- `drop` (topic, duration): the topic's messages are not delivered.
-- `delay` (topic, duration, delay_s): they arrive `delay_s` of wall time late.
-- `freeze_clock` (duration): `/clock` stops (its last value is not repeated).
-- `malformed_command` (arm, duration): `/armN/joint_command` loses its last joint (5 names, 5
-  velocities).
-- `kill` (node: `sim_bridge`, `fulcrum_estimator`, `arm1/force_position_controller`, ...): SIGKILL
-  to that node's process.
-- `signal` (signal: SIGINT / SIGTERM): that signal to the launcher (a user's Ctrl-C, a service
-  manager's stop).
-- `fulcrum_shift` (offset [x, y, z] m): the true fulcrum moves (the patient moves), through
-  `/sim/fault/fulcrum_offset`.
-
-A `duration` of 0 means "until the end of the run". Relayed topics: the launcher remaps the
-producer's output to `RELAY_PREFIX + topic` and the fault_injector republishes it on the real
-topic, unchanged outside the fault window; so the bag and the stack see exactly what was
-injected. `kill` and `signal` need the launcher's separate processes (not `--composed`).
+Relayed topics: the launcher remaps the producer's output to `RELAY_PREFIX + topic` and the
+fault_injector republishes it on the real topic, unchanged outside the fault window, so the bag
+and the stack see exactly what was injected. `kill` and `signal` need the launcher's separate
+processes (not `--composed`). Each kind's fields and effect: docs/ARCHITECTURE.md "Fault
+plans" (and docs/SAFETY.md).
 """
 
 from __future__ import annotations

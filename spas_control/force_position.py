@@ -1,134 +1,22 @@
 """Parallel force-position control law of section IV (Fig. 5 and Fig. 6), one arm, one cycle.
 
-Pure numpy (no rclpy, no pinocchio): the kinematics come in as arrays, computed by the caller
-(`kinematics.py` through the node). One `ForcePositionController` per arm keeps the force loop's
-state (ΔP_F and the trend filter); `step` is called once per control cycle (dt = 15 ms).
+Pure of rclpy: the kinematics come in as arrays from the caller (`kinematics.py` through the
+node); pinocchio only for the SO(3) logarithm. One `ForcePositionController` per arm keeps the
+force loop's state (ΔP_F and the trend filter); `step` runs once per control cycle (15 ms).
 
-Symbols (world = the paper's {B0}; the sensor frame {H'} has z = shaft axis into the body)
------------------------------------------------------------------------------------------
-    R, p_H          orientation and origin of the sensor frame, T_world_sensor (m)
-    z = R[:, 2]     shaft axis, into the body
-    p̂_F             estimated fulcrum (m, world): Kalman fusion of eqs. (6)-(7), or the arm's
-                    own eq. (3)-(4) measurement when the fusion is disabled (the caller decides)
-    d_HF            |H'D_F''| of eqs. (3)-(4): distance (m) along z from the sensor origin of the
-                    shaft point where the caller evaluated J
-    J               6x6 Jacobian of that shaft point, LOCAL_WORLD_ALIGNED: J·θ̇ = (Ṗ, ω) with Ṗ
-                    the point's linear velocity and ω the angular velocity, both in world axes
-    R_ref, δ_ref    reference: desired orientation of the sensor frame (its z is the desired
-                    shaft direction) and insertion depth δ_ref (m, tip beyond the fulcrum)
-    L_tip           distance (m) from the sensor origin to the tip along z
-    ΔP_F            force-feedback increment of the pivot (m, world, perpendicular to the shaft)
-    K_J             position-loop gain (1/s): first-order closed loop, time constant 1/K_J [19]
+In: T_world_sensor (R, p_H; z = R[:, 2], the shaft into the body), the Jacobian J of the shaft
+point at d_HF, the fulcrum estimate p̂_F, the reference (R_ref, δ_ref), L_tip, the compensated
+wrench, `touching`. Out (`ControlOutput`): joint velocities θ̇ (rad/s) and the diagnostics.
 
-Position loop (Fig. 6)
-----------------------
-Current frame {F''}: the shaft point nearest p̂_F, s = zᵀ(p̂_F − p_H) from the sensor origin,
-P_F'' = p_H + s·z, with the sensor orientation R. Desired frame {F'}: position p̂_F + ΔP_F,
-orientation R_ref. The pose error of {F''} is
+    e_p = (I − z zᵀ)(p̂_F + ΔP_F − P_F'') + (δ_ref − (L_tip − s))·z      (Fig. 6, m)
+    e_ω = log(R_ref·Rᵀ);  ṙ = K_d·(e_p, e_ω) + (δ̇_ref·z, ω_ref),  K_d = (1 − e^(−K_J·dt))/dt
+    θ̇ = V·diag(σ_i/(σ_i² + λ²))·Uᵀ·ṙ (damped least squares), scaled into θ̇max
+    ΔP_F ← bound((I − z zᵀ)·(ΔP_F + g·F_lat·dt), ΔP_max),  g: fuzzy tuner of ref. [19]
 
-    e_p = (I − z zᵀ)(p̂_F + ΔP_F − P_F'') + (δ_ref − (L_tip − s))·z        (m)
-    e_ω = log(R_ref·Rᵀ)                                                   (rad, world axes)
-
-(the lateral part moves the shaft onto the desired pivot; the axial part is the insertion
-error, because the tip lies L_tip − s beyond the pivot). The twist of the point {F''} is
-
-    ṙ = (Ṗ, ω) = K_d·(e_p, e_ω) + (δ̇_ref·z, ω_ref)       K_d = (1 − exp(−K_J·dt)) / dt
-
-K_d is the zero-order-hold equivalent of K_J: on a plant that executes the commanded velocity for
-one cycle the error is multiplied by exactly exp(−K_J·dt) per cycle, i.e. the sampled first-order
-system of time constant 1/K_J (K_d → K_J as K_J·dt → 0; 0.93·K_J at K_J = 10 1/s, dt = 15 ms).
-The second term is the optional feed-forward of the trajectory's reference velocity (angular
-velocity ω_ref in world, insertion rate δ̇_ref); with it a constant-rate reference is tracked
-without the lag ω_ref/K_J. The twist is carried from {F''} to J's point (d_HF along z):
-Ṗ_J = Ṗ + ω × ((d_HF − s)·z); zero when the caller evaluates J at d_HF = s, as it should.
-
-Which point the caller passes as p̂_F (the controller node's `pivot` parameter):
-- `along_shaft` (Table III's scenarios, config/experiments/exp1-4.yaml): the pivot of
-  `pivot_along_shaft`, which takes only the estimate's depth along the shaft (eq. (4)'s
-  |H'D_F''|, what section IV says the controller needs) and follows it at most at
-  `pivot_rate_max_m_s`; its position across the shaft stays where the shaft started, so the
-  only lateral correction is the force loop's ΔP_F, and the force it measures is the one it
-  acts on.
-- `point` (the node's default): the shaft is driven through the estimated point itself. The
-  fused estimate is corrected by F_lat/K_a (estimator.py), so the Kalman estimate then also
-  moves the shaft towards the fulcrum sideways, a second lateral force loop beside ΔP_F (with
-  it Table III's exps. 2 and 4 come out the same within noise); and at the start the mean of
-  the two arms' priors (30 mm from F, 15 mm off each shaft) drags both shafts sideways before
-  any motion. That start is also what lets a run without rotation (grasp, push: insertion
-  only) measure the fulcrum at all: along the shaft alone there is no lateral force, eq. (3)
-  has nothing to measure, and the estimate stays at its prior (grasp: 47.6 mm off at the end
-  with `along_shaft`, 0.8 mm with `point`).
-
-Inverse Jacobian with damped least squares (singularity robust; the common σ_min-based
-schedule, e.g. Chiaverini 1997): with the SVD J = U·diag(σ)·Vᵀ and σ_min its smallest
-singular value,
-
-    λ² = 0                               if σ_min ≥ ε
-    λ² = (1 − (σ_min/ε)²)·λ_max²         if σ_min < ε
-    θ̇ = V·diag(σ_i / (σ_i² + λ²))·Uᵀ·ṙ
-
-(λ² = 0 is the exact inverse J⁻¹; the damping rises smoothly from 0 at σ_min = ε to λ_max at a
-singularity, where |θ̇| ≤ |ṙ|/(2·λ_max)). σ and λ are in J's mixed units (m per rad for the
-linear rows, 1 for the angular rows). Joint velocity limits: if any |θ̇_i| > θ̇max_i the whole
-vector is divided by max_i |θ̇_i|/θ̇max_i, so the direction of motion is kept.
-
-Force loop (parallel), with the fuzzy gain tuner of ref. [19]
--------------------------------------------------------------
-The compensated wrench is the external wrench on the instrument in the sensor frame
-(docs/CONVENTIONS.md), so its force in world, F = R·f, away from tissue is the force the
-abdominal wall exerts on the instrument: K_a·r_m of eq. (2) pointing from the shaft towards the
-true fulcrum (beyond the channel clearance). Its lateral part F_lat = (I − z zᵀ)·F drives the
-pivot towards the true fulcrum by integral action,
-
-    ΔP_F ← bound((I − z zᵀ)·(ΔP_F + g·F_lat·dt), ΔP_max)       g in m/(N·s)
-
-so the steady lateral force goes to the clearance band even when p̂_F is wrong (bound scales
-the vector to |ΔP_F| ≤ ΔP_max). The gain g comes from a zero-order Sugeno tuner on the
-magnitude |F_lat| (N) and its trend D = d|F_lat|/dt (N/s), the latter a filtered derivative
-D = s/(τ_D·s + 1)·|F_lat| (τ_D = `trend_filter_s`). Membership functions (each input's three
-sets sum to 1, so the weighted average needs no normalisation):
-
-    |F_lat| (N)   Small   1 for |F| ≤ F_small, linear to 0 at F_medium         (trapezoid)
-                  Medium  0 at F_small, 1 at F_medium, 0 at F_large           (triangle)
-                  Large   0 at F_medium, linear to 1 at F_large, 1 beyond    (trapezoid)
-    D (N/s)       Decr.   1 for D ≤ −D_0, linear to 0 at 0                     (trapezoid)
-                  Steady  0 at −D_0, 1 at 0, 0 at +D_0                         (triangle)
-                  Incr.   0 at 0, linear to 1 at +D_0, 1 beyond              (trapezoid)
-
-Rule base (singleton outputs g, m/(N·s); firing strength = product of the two memberships,
-g = Σ μ_F·μ_D·g_rule):
-
-    |F_lat| \\ D     Decreasing    Steady        Increasing
-    Small           g_small       g_small       g_small       dead band (noise, clearance
-                                                              hysteresis): no chatter, g = 0
-    Medium          g_moderate    g_moderate    g_high
-    Large           g_moderate    g_high        g_high        growing error: act hard;
-                                                              shrinking: do not overshoot
-
-Defaults (`ControllerParams`): F_small = 0.1 N, F_medium = 0.5 N, F_large = 3 N, D_0 = 2 N/s,
-g_small, g_moderate, g_high = 0, 4, 10 mm/(N·s). The force loop's rate K_a·g is at most
-3.5 1/s at K_a = 350 N/m (10 1/s at 1000 N/m), not faster than the position loop's K_J = 10 1/s,
-so the two do not fight; a pivot error growing at v (m/s) during a motion is followed with a
-lateral force ≈ v/g_high. The price of the dead band: the steady lateral force ends near
-F_small, not at 0. The dead band only has to hold the sensor noise: with σ_F = 0.05 N per axis
-|F_lat| of noise alone has mean σ_F·√(π/2) = 0.06 N, and what noise above F_small integrates
-(g ≤ 4 mm/(N·s) below F_medium) is a random walk of under 0.1 mm over a run (at most
-4 mm/(N·s)·0.1 N·15 ms = 6 µm a cycle, √200·6 µm = 85 µm), inside the 0.5 mm channel
-clearance. With F_small = 0.2 N, F_medium = 1 N (the first defaults) the loop barely acted
-below 0.5 N: the PyBullet exp4 run (seed 1) ended at 0.31 N steady true force, against 0.16 N
-now. The gains
-were chosen on the floating-instrument model of test/test_force_position.py (35 mm error, π/6
-in 1.5 s, K_a = 200-1000 N/m; also with one extra cycle of delay, a 30 ms actuator lag and a
-10 ms sensor low-pass); the dead band on the PyBullet exp1-exp4 runs (README, Table III).
-
-Switches: `force_feedback=False` (Table III's "force feedback disabled") keeps ΔP_F = 0. While
-`touching` (the tissue detector's state TT) the lateral force is not the abdomen's, so ΔP_F is
-frozen: the last increment stays applied and nothing is integrated. `reset()` clears ΔP_F and
-the trend filter.
-
-Invalid inputs: a wrong shape raises ValueError naming the argument; a non-finite value (NaN,
-Inf, or a non-positive dt) returns a zero joint velocity, `valid=False` and the argument's name
-in `invalid_input`, and leaves the state untouched. The output is never non-finite.
+`force_feedback=False` (Table III) keeps ΔP_F = 0; while `touching` ΔP_F is frozen. A
+non-finite input gives a zero command, `valid=False` and its name; a wrong shape raises
+ValueError. Symbols, the DLS schedule, the fuzzy sets and rule base, the default gains and the
+pivot choice: docs/ARCHITECTURE.md "The force-position law".
 """
 
 from __future__ import annotations

@@ -7,23 +7,14 @@ measurement (eq. 7) of N arms, z = [p_F1; …; p_FN] (each eq. (4) of one arm, m
     z_k = H x_k + v_k,     H = [I; …; I] (3N x 3),   v_k ~ N(0, R = blockdiag(R_1 … R_N)).
 With N = 2 this is the paper's KalmanFilter(dim_x=3, dim_z=6), H = [I; I].
 
-Cases (Fig. 3), decided each step from the tissue detector (`touching`) and the measurements:
-- every arm free with a valid measurement: fuse all of them (3N-row update), case "fuse";
-- some arms touching tissue or without a valid measurement: update with the remaining arms
-  only (their rows of H and blocks of R for that call), case "single:<i>" or "subset:<i>,<j>";
-- no arm usable (all touching, or no valid measurement): predict only, the mean is kept
-  bit-for-bit and the covariance grows by Q, case "hold".
-Arm numbers in the case strings are 1-based, as in the frame names `armN_…`.
-R_i may be scaled per step by a measurement-quality factor (`r_scale`), e.g. from the fulcrum
-measurement's lateral force.
+Cases (Fig. 3), from the tissue detector (`touching`) and the measurements: every arm free with
+a valid measurement: fuse all ("fuse"); some touching or without one: update with the others
+("single:<i>", "subset:<i>,<j>", 1-based); none usable: predict only, the mean kept bit for bit
+and the covariance grown by Q ("hold"). R_i may be scaled per step (`r_scale`).
 
-The filter (`KalmanFilter`) is the same filter as filterpy 2.0.0's `KalmanFilter` — the same
-predict (eq. 6) and update (eq. 7) products, in the same order, with numpy.linalg.inv as
-filterpy uses — written out here so that the online process does not import filterpy, whose
-package import pulls in scipy.stats and scipy.linalg (~1 s and ~70 MB RSS of the estimator's
-start-up). test_fusion.py checks it against filterpy's KalmanFilter bit for bit (x and P after
-every step, with 1, 2 and 4 arms, in all three cases of Fig. 3); filterpy stays a dependency of
-the tests and of the offline tools.
+`KalmanFilter` is filterpy 2.0.0's KalmanFilter written out (the same products in the same
+order; test_fusion.py checks it bit for bit), so the online process does not import filterpy
+and with it scipy (~1 s, ~70 MB RSS of start-up): docs/ARCHITECTURE.md "Kalman fusion".
 """
 
 from __future__ import annotations

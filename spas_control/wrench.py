@@ -2,40 +2,19 @@
 bias, instrument mass and centre of mass from static poses (the paper's "gravity filter", ref.
 [21], section V.A).
 
-Sign convention (docs/CONVENTIONS.md): a raw reading w = [F; M] is the wrench the instrument
-exerts ON the sensor, expressed in the sensor frame `armN_ft_sensor`, moment about the sensor
-origin. Symbols:
-
-    b = [b_F; b_M]      sensor bias (N, N·m), constant in the sensor frame
-    m                   instrument mass (kg), everything distal to the sensor
-    c                   centre of mass in the sensor frame (m)
-    g                   gravity in `world` (m/s², default (0, 0, -9.81))
-    g_s = Rᵀ·g          gravity in the sensor frame, R = R_world_sensor
-
-Model of a static reading:
+In: a raw reading w = [F; M] (N, N·m), the wrench the instrument exerts ON the sensor in the
+sensor frame `armN_ft_sensor`, moment about its origin (docs/CONVENTIONS.md); R_world_sensor;
+`CompensationParams` (bias b, mass m, centre of mass c in the sensor frame). Model of a static
+reading, with g_s = Rᵀ·g the gravity in the sensor frame:
 
     w = b + [m·g_s ; c × (m·g_s)] + w_ext
 
-where w_ext is the sum of the external wrenches on the instrument (abdominal wall, tissue) in
-the sensor frame, moment about the sensor origin: a force F applied at d·z gives M = d·(z × F),
-the input of eq. (3). `compensate` returns w − b − gravity wrench = w_ext.
-
-Not compensated: the instrument's inertia (m·a and the rotational terms, which need the
-sensor's acceleration; at the paper's speeds they are a few mN), the sensor's own low-pass
-filter, and any cable forces. The bias is assumed constant between calibration and use.
-
-Calibration: w_k − b = [m·g_k ; (m·c) × g_k] with g_k = R_kᵀ·g is linear in the ten unknowns
-x = (b_F, b_M, m, m·c):
-
-    [F_k]   [I  0  g_k   0      ] [b_F]
-    [M_k] = [0  I   0  -[g_k]×  ] [b_M]
-                                  [ m ]
-                                  [m·c]
-
-(a × g = -[g]× a). Stacked over N poses this is solved by `numpy.linalg.lstsq`. The unknowns
-are determined when at least three poses have different gravity directions g_k (three distinct
-points of a sphere are never collinear); `calibrate` refuses sets that are rank deficient or
-whose condition number (of the column-scaled matrix, unitless) exceeds `max_condition`.
+Out: `compensate` returns w − b − gravity wrench = w_ext, the external wrench on the instrument
+(abdominal wall, tissue): a force F at d·z gives M = d·(z × F), the input of eq. (3).
+`calibrate` solves the ten unknowns (b_F, b_M, m, m·c), linear in w_k − b = [m·g_k ; (m·c) ×
+g_k], by least squares over static poses (at least three gravity directions; refused when rank
+deficient or ill-conditioned). Not compensated: the instrument's inertia, the sensor's filter,
+cable forces. The calibration matrix: docs/ARCHITECTURE.md "Bias and gravity compensation".
 """
 
 from __future__ import annotations

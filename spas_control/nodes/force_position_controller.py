@@ -3,56 +3,25 @@ Fig. 5 / Fig. 6 (spas_control.force_position) on the graph. A thin adapter: mess
 the shaft-point Jacobian from kinematics.ArmModel, one `ForcePositionController.step`, a joint
 velocity command out.
 
-Per sample t_k (docs/CONVENTIONS.md "The cycle protocol"):
-- inputs: `joint_states` (FK: T_world_sensor; J of the shaft point at d = zᵀ(p̂_F − p_sensor),
-  eq. (4)'s distance of the fulcrum estimate), `ft_sensor/wrench` (compensated, sensor frame),
-  `trajectory/reference` (PoseStamped in `fulcrum`: rotation = R_ref, the desired SENSOR
-  orientation; translation = insertion depth δ_ref along its z, trajectory.insertion_depth),
-  the fulcrum p̂_F and, with `use_tissue_state`, `tissue/state` (contact flag → ΔP_F frozen).
-- fulcrum p̂_F: `kalman: true` → `/fulcrum/estimate` (eqs. (6)-(7)); `kalman: false` (Table
-  III's "Kalman estimation disabled") → this arm's own latest `fulcrum/measurement` (eqs.
-  (3)-(4), published only when valid) with stamp ≤ t_k. Before any message: `fulcrum_prior_m`.
-- lockstep: the command of t_k is computed once joint_states, wrench and reference of t_k are
-  in, plus `/fulcrum/estimate`(t_k) when `wait_for_estimate`, plus tissue/state(t_k) with
-  `use_tissue_state`. With `kalman: false` the estimate only says "the estimator is done with
-  t_k" (spas_control/nodes/fulcrum_estimator.py, the rule both nodes follow): the controller
-  also waits for `/fulcrum/case`(t_k) and, when it marks this arm used, for the arm's
-  measurement(t_k), so the pivot of every sample is the same in every run. A repeated stamp
-  (the bridge re-sends an unanswered sample) is answered again with the same command, never
-  recomputed, so the force loop never integrates a sample twice.
-- realtime: computed on each wrench arrival with the latest of the others; if the joint state
-  is more than `stale_cycles` cycles older than the wrench, or (checked on every /clock) the
-  newest wrench is more than `stale_cycles` cycles older than the clock, the command is an
-  explicit zero stamped with that sample.
-- feed-forward (ω_ref, δ̇_ref): the trajectory generator publishes poses only (no standard
-  stamped type carries a pose and its velocity), so the rates are the backward finite
-  difference of the references of t_k and t_{k-1}: ω_ref = log(R_ref,k·R_ref,k-1ᵀ)/Δt,
-  δ̇_ref = (δ_k − δ_k-1)/Δt (zero when the previous reference is missing or Δt is not one
-  to two cycles). `feed_forward: false` turns it off.
-- any non-finite or malformed input of the sample (it cannot be converted), or an invalid
-  law output (`valid` False), gives a zero command with the sample's stamp and a WARN on
-  /diagnostics naming the input; joint velocity limits θ̇max are the URDF's (ArmModel.qdot_max).
-- protective stop: while `/estop` (latched, spas_control/nodes/safety_monitor.py) is true,
-  every sample is answered with an explicit zero command (kind `estop`) and the law is not
-  stepped (ΔP_F neither integrates nor is applied); realtime: the moment it latches, a zero
-  command stamped with the newest sample goes out at once (the arm stops within the cycle).
-  It clears when the monitor publishes false after a granted `/estop/reset`.
-- realtime, wall-clock watchdog: a steady-time timer every cycle sends an explicit zero when no
-  wrench has arrived for `stale_cycles` cycles of WALL time (a dead bridge or compensator, a
-  frozen /clock: simulated time and the /clock watchdog stop with them).
-- shutdown (SIGINT/SIGTERM, destroy), realtime: one last explicit zero command, stamped with the
-  newest sample, before the node goes (zero velocity is a command, never silence; in lockstep
-  the bridge does not step without an answer).
-- wire: every per-cycle input (and realtime /clock) is a raw subscription decoded by
-  spas_msgs_py.cdr, the command is published as CDR bytes; /estop and /diagnostics are messages.
-- /diagnostics: one entry per arm, `armN/force_position_controller`, every
-  `diagnostics_period_s` of simulated time and at the start and end of each burst of zero
-  commands: e_p, e_ω, insertion error, ΔP_F, |F_lat|, fuzzy gain, velocity scale, counts.
+In: `joint_states`, `ft_sensor/wrench`, `trajectory/reference` (R_ref, insertion δ_ref),
+the fulcrum p̂_F (`kalman: true`: `/fulcrum/estimate`, eqs. (6)-(7); false, Table III: this
+arm's own `fulcrum/measurement`, eqs. (3)-(4)), `tissue/state` with `use_tissue_state`, `/estop`
+(and `/clock` in realtime). Out: `joint_command` (velocity, rad/s) stamped with the sample t_k,
+and `/diagnostics` (entry `armN/force_position_controller`).
+
+Lockstep: the command of t_k once every input it waits for carries t_k (a
+`streams.StampSync`); a re-sent sample is answered again with the same command, never
+recomputed. Realtime: computed on each wrench arrival with the latest of the others. Anything
+that cannot be used — a non-finite or malformed input, an invalid law output, a stale input, a
+protective stop — is an explicit zero command (never silence), logged and reported once per
+burst. Inputs and the command travel as raw CDR (spas_msgs_py.cdr). The per-sample rules (what
+is waited for, the feed-forward, the watchdogs, shutdown): docs/ARCHITECTURE.md
+"force_position_controller".
 
 Parameters (validated before the first sample; a bad value exits with code 2): `arm`, `mode`,
-`control_period_s`, `wait_for_estimate`, `use_tissue_state`, `kalman`, `fulcrum_prior_m`,
-`stale_cycles`, `diagnostics_period_s`, and every field of force_position.ControllerParams
-under its own name (PARAMETER_SPEC: `K_J`, `force_feedback` = Table III's switch, ...).
+`control_period_s`, `wait_for_estimate`, `use_tissue_state`, `kalman`, `pivot`,
+`fulcrum_prior_m`, `stale_cycles`, `diagnostics_period_s`, and every field of
+force_position.ControllerParams under its own name (`K_J`, `force_feedback`, ...).
 """
 
 from __future__ import annotations

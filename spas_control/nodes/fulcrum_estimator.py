@@ -1,54 +1,25 @@
 """fulcrum_estimator (one node for all arms): the fulcrum point estimator of section IV — per arm
 eqs. (3)-(4) from the compensated wrench and FK of the joint state, gated by the arm's tissue
 state, fused by the Kalman measurement fusion of eqs. (6)-(7) with the cases of Fig. 3. The math
-is spas_control.estimator (read its docstring for R, Q, the prior and kalman on/off); this node
-only matches stamps, converts messages and publishes.
+is spas_control.estimator; this node only matches stamps (`estimator.input_sync`), converts
+messages and publishes.
 
 In, per arm N: `/armN/joint_states`, `/armN/ft_sensor/wrench`, and `/armN/tissue/state` when
-`use_tissue_state` is true. Out, per sample t_k once EVERY arm's inputs for t_k are in (the cycle
-protocol of docs/CONVENTIONS.md), all stamped t_k, in this order:
-1. `/armN/fulcrum/measurement` (PointStamped, `world`): arm N's raw eq. (3)-(4) point, only when
-   valid (lateral force above `measurement_min_lateral_force_n`, 0 <= d <= `max_distance_m`)
-   and the arm is not touching tissue;
-2. `/fulcrum/case` (convert.fusion_case_to_msg): the Fig. 3 case from the tissue states, and per
-   arm whether its measurement entered the update (kalman) or moved its pivot (no kalman);
-3. `/fulcrum/estimate` (PoseWithCovarianceStamped, `world`, position covariance m²), every cycle.
-A repeated stamp (the bridge re-sent the sample) is answered again with the same messages.
-Inputs and outputs travel as raw CDR bytes (spas_msgs_py.cdr); /diagnostics as messages.
+`use_tissue_state` is true. Out, per sample t_k once EVERY arm's inputs for t_k are in, all
+stamped t_k, in this order: `/armN/fulcrum/measurement` (PointStamped, `world`; only a valid
+eq. (3)-(4) point of an arm not touching tissue), `/fulcrum/case` (the Fig. 3 case and the arms
+used), `/fulcrum/estimate` (PoseWithCovarianceStamped, `world`, m²) every cycle. A repeated
+stamp is answered again with the same messages; inputs and outputs are raw CDR.
 
-Which point a controller pivots about (force_position_controller follows this rule):
-- `kalman: true`: `/fulcrum/estimate` of t_k, the fused mean.
-- `kalman: false` (Table III "Kalman estimation disabled"): arm N pivots about its own latest
-  `/armN/fulcrum/measurement` (stamp <= t_k), and about its start pivot (`start_pivots_m`)
-  until the first one (the launcher gives the controller the same point as its
-  `fulcrum_prior_m`: `spas_control.estimator.start_pivots`). `/fulcrum/estimate` is still
-  published every cycle (the mean of the arms' pivots, with the prior covariance: no
-  confidence is claimed), so a lockstep controller keeps waiting for estimate(t_k) as "the
-  estimator is done with t_k"; when case(t_k) marks arm N used, measurement(t_k) was published
-  too (before the case), and a controller that must be bit-for-bit repeatable waits for it.
-With kalman on, `fulcrum_prior_m` of the controllers and trajectory generators is x0 (this
-node's `fulcrum_prior_m`), the same point for every arm (start_pivots).
-
-Bad input never stops the cycle: a wrench or joint state that is non-finite or in the wrong
-frame, or a malformed tissue state, still completes its sample as "no measurement" (an unknown
-tissue state counts as touching); it is counted and logged once per burst, with a /diagnostics
-entry. Nothing non-finite is published.
-
-Realtime mode: a sample still missing an input `stale_cycles` cycles after a newer input
-arrived is processed with what it has (the silent arm gives no measurement), and the filter adds
-Q for every cycle without a processed sample, so staleness inflates the covariance. If no input
-arrives at all, nothing is published (there is no sample to stamp).
-
-The prior: `fulcrum_prior_m`, the prior fulcrum x0 where the fusion starts (P0 =
-max(prior_error², R_floor)·I), and `start_pivots_m`, each arm's start pivot with kalman off.
-The node knows no true fulcrum and reads nothing of /sim/: a launcher of a simulated scenario
-derives both from the scenario (spas_control.launch.scenario, `estimator.start_prior_points`).
+Bad input never stops the cycle: it completes its sample as "no measurement" (an unknown tissue
+state counts as touching), counted and logged once per burst, with a /diagnostics entry.
+Realtime: a sample still incomplete `stale_cycles` cycles after a newer input is processed with
+what it has. Which point each controller pivots about (kalman on and off), the prior and the
+realtime rules: docs/ARCHITECTURE.md "fulcrum_estimator".
 
 Parameters: `arm_count`, `mode`, `use_tissue_state`, `fulcrum_prior_m`, `start_pivots_m`,
-`stale_cycles`,
-`buffer_cycles`, and every field of estimator.EstimatorParams (defaults: config/
-kalman_tuning.yaml for Q_m2, R_scale, R_lateral_m2, min_lateral_force_n — give them only to
-override the tuning).
+`stale_cycles`, `buffer_cycles`, and every field of estimator.EstimatorParams (defaults:
+config/kalman_tuning.yaml for Q_m2, R_scale, R_lateral_m2, min_lateral_force_n).
 """
 
 from __future__ import annotations

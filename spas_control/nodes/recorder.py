@@ -1,59 +1,24 @@
 """recorder: every topic of a run, as the serialized CDR the publishers sent, into a rosbag2 bag
 in MCAP (the Jazzy default storage), written with rosbags (README "The graph").
 
-The bag is what `ros2 bag record -s mcap` would write: one directory `output_dir` holding
-`<name>.mcap` and `metadata.yaml` (rosbag2 version 9), each topic with its type, its message
-definition (from rosbags' ROS2_JAZZY type store, so readers that know nothing of spas decode it)
-and the offered QoS of the contract (spas_msgs_py.qos). Nothing is deserialized on the way in:
-subscriptions are `raw=True`, and the bytes go to the writer as they came.
+In: the topics named by `topics` (raw subscriptions: nothing is deserialized on the way in).
+Out: the bag directory `output_dir` — `<name>.mcap` and `metadata.yaml` (rosbag2 version 9),
+what `ros2 bag record -s mcap` would write, each topic with its type, its message definition
+(rosbags' ROS2_JAZZY type store) and the contract's offered QoS — plus a channel of its own per
+arm, `/recorder/armN/command_latency` (wall time from /clock t_k to the first joint_command
+stamped t_k, as this process receives them).
 
-Timestamps are simulated time, integer ns: the message's own header stamp when its type starts
-with a `std_msgs/Header` (read from the CDR: the stamp is the first 8 bytes after the 4-byte
-encapsulation header), `/clock` by its own value (its first field is the Time), and otherwise
-(Float64, Bool, or a goal's zero header stamp meaning "start on receipt":
-`topics.RECEIPT_STAMP_TYPES`) the latest `/clock` the recorder has received. Any other zero
-header stamp is sample 0's: in bag order it can come after /clock 15 ms (seen as the first
-`/sim/armN/applied_command` logged at 15 ms and so dropped as a duplicate). Re-sent lockstep
-samples (same stamp) are recorded as re-sent; the analysis keeps the first of each stamp.
+Timestamps are simulated time, integer ns: the message's header stamp, `/clock`'s own value,
+or (types without a stamp, a goal's "start on receipt" zero stamp) the latest `/clock`. The bag
+is finalised on every end (context shutdown, `destroy_node()`, SIGINT/SIGTERM after draining
+what has arrived; SIGKILL loses it), and its metadata records `spas.received` (messages
+received per topic) and the run's scenario. Timestamp rules, shutdown and cost:
+docs/ARCHITECTURE.md "recorder".
 
-Besides the graph's topics, the bag holds a channel of the recorder's own per arm (never
-published on the graph): `/recorder/armN/command_latency`
-(spas_control.analysis.bag.command_latency_topic), sensor_msgs/JointState stamped with sample
-t_k, name [latency], position [s], velocity and effort [0]: for the first `/armN/joint_command`
-stamped t_k, the wall time between the recorder receiving `/clock` t_k and receiving that
-command. Both arrive at this process the same way, so
-it measures the loop "sample published -> command delivered" as any subscriber (the bridge) sees
-it, to within the recorder's callback scheduling. (Message info with source timestamps would be
-finer, but rclpy's EventsExecutor does not deliver it on these wheels.)
-
-Finalised (MCAP summary and index, then metadata.yaml) on every end: the node's context shutting
-down, `destroy_node()` (the composed launcher), and SIGINT / SIGTERM, whose handlers `main()`
-installs: they only set a flag, the spin loop sees it within 0.1 s, then takes what has already
-arrived until nothing new comes for 0.15 s (at most 2 s: `spas_node.runtime.drain`), and the
-writer is closed outside any callback, so a signal can never cut a record in half nor drop what was
-already delivered. SIGKILL loses the bag.
-
-At close the bag metadata's custom_data gets `spas.received`: a JSON object {topic: messages this
-recorder received}, so a reader can check that every message that reached the recorder is in the
-bag (the fault matrix does, after SIGINT, SIGTERM and killed nodes).
-
-Cost: the callback is one dict lookup, one `struct.unpack_from` and rosbags' `Writer.write`
-(records go to an in-memory chunk, flushed to disk every 1 MiB), with no deserialization.
-
-Parameters (validated before the first message; a bad value exits with code 2):
-- `output_dir` (str): the bag directory to create (like `ros2 bag record -o`); it must not
-  exist; parents are created. Empty: `rosbag2_<YYYY_MM_DD-HH_MM_SS>` in the working directory.
-- `topics` (str[]): absolute topic names; `all` stands for every topic of
-  `spas_msgs_py.topics.topic_table(arms)` (which includes /clock, /diagnostics, /estop and the
-  /sim ground truth). Names must be contract topics (their type comes from the table).
-- `arms` (int): arm count, for `all`.
-- `mode` ("lockstep" | "realtime"): lockstep subscribes everything reliable (nothing is dropped:
-  the bridge does not wait for the recorder, so the queues are deep); realtime subscribes sensor
-  streams best effort, as they are published.
-- `queue_depth` (int): history depth of every subscription (at least the contract's).
-- `scenario_file` (str): a scenario YAML (the launcher's `<run_dir>/scenario.yaml`) copied into
-  the bag directory as `scenario.yaml` and stored in the bag metadata's custom_data
-  (`spas.scenario`), so the analysis knows the run. Empty: none.
+Parameters (validated before the first message; a bad value exits with code 2): `output_dir`
+(must not exist; empty: `rosbag2_<date-time>`), `topics` (`all` = spas_msgs_py.topics'
+table), `arms`, `mode` (lockstep: everything reliable; realtime: sensor streams best effort),
+`queue_depth`, `scenario_file` (copied into the bag as `scenario.yaml`).
 """
 
 from __future__ import annotations

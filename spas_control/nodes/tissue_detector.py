@@ -2,35 +2,20 @@
 III — each sample's Table II observation (spas_control.tissue_features) decoded by the circular
 HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_hmm.WindowedViterbi).
 
-Subscribes `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`; publishes
+In: `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`. Out:
 `tissue/observation` and `tissue/state` (posteriors, decoded state, contact flag ⇔ S3), both
-stamped with the sample's t_k (wrench, joint_states and both outputs as raw CDR bytes,
-spas_msgs_py.cdr), once it has wrench(t_k) and joint_states(t_k) (docs/CONVENTIONS.md,
-"The cycle protocol"). Samples are decoded in stamp order: a sample whose pair completes after a
-newer one was decoded is dropped; a repeated stamp is answered again with the same two messages
-(re-published when its wrench comes again) and never pushed twice. The gripper state of a sample
-is the latest `gripper/command` received when the sample is decoded (open until the first).
-Non-finite or malformed input is rejected and counted, logged once per burst, on `/diagnostics`.
+stamped t_k, once it has wrench(t_k) and joint_states(t_k) (a `streams.StampSync`; raw CDR).
+Samples are decoded in stamp order, each once; a re-sent sample is answered again with the same
+two messages. The gripper state of a sample is the latest `gripper/command` (open until the
+first). Non-finite or malformed input is rejected and counted, logged once per burst, on
+`/diagnostics`.
 
 Parameters (validated before the first sample; a bad value or model file exits with code 2):
-- `arm` (int >= 1): which arm (kinematic model from config/platform.yaml, joint names).
-- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
-- `model_file` (str): the λ = (A, B, π) YAML written by spas-train-hmm; relative → under the
-  package's config/ (default `tissue_hmm.yaml`, the shipped model). Missing, malformed or wrong
-  shape → one message naming the file and the field, exit 2.
-- `window` (int, n of eq. (5)): previous observations in the Viterbi window.
-- `prior` ("pi" | "filtered"): the window's first-state prior (see WindowedViterbi).
-- `decoder` ("redecode" | "incremental"): `tissue_hmm.WindowedViterbi` (default; the window
-  decoded anew at each sample, its cost linear in the window: bench.components) or
-  `IncrementalWindowedViterbi` (amortised cost independent of the window: for large windows;
-  equal up to rounding, so a lockstep run is no longer bit-identical to one with `redecode`).
-- `F_min_n`, `F_max_n`, `v_min_m_s`: the Table II thresholds. They must equal the ones stored
-  in the model file (within 1e-9), else the node REFUSES to start: B = P(symbol | state) was
-  estimated with the stored quantizer, and other thresholds would feed it symbols of another
-  meaning with no visible failure — the fulcrum estimator would gate on a silently degraded
-  detector. Other thresholds need a model trained with them (`spas-train-hmm --F-min-n ...`).
-- `tip_velocity` ("jacobian" | "difference"): how the tip velocity is obtained
-  (tissue_features); refused, like the thresholds, if the model's provenance names another.
+`arm`, `mode`, `model_file` (the λ = (A, B, π) YAML of spas-train-hmm), `window` (n of eq.
+(5)), `prior`, `decoder` (redecode | incremental), the Table II thresholds `F_min_n`,
+`F_max_n`, `v_min_m_s`, `still_force`, and `tip_velocity`. The thresholds and the velocity
+method must equal the model file's, else the node refuses to start: docs/ARCHITECTURE.md
+"tissue_detector".
 """
 
 from __future__ import annotations

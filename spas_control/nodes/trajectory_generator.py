@@ -2,55 +2,24 @@
 Fig. 5 (section IV), a thin adapter around spas_control.trajectory.
 
 In: `trajectory/goal` (MultiDOFJointTrajectory: one joint `armN_tip`, frame `fulcrum`, each point
-the target tip pose relative to the fulcrum with its time_from_start) and `joint_states` (the
-cycle trigger). Out, on every joint_states(t_k): `trajectory/reference` (PoseStamped, frame
-`fulcrum`, stamp t_k) = the scheduled motion evaluated at t_k; a repeated stamp gets the same
-answer again. joint_states and the reference travel as raw CDR bytes (spas_msgs_py.cdr); goals,
-/estop and /diagnostics as messages.
+the target tip pose relative to the fulcrum with its time_from_start), `joint_states` (the cycle
+trigger) and `/estop`. Out, on every joint_states(t_k): `trajectory/reference` (PoseStamped,
+frame `fulcrum`, stamp t_k) = the scheduled motion at t_k — rotation R_ref, the desired
+orientation of the arm's SENSOR frame; translation insertion·z, the tip's depth beyond the
+fulcrum (trajectory.fulcrum_tip_pose) — and `/diagnostics` (goals accepted and refused).
+A repeated stamp gets the same answer again; joint_states and the reference are raw CDR.
 
-The reference (what force_position_controller reads): its rotation is the desired orientation
-R_ref of the arm's SENSOR frame (z = shaft into the body, x/y = the sensor's roll about it), its
-translation is insertion·z (trajectory.fulcrum_tip_pose), insertion = the tip's depth beyond the
-fulcrum along the shaft (m).
-
-Holding: before any goal the node holds the pose of the first joint state it receives: R_ref =
-FK sensor orientation (roll included), insertion = z·(p_tip − p̂_F) with p̂_F the parameter
-`fulcrum_prior_m`, which must be the point the controller starts pivoting about (the launcher
-sets both from the estimator's prior). After a goal it holds the goal's last point.
-
-Goals:
-- Start: header stamp 0 (or a stamp already past) = now, i.e. the latest joint_states stamp; a
-  later stamp schedules the start then. A goal must start when the arm is at rest: at or after
-  the end of the motion already scheduled (else refused "busy"); it starts from that motion's
-  last pose.
-- Roll (`goal_orientation`): "full" (default): a point's rotation is the sensor frame's target
-  orientation, roll included, and the move turns the whole frame about the fixed axis of
-  R_B·R_Aᵀ (trajectory.FulcrumMove). So the paper's "π/6 about the Y axis of the fulcrum" is the
-  goal R_B = Rot(Y, π/6)·R_A, which the experiment node sends: the frame rotates rigidly about
-  an axis through the fulcrum. "shaft": only each point's z (the shaft direction) counts; its
-  roll is carried over from the previous point by the minimal rotation turning z_A onto z_B
-  (geometry.aim_z_at), so a goal that only names a shaft direction tilts the instrument without
-  spinning it about the shaft.
-- Refused (logged reason, a WARN entry on /diagnostics, counted; the arm keeps holding or
-  finishes the motion it has): non-finite or malformed messages (convert.trajectory_from_msg
-  raises), another joint than `armN_tip` or another frame than `fulcrum`, a translation off the
-  point's z axis, a shaft direction more than `max_cone_angle_rad` from the port axis (world −z)
-  at any point or anywhere along the path, an insertion outside [insertion_min_m,
-  insertion_max_m], and a point that cannot be reached in its time within the limits
-  (trajectory.py raises), a goal before any joint state, a goal while `/estop` is true.
-- Protective stop (`/estop` true, spas_control/nodes/safety_monitor.py): the goal in progress is
-  aborted and the reference held where it was at that sample; after the stop clears, the arm
-  holds there until a new goal comes.
-
-Velocity feed-forward: the contract has no standard stamped type for the reference twist beside
-`trajectory/reference`, so none is published; the controller differentiates consecutive
-references (the profile is known exactly only here: FulcrumTrajectory.velocity).
+Before any goal the node holds the pose of the first joint state (insertion measured from
+`fulcrum_prior_m`, the point the controller starts pivoting about); after a goal, the goal's
+last point. A goal starts at its header stamp (0: now), only when the arm is at rest; one that
+cannot be followed (malformed, outside the cone or the insertion range, unreachable within the
+limits, during a protective stop) is refused with a reason and the arm keeps holding. A
+protective stop aborts the goal in progress and holds. Goal rules, roll handling and the
+feed-forward: docs/ARCHITECTURE.md "trajectory_generator".
 
 Parameters (validated before the first cycle; a bad value exits with code 2): `arm`, `mode`,
-the four MotionLimits (defaults reach π/6 in 0.86 s, so every π/6 move of 1-3 s is feasible),
-`max_cone_angle_rad` (1.55: the start pose H1 is already 57° off the port axis, and a π/6 tilt
-away from it reaches 87°), `insertion_min_m`/`insertion_max_m`, `fulcrum_prior_m`,
-`goal_orientation`.
+the four MotionLimits, `max_cone_angle_rad`, `insertion_min_m`/`insertion_max_m`,
+`fulcrum_prior_m`, `goal_orientation`.
 """
 
 from __future__ import annotations

@@ -2,28 +2,20 @@
 instrument's weight, i.e. the external wrench on the instrument (spas_control.wrench; the
 paper's gravity filter, section V.A, ref. [21]).
 
-Subscribes `ft_sensor/wrench_raw` and `joint_states`; publishes `ft_sensor/wrench` with the raw
-sample's stamp and frame (all three as raw CDR bytes, spas_msgs_py.cdr). The sensor
-orientation comes from FK of the joint state with the SAME stamp (the bridge publishes
-joint_states before wrench_raw for each sample; the last `joint_state_buffer` joint states are
-kept by stamp, and a wrench that overtakes its joint state waits for it in a buffer of the same
-size). A wrench whose joint state is missing,
-non-finite input, a reading beyond the sensor's rated range (`rated_force_n`, `rated_torque_nm`:
-a saturated or broken sensor, spas_control.safety.wrench_fault), a wrong frame and a non-finite
-result are rejected and counted, never
-published; each burst of rejects is logged once and reported on `/diagnostics` when it starts
-and when it ends.
+In: `ft_sensor/wrench_raw` and `joint_states`. Out: `ft_sensor/wrench` with the raw sample's
+stamp and frame (all three as raw CDR bytes, spas_msgs_py.cdr), and `/diagnostics` at the start
+and end of each burst of rejects. The sensor orientation comes from FK of the joint state with
+the SAME stamp (a `streams.StampSync` of `joint_state_buffer` stamps: a wrench that overtakes
+its joint state waits for it; a re-sent raw wrench gets the same answer). A wrench whose joint
+state never comes, non-finite input, a reading beyond the sensor's rated range (`rated_force_n`,
+`rated_torque_nm`: safety.wrench_fault), a wrong frame and a non-finite result are rejected and
+counted, never published.
 
-Parameters (validated before the first sample; a bad value exits with code 2):
-- `arm` (int >= 1): which arm; its model, instrument and frames come from config/platform.yaml.
-- `calibration_file` (str): YAML written by spas-calibrate-ft (bias, mass_kg, com_sensor_m);
-  a relative path is taken under the package's config/ directory (`ft_calibration/arm1.yaml`).
-  Empty: zero bias and the nominal instrument mass/COM of config/platform.yaml.
-- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
-- `joint_state_buffer` (int): joint states kept for stamp matching.
-- `rated_force_n`, `rated_torque_nm` (float): the sensor's rated range per axis (ATI Gamma
-  SI-65-5: 65 N, 5 N*m).
-- `use_sim_time` (bool): declared by rclpy itself; outputs carry the input stamp either way.
+Parameters (validated before the first sample; a bad value exits with code 2): `arm`,
+`calibration_file` (YAML of spas-calibrate-ft; relative: under config/; empty: zero bias and the
+nominal instrument of config/platform.yaml), `mode`, `joint_state_buffer`, `rated_force_n`,
+`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m); `use_sim_time` is rclpy's (outputs carry
+the input stamp either way).
 """
 
 from __future__ import annotations
