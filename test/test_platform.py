@@ -217,3 +217,23 @@ def test_turned_copies_double_the_platform_and_spas_platform_selects_it(tmp_path
     with pytest.raises(ValueError, match=r"platform file \S+missing.yaml \(SPAS_PLATFORM\): "
                                          "no such file"):
         load_platform()
+
+
+def test_the_paper_fulcrum_is_read_once_from_the_platform_file_and_is_every_default():
+    """F = (433, 63.4, −415.3) mm (section V): the nodes' prior and the scene's fulcrum."""
+    from spas_control.nodes import (
+        force_position_controller,
+        fulcrum_estimator,
+        trajectory_generator,
+    )
+    from spas_description import PAPER_FULCRUM_M
+    from spas_sim.scene_config import SceneConfig
+
+    assert PAPER_FULCRUM_M == (0.433, 0.0634, -0.4153)
+    assert SceneConfig().fulcrum_m == PAPER_FULCRUM_M
+    assert load_platform().fulcrum_m.tolist() == list(PAPER_FULCRUM_M)  # the shipped file
+    specs = {s.name: s.default for s in (*force_position_controller.PARAMS,
+                                         *fulcrum_estimator.NODE_PARAMS,
+                                         *trajectory_generator.PARAMS)}
+    for name in ("fulcrum_prior_m", "start_pivots_m"):
+        assert specs[name] == list(PAPER_FULCRUM_M), name
