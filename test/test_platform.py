@@ -60,7 +60,7 @@ def test_h2_keeps_position_and_roll_and_is_re_aimed_at_f():
 
 
 def test_start_poses_follow_a_moved_fulcrum():
-    """DESIGN `scenario.fulcrum`: a different fulcrum moves the start poses with it."""
+    """A different fulcrum (`scenario.fulcrum`) moves the start poses with it."""
     moved = F_PAPER_M + [0.01, -0.02, 0.03]
     H0, H = paper_start_flange_poses(), paper_start_flange_poses(moved)
     for name in H0:

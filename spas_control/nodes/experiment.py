@@ -29,6 +29,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from spas_control.experiment_plan import PlanRunner, load_plan
+from spas_control.streams import BurstCounter
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_msgs_py.paths import config_path
@@ -78,6 +79,7 @@ class Experiment(Node):
         self.runner = PlanRunner(plan, grace_s=p["goal_grace_s"], lead_s=p["goal_lead_s"],
                                  period_s=p["control_period_s"])
         self.done = False
+        self.bad_references = BurstCounter()  # unusable references: logged once per burst
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
         self.goal_pub = {a: self.create_publisher(message_class(topics.TRAJECTORY_TYPE),
@@ -101,8 +103,13 @@ class Experiment(Node):
             ref = cdr.pose_stamped_from_cdr(data)
             goals, reports = self.runner.on_reference(arm, ref.stamp_ns, ref.pose)
         except ValueError as exc:
-            self.get_logger().error(f"arm{arm}: unusable reference, goals held: {exc}")
+            if self.bad_references.reject(str(exc)):
+                self.get_logger().error(f"arm{arm}: unusable reference, goals held: {exc} "
+                                        "(further ones are counted, not logged)")
             return
+        unusable = self.bad_references.accept()
+        if unusable:
+            self.get_logger().info(f"arm{arm}: usable references again after {unusable}")
         for g in goals:
             self.goal_pub[arm].publish(convert.trajectory_to_msg(
                 g.points, frames.tip_frame(arm), frames.FULCRUM, g.stamp_ns))

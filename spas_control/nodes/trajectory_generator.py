@@ -40,7 +40,7 @@ from spas_description import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm (namespace /armN)", min=1, max=64),
@@ -149,7 +149,7 @@ class ReferenceSchedule:
         return traj.sample((t_ns - t0) / 1e9)
 
 
-class TrajectoryGenerator(Node):
+class TrajectoryGenerator(BurstRejects, Node):
     def __init__(self, **kwargs):
         super().__init__("trajectory_generator", **kwargs)
         p = declare_all(self, PARAMS)
@@ -174,6 +174,7 @@ class TrajectoryGenerator(Node):
         self.accepted = 0
         self.refused = 0
         self.estop = False
+        self.init_rejects()  # unusable joint states: logged and reported once per burst
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         command = qos.profile_for(topics.ROLE_COMMAND, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -205,13 +206,13 @@ class TrajectoryGenerator(Node):
         try:
             stamp_ns = cdr.stamp_from_cdr(data, "joint_state")
         except ValueError as exc:
-            return self.report(DiagnosticLevel.WARN, f"rejected joint_state: {exc}")
+            return self.reject("joint_state", exc)
         if self.schedule is None:
             try:
                 js = cdr.joint_state_from_cdr(data)
                 q = js.position[[js.names.index(n) for n in self.joint_names]]
             except ValueError as exc:
-                return self.report(DiagnosticLevel.WARN, f"cannot take the start pose: {exc}")
+                return self.reject("start pose", exc)
             self.schedule = ReferenceSchedule(self.hold_pose(q), self.limits,
                                               self.p["max_cone_angle_rad"],
                                               (self.p["insertion_min_m"],
@@ -220,6 +221,7 @@ class TrajectoryGenerator(Node):
         self.now_ns = max(self.now_ns, stamp_ns)
         self.pub.publish(cdr.pose_stamped_to_cdr(self.schedule.sample(stamp_ns), frames.FULCRUM,
                                                  stamp_ns))
+        self.end_burst(stamp_ns)
 
     def hold_pose(self, q) -> np.ndarray:
         """Reference of the arm's current pose: sensor orientation, insertion of the tip
@@ -258,7 +260,8 @@ class TrajectoryGenerator(Node):
         self.get_logger().warning(f"refused goal: {reason}; holding")
         self.report(DiagnosticLevel.WARN, f"refused goal: {reason}")
 
-    def report(self, level, message: str) -> None:
+    def report(self, level, message: str, stamp=None) -> None:
+        """A /diagnostics entry, stamped with the latest joint_states stamp (`stamp` unused)."""
         entry = convert.DiagnosticEntry(
             f"{topics.arm_name(self.p['arm'])}/trajectory_generator", level, message,
             {"accepted": str(self.accepted), "refused": str(self.refused)}, self.tip_joint)
