@@ -36,8 +36,8 @@ from spas_msgs_py.enums import DiagnosticLevel
 EXIT_CONFIG = 2
 RCLError = _rclpy.RCLError
 
-__all__ = ["BurstRejects", "ConfigError", "ParamSpec", "declare_all", "descriptor", "run_node",
-           "run_nodes"]
+__all__ = ["BurstRejects", "ConfigError", "ParamSpec", "config_file", "declare_all", "descriptor",
+           "run_node", "run_nodes"]
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -119,6 +119,17 @@ class BurstRejects:
             self.report(DiagnosticLevel.OK,
                         f"recovered after {self.rejects.run} rejected inputs", stamp)
             self.rejects.accept()
+
+
+def config_file(value: str):
+    """A file named by a parameter: an absolute path as given, a relative one under the
+    package's config/ directory (`calibration_file`, `model_file`, `plan_file`)."""
+    from pathlib import Path
+
+    from spas_msgs_py.paths import config_path
+
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else config_path(value)
 
 
 def freeze_start_up_objects() -> None:

@@ -24,16 +24,13 @@ is reported not reached). Timing uses /clock itself, so the node needs no `use_s
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from rclpy.node import Node
 
 from spas_control.experiment_plan import PlanRunner, load_plan
 from spas_control.streams import BurstCounter
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
-from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import ConfigError, ParamSpec, config_file, declare_all, run_node
 
 PARAMS = (
     ParamSpec("plan_file", "", "scenario YAML (scenario.duration, scenario.motion, actions) with "
@@ -62,8 +59,7 @@ class Experiment(Node):
         p = declare_all(self, PARAMS)
         if not p["plan_file"]:
             raise ConfigError("parameter 'plan_file': required (the scenario YAML to run)")
-        path = Path(p["plan_file"]).expanduser()
-        path = path if path.is_absolute() else config_path(p["plan_file"])
+        path = config_file(p["plan_file"])
         arms = tuple(range(1, p["arms"] + 1))
         try:
             plan = load_plan(path, arms)

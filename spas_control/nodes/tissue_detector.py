@@ -21,7 +21,6 @@ method must equal the model file's, else the node refuses to start: docs/ARCHITE
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from rclpy.node import Node
 
@@ -36,11 +35,11 @@ from spas_control.tissue_hmm import (
 from spas_description.platform import load_platform
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
 from spas_node.runtime import (
     BurstRejects,
     ConfigError,
     ParamSpec,
+    config_file,
     declare_all,
     run_node,
 )
@@ -80,15 +79,9 @@ PARAMS = (
 )
 
 
-def resolve_model_file(value: str) -> Path:
-    """An absolute path as given; a relative one under the package's config/ directory."""
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else config_path(value)
-
-
 def load_model(p: dict) -> CircularHMM:
     """The model file of the parameters, checked against them (ConfigError naming the field)."""
-    path = resolve_model_file(p["model_file"])
+    path = config_file(p["model_file"])
     try:
         model = CircularHMM.load(path)
     except FileNotFoundError:
@@ -119,7 +112,7 @@ class TissueDetector(BurstRejects, Node):
         super().__init__("tissue_detector", **kwargs)
         p = declare_all(self, PARAMS)
         self.model = load_model(p)
-        self.path = resolve_model_file(p["model_file"])
+        self.path = config_file(p["model_file"])
         setup = load_platform().arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
         self.features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
         self.decoder = DECODERS[p["decoder"]](self.model, p["window"], p["prior"])

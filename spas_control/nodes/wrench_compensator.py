@@ -20,8 +20,6 @@ the input stamp either way).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -30,11 +28,11 @@ from spas_control.streams import StampSync
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
 from spas_node.runtime import (
     BurstRejects,
     ConfigError,
     ParamSpec,
+    config_file,
     declare_all,
     run_node,
 )
@@ -56,12 +54,6 @@ PARAMS = (
 )
 
 
-def resolve_calibration_file(value: str) -> Path:
-    """An absolute path as given; a relative one under the package's config/ directory."""
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else config_path(value)
-
-
 def load_arm(arm: int, calibration_file: str):
     """(ArmModel, CompensationParams, where the parameters came from) of one arm."""
     from spas_description.platform import load_platform
@@ -69,7 +61,7 @@ def load_arm(arm: int, calibration_file: str):
     platform = load_platform()
     setup = platform.arm(arm, f"parameter 'arm' = {arm}", ConfigError)
     if calibration_file:
-        path = resolve_calibration_file(calibration_file)
+        path = config_file(calibration_file)
         try:
             params = CompensationParams.load(path)
         except ValueError as exc:
