@@ -1,74 +1,32 @@
 """Per-cycle logic of the fulcrum estimator (section IV, Fig. 3, eqs. (3)-(4), (6)-(7)), pure
-of rclpy: what `spas_control.nodes.fulcrum_estimator` does with one sample of every arm, and the
-stamp bookkeeping of the cycle protocol (docs/CONVENTIONS.md), testable with arrays.
+of rclpy: what `spas_control.nodes.fulcrum_estimator` does with one sample of every arm, and its
+stamp matching (`input_sync`, `arm_samples`), testable with arrays.
 
-One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i:
+One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i (`ArmSample`):
 
 1. FK of the joint state: T_world_sensor (kinematics.ArmModel.sensor_pose).
 2. Eqs. (3)-(4) on the compensated wrench: the arm's raw measurement p_Fi = T·[0, 0, d, 1]
-   (fulcrum.measure_fulcrum, valid for 0 <= d <= `max_distance_m`), not used at all while the
-   arm's tissue state says touching (T_i = 1, Table I: F_P ≠ 0 makes eq. (3) wrong). Two gates
-   on the lateral force |z × F|: from `measurement_min_lateral_force_n` (0.5 N) it is the arm's
-   published `fulcrum/measurement` (and its pivot without Kalman: one sample, used as it is);
-   from `min_lateral_force_n` (tuned, lower) it enters the fusion, weighted by its R_i.
-3. Fig. 3 case from the tissue states (enums.FusionCase.from_touching): (a) no arm touching,
-   (b) some touching, (c) all touching.
+   (fulcrum.measure_fulcrum), not used while the arm touches tissue (T_i = 1, Table I); gated
+   by the lateral force |z × F| (`measurement_min_lateral_force_n` to publish it,
+   `min_lateral_force_n` to fuse it, weighted by its R_i).
+3. Fig. 3 case from the tissue states: (a) no arm touching, (b) some, (c) all.
 4. `kalman: true`: Kalman measurement fusion (fusion.FulcrumFusion, eqs. 6-7) of the usable
-   arms, each with its own R_i (below); the estimate and every arm's pivot is the fused mean.
-   `kalman: false` (Table III "Kalman estimation disabled"): no filter; each arm's pivot is its
-   own latest published raw measurement (its prior point until the first one).
+   arms; `kalman: false` (Table III): each arm pivots about its own latest raw measurement.
 
-Measurement covariance R_i (the "quality" of step 2)
----------------------------------------------------
-A measurement lies on the arm's shaft line, so its error has two parts:
-- along the shaft z: the error of d. With sensor noise σ_F (N, per force axis) and σ_M (N·m)
-  the first-order error of eq. (3) is σ_d² = (σ_M² + d²·σ_F²) / |z × F|² (test_fulcrum.py
-  checks this). Each d alone is unbiased to second order, but the fusion averages them with
-  weights 1/σ_d² ∝ f² (f = |z × F|): the least-squares d = Σ(z × F)·M / Σ f², and the noise
-  inflates each f² by 2σ_F² on average (two lateral axes; errors in variables): −10 mm at
-  0.3 N, 0.05 N, d = 0.2 m. So the fusion takes the weight f_c² = f² − 2σ_F² and the value
-  d' = d·f²/f_c², whose weighted sum is Σ(z × F)·M / Σ(f² − 2σ_F²), unbiased; a measurement
-  with f_c² < f²/2 (mostly noise) is not fused. The instrument's inertia is not compensated
-  (wrench.py), and eq. (3) is static: the inertial wrench m·a at the COM (c along z) and
-  (m·L²/12)·α adds σ_F,dyn = m·|a| and σ_M,dyn = m·(c·|a| + (L²/12)·|α|), with a and α the
-  COM's linear and angular acceleration from the finite difference of J_com·q̇ over one cycle
-  (0 after a gap or at the first sample).
-- across the shaft: the point lies on the shaft, and the shaft is not at the fulcrum: the wall
-  pulls the instrument back towards the fulcrum with F_m = K_a·r_m (eq. 2), so the fulcrum
-  lies r_m = F_lat/K_a from the shaft, in the direction of the force on the instrument. The
-  fusion therefore takes the point moved by F_lat/K_a (F_lat = the compensated force in
-  `world` without its component along z; K_a = `abdomen_stiffness_n_m`, a nominal value, not
-  the scenario's; 0 turns the correction off).
-  A wrong nominal costs little because the loop drives F_lat down: with 350 N/m, held-out exp4
-  runs end 0.33 mm from F at K_a = 350, 1.01 mm at 200 and 0.31 mm at 1000 N/m (means,
-  config/kalman_tuning.yaml). What is left (clearance, a wrong K_a, the port's own motion) is
-  `R_lateral_m2`.
+    R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)   (m²)
+    σ_d² = (σ_M² + d²·σ_F²) / |z × F|²,    Q = Q_m2·I per cycle (n·Q after a gap of n)
 
-    R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)      (m²)
-
-With two non-parallel shafts the fusion is a triangulation: each arm pins the fulcrum close to
-its (corrected) shaft line and the other arm's line fixes where along it; d matters most in
-case (b). The published `fulcrum/measurement` is the raw eq. (3)-(4) point, without either
-correction.
-
-Q (eq. 6) is `Q_m2`·I per cycle; a gap of n cycles between processed samples (realtime drops)
-adds n·Q before the update, so a stale input inflates the covariance, never the confidence.
-Q_m2, R_scale, R_lateral_m2 and min_lateral_force_n come from the offline tuning
-(`spas-tune-kalman`, config/kalman_tuning.yaml; `EstimatorParams.tuned()`).
-
-Prior: the estimator is given a prior fulcrum x0 (`prior_m`, the fusion's start) and each
-arm's start pivot (`start_pivots_m`, where each arm pivots until its first measurement with
-`kalman: false`), with P0 = max(prior_error², R_floor)·I; it knows no true fulcrum. A launcher
-of a simulated scenario builds them from the scenario's fulcrum (`prior_points`, `start_pivots`):
-each arm's prior point is the true fulcrum displaced by `prior_error_m` along that arm's start
-shaft axis (+ = along z, into the body), x0 their mean.
+Out (`EstimatorOutput`): the measurements, the published points, the case, the fused mean and
+covariance, each arm's pivot. Parameters: `EstimatorParams` (tuned Q, R: config/
+kalman_tuning.yaml). Why R_i has these terms, the noise and wall corrections, and the prior:
+docs/ARCHITECTURE.md "The fulcrum estimator".
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -76,7 +34,8 @@ import numpy as np
 
 from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulcrum
 from spas_control.fusion import FulcrumFusion
-from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
+from spas_control.params import ParamSpec, parameter_table, ranged, validate_ranged_fields
+from spas_control.streams import StampSync
 from spas_msgs_py.enums import FusionCase
 
 TUNING_FILE = "kalman_tuning.yaml"
@@ -85,44 +44,40 @@ TUNED_FIELDS = ("Q_m2", "R_scale", "R_lateral_m2", "min_lateral_force_n")
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-def _p(default, lo, hi, unit: str, description: str):
-    return field(default=default,
-                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
-
-
 @dataclass(frozen=True)
 class EstimatorParams:
     """Parameters of the estimator (module docstring); validated on construction, ValueError
     naming the field and its range. `PARAMETER_SPEC` lists them for the node."""
 
-    kalman: bool = _p(True, None, None, "", "Kalman measurement fusion of the arms (eqs. 6-7); "
-                      "false: each arm pivots about its own latest raw measurement (Table III)")
-    Q_m2: float = _p(1e-9, 0.0, 1e-2, "m²", "random-walk variance of the fulcrum per cycle and "
-                     "axis, Q of eq. (6)")
-    R_scale: float = _p(1.0, 1e-3, 1e4, "", "factor on the eq. (3) noise variance σ_d² along "
-                        "the shaft")
-    R_lateral_m2: float = _p(4e-6, 1e-10, 1e-2, "m²", "measurement variance across the shaft "
-                             "(port deflection and clearance)")
-    R_floor_m2: float = _p(1e-8, 1e-12, 1e-4, "m²", "added to both R variances (keeps R "
-                           "positive definite with sensor noise off)")
-    sensor_noise_force_n: float = _p(0.05, 0.0, 10.0, "N", "F/T force noise σ_F per axis and "
-                                     "sample")
-    sensor_noise_torque_nm: float = _p(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
-                                       "and sample")
-    min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no eq. (3) measurement enters the "
-                                    "fusion below this lateral force |z × F|")
-    measurement_min_lateral_force_n: float = _p(0.5, 0.0, 100.0, "N", "no published eq. (3)-(4) "
-                                                "measurement (nor pivot without Kalman) below "
-                                                "this lateral force")
-    max_distance_m: float = _p(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
-                               "(sensor to fulcrum along the shaft)")
-    abdomen_stiffness_n_m: float = _p(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
-                                      "fused point is moved by F_lat/K_a towards the fulcrum "
-                                      "(0: no correction)")
-    prior_error_m: float = _p(0.035, -0.5, 0.5, "m", "size of the prior's error: P0 = "
-                              "max(prior_error², R_floor)·I (a scenario's launcher also moves the "
-                              "prior points by it along each start shaft, +: into the body)")
-    control_period_s: float = _p(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
+    kalman: bool = ranged(True, None, None, "", "Kalman measurement fusion of the arms (eqs. 6-7); "
+                          "false: each arm pivots about its own latest raw measurement (Table III)")
+    Q_m2: float = ranged(1e-9, 0.0, 1e-2, "m²", "random-walk variance of the fulcrum per cycle and "
+                         "axis, Q of eq. (6)")
+    R_scale: float = ranged(1.0, 1e-3, 1e4, "", "factor on the eq. (3) noise variance σ_d² along "
+                            "the shaft")
+    R_lateral_m2: float = ranged(4e-6, 1e-10, 1e-2, "m²", "measurement variance across the shaft "
+                                 "(port deflection and clearance)")
+    R_floor_m2: float = ranged(1e-8, 1e-12, 1e-4, "m²", "added to both R variances (keeps R "
+                               "positive definite with sensor noise off)")
+    sensor_noise_force_n: float = ranged(0.05, 0.0, 10.0, "N", "F/T force noise σ_F per axis and "
+                                         "sample")
+    sensor_noise_torque_nm: float = ranged(0.002, 0.0, 1.0, "N·m", "F/T torque noise σ_M per axis "
+                                           "and sample")
+    min_lateral_force_n: float = ranged(0.5, 0.0, 100.0, "N", "no eq. (3) measurement enters the "
+                                        "fusion below this lateral force |z × F|")
+    measurement_min_lateral_force_n: float = ranged(0.5, 0.0, 100.0, "N", "no published eq. "
+                                                    "(3)-(4) measurement (nor pivot without "
+                                                    "Kalman) below this lateral force")
+    max_distance_m: float = ranged(0.3, 1e-3, 10.0, "m", "eq. (3) plausibility: 0 <= d <= this "
+                                   "(sensor to fulcrum along the shaft)")
+    abdomen_stiffness_n_m: float = ranged(350.0, 0.0, 1e5, "N/m", "nominal K_a of eq. (2): the "
+                                          "fused point is moved by F_lat/K_a towards the fulcrum "
+                                          "(0: no correction)")
+    prior_error_m: float = ranged(0.035, -0.5, 0.5, "m", "size of the prior's error: P0 = "
+                                  "max(prior_error², R_floor)·I (a scenario's launcher also "
+                                  "moves the prior points by it along each start shaft, +: into "
+                                  "the body)")
+    control_period_s: float = ranged(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
 
     def __post_init__(self):
         validate_ranged_fields(self)
@@ -147,7 +102,7 @@ class EstimatorParams:
         return int(round(self.control_period_s * 1e9))
 
 
-def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParameterSpec, ...]:
+def parameter_spec(params: EstimatorParams | None = None) -> tuple[ParamSpec, ...]:
     """(name, default, min, max, unit, description) of every field, defaults from `params`
     (default: `EstimatorParams.tuned()`)."""
     return parameter_table(params if params is not None else EstimatorParams.tuned())
@@ -457,87 +412,30 @@ def noise_corrected_distance(distance_m: float, lateral_force_n: float,
 
 # ------------------------------------------------------------------------------- protocol
 
-
-class Release(NamedTuple):
-    """A sample ready to process: its stamp, one {kind: value} dict per arm (a kind missing
-    from a dict never arrived), and whether it repeats the last processed stamp (answer
-    again with the same outputs)."""
-
-    stamp_ns: int
-    inputs: list
-    repeat: bool
-
-    def missing(self, kinds: Sequence[str]) -> list[tuple[int, str]]:
-        """(arm index 0-based, kind) of every input that did not arrive."""
-        return [(i, k) for i, d in enumerate(self.inputs) for k in kinds if k not in d]
+JOINT_STATE, WRENCH, TISSUE = "joint_state", "wrench", "tissue"
+"""The kinds of input of one arm; a channel of the estimator's stamp matching is (arm 0-based,
+kind)."""
 
 
-class CycleSync:
-    """The stamp-keyed input buffer of the cycle protocol (docs/CONVENTIONS.md).
+def input_sync(n_arms: int, use_tissue: bool, period_ns: int, keep_cycles: int = 10,
+               stale_cycles: int | None = None) -> StampSync:
+    """The estimator's stamp matching (docs/ARCHITECTURE.md "Stamp matching and bursts"): a
+    sample is ready once every arm has its joint state and wrench (and tissue state with
+    `use_tissue`); the bridge's re-sent sample is a repeat once all of them came again;
+    realtime (`stale_cycles`, None in lockstep): a sample still incomplete that many cycles
+    after a newer input is released as it is, so one silent arm cannot stop the estimate."""
+    kinds = (JOINT_STATE, WRENCH) + ((TISSUE,) if use_tissue else ())
+    return StampSync([(i, k) for i in range(n_arms) for k in kinds],
+                     keep_ns=keep_cycles * period_ns,
+                     stale_ns=None if stale_cycles is None else stale_cycles * period_ns)
 
-    `add(arm, kind, stamp_ns, value)` stores one input (arm 0-based, kind one of `kinds`) and
-    returns the samples that became ready, oldest first:
-    - a sample is ready when every arm has every kind for its stamp; when it is newer than the
-      last processed one it is processed (older incomplete samples are dropped: in lockstep they
-      cannot exist, in realtime they are obsolete); when it is the last processed stamp again
-      (the bridge re-sent the sample) it is released with `repeat=True`;
-    - `stale_cycles` (realtime only; None in lockstep): an incomplete sample is released as it
-      is once an input `stale_cycles` cycles newer has arrived, so one silent arm cannot stop the
-      others' estimate (its missing inputs count as "no measurement");
-    - inputs older than the last processed stamp are ignored, and entries older than the newest
-      stamp by more than `keep_cycles` cycles are dropped.
-    `dropped` counts the samples dropped incomplete.
-    """
 
-    def __init__(self, n_arms: int, kinds: Sequence[str], period_ns: int, keep_cycles: int = 10,
-                 stale_cycles: int | None = None):
-        if n_arms < 1 or not kinds or period_ns <= 0 or keep_cycles < 1:
-            raise ValueError("CycleSync: n_arms, kinds, period_ns and keep_cycles must be "
-                             "positive")
-        if stale_cycles is not None and stale_cycles < 1:
-            raise ValueError(f"stale_cycles: expected None or >= 1, got {stale_cycles}")
-        self.n_arms = n_arms
-        self.kinds = tuple(kinds)
-        self.period_ns = int(period_ns)
-        self.keep_ns = keep_cycles * self.period_ns
-        self.stale_ns = None if stale_cycles is None else stale_cycles * self.period_ns
-        self.pending: dict[int, list[dict]] = {}
-        self.last_done_ns: int | None = None
-        self.newest_ns: int | None = None
-        self.dropped = 0
-
-    def _complete(self, entry: list[dict]) -> bool:
-        return all(len(d) == len(self.kinds) for d in entry)
-
-    def add(self, arm: int, kind: str, stamp_ns: int, value) -> list[Release]:
-        if not 0 <= arm < self.n_arms:
-            raise ValueError(f"arm: expected 0..{self.n_arms - 1}, got {arm}")
-        if kind not in self.kinds:
-            raise ValueError(f"kind: expected one of {self.kinds}, got {kind!r}")
-        stamp_ns = int(stamp_ns)
-        if self.last_done_ns is not None and stamp_ns < self.last_done_ns:
-            return []
-        self.newest_ns = stamp_ns if self.newest_ns is None else max(self.newest_ns, stamp_ns)
-        entry = self.pending.setdefault(stamp_ns, [{} for _ in range(self.n_arms)])
-        entry[arm][kind] = value
-        out = []
-        if self.stale_ns is not None:
-            for s in sorted(self.pending):
-                if s < stamp_ns and self.newest_ns - s >= self.stale_ns:
-                    out.extend(self._release(s))
-        if stamp_ns in self.pending and self._complete(self.pending[stamp_ns]):
-            out.extend(self._release(stamp_ns))
-        for s in [s for s in self.pending if self.newest_ns - s > self.keep_ns]:
-            del self.pending[s]
-            self.dropped += 1
-        return out
-
-    def _release(self, stamp_ns: int) -> list[Release]:
-        entry = self.pending.pop(stamp_ns)
-        if stamp_ns == self.last_done_ns:
-            return [Release(stamp_ns, entry, True)] if self._complete(entry) else []
-        for s in [s for s in self.pending if s < stamp_ns]:
-            del self.pending[s]
-            self.dropped += 1
-        self.last_done_ns = stamp_ns
-        return [Release(stamp_ns, entry, False)]
+def arm_samples(values: dict, n_arms: int, use_tissue: bool) -> list[ArmSample]:
+    """One ArmSample per arm from a match's {(arm, kind): value}; a missing input is None (an
+    unknown tissue state counts as touching), without `use_tissue` the tips are free."""
+    samples = []
+    for i in range(n_arms):
+        q, qdot = values.get((i, JOINT_STATE)) or (None, None)
+        touching = values.get((i, TISSUE)) if use_tissue else False
+        samples.append(ArmSample(q, qdot, values.get((i, WRENCH)), touching))
+    return samples

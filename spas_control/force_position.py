@@ -1,153 +1,38 @@
 """Parallel force-position control law of section IV (Fig. 5 and Fig. 6), one arm, one cycle.
 
-Pure numpy (no rclpy, no pinocchio): the kinematics come in as arrays, computed by the caller
-(`kinematics.py` through the node). One `ForcePositionController` per arm keeps the force loop's
-state (ΔP_F and the trend filter); `step` is called once per control cycle (dt = 15 ms).
+Pure of rclpy: the kinematics come in as arrays from the caller (`kinematics.py` through the
+node); pinocchio only for the SO(3) logarithm. One `ForcePositionController` per arm keeps the
+force loop's state (ΔP_F and the trend filter); `step` runs once per control cycle (15 ms).
 
-Symbols (world = the paper's {B0}; the sensor frame {H'} has z = shaft axis into the body)
------------------------------------------------------------------------------------------
-    R, p_H          orientation and origin of the sensor frame, T_world_sensor (m)
-    z = R[:, 2]     shaft axis, into the body
-    p̂_F             estimated fulcrum (m, world): Kalman fusion of eqs. (6)-(7), or the arm's
-                    own eq. (3)-(4) measurement when the fusion is disabled (the caller decides)
-    d_HF            |H'D_F''| of eqs. (3)-(4): distance (m) along z from the sensor origin of the
-                    shaft point where the caller evaluated J
-    J               6x6 Jacobian of that shaft point, LOCAL_WORLD_ALIGNED: J·θ̇ = (Ṗ, ω) with Ṗ
-                    the point's linear velocity and ω the angular velocity, both in world axes
-    R_ref, δ_ref    reference: desired orientation of the sensor frame (its z is the desired
-                    shaft direction) and insertion depth δ_ref (m, tip beyond the fulcrum)
-    L_tip           distance (m) from the sensor origin to the tip along z
-    ΔP_F            force-feedback increment of the pivot (m, world, perpendicular to the shaft)
-    K_J             position-loop gain (1/s): first-order closed loop, time constant 1/K_J [19]
+In: T_world_sensor (R, p_H; z = R[:, 2], the shaft into the body), the Jacobian J of the shaft
+point at d_HF, the fulcrum estimate p̂_F, the reference (R_ref, δ_ref), L_tip, the compensated
+wrench, `touching`. Out (`ControlOutput`): joint velocities θ̇ (rad/s) and the diagnostics.
 
-Position loop (Fig. 6)
-----------------------
-Current frame {F''}: the shaft point nearest p̂_F, s = zᵀ(p̂_F − p_H) from the sensor origin,
-P_F'' = p_H + s·z, with the sensor orientation R. Desired frame {F'}: position p̂_F + ΔP_F,
-orientation R_ref. The pose error of {F''} is
+    e_p = (I − z zᵀ)(p̂_F + ΔP_F − P_F'') + (δ_ref − (L_tip − s))·z      (Fig. 6, m)
+    e_ω = log(R_ref·Rᵀ);  ṙ = K_d·(e_p, e_ω) + (δ̇_ref·z, ω_ref),  K_d = (1 − e^(−K_J·dt))/dt
+    θ̇ = V·diag(σ_i/(σ_i² + λ²))·Uᵀ·ṙ (damped least squares), scaled into θ̇max
+    ΔP_F ← bound((I − z zᵀ)·(ΔP_F + g·F_lat·dt), ΔP_max),  g: fuzzy tuner of ref. [19]
 
-    e_p = (I − z zᵀ)(p̂_F + ΔP_F − P_F'') + (δ_ref − (L_tip − s))·z        (m)
-    e_ω = log(R_ref·Rᵀ)                                                   (rad, world axes)
-
-(the lateral part moves the shaft onto the desired pivot; the axial part is the insertion
-error, because the tip lies L_tip − s beyond the pivot). The twist of the point {F''} is
-
-    ṙ = (Ṗ, ω) = K_d·(e_p, e_ω) + (δ̇_ref·z, ω_ref)       K_d = (1 − exp(−K_J·dt)) / dt
-
-K_d is the zero-order-hold equivalent of K_J: on a plant that executes the commanded velocity for
-one cycle the error is multiplied by exactly exp(−K_J·dt) per cycle, i.e. the sampled first-order
-system of time constant 1/K_J (K_d → K_J as K_J·dt → 0; 0.93·K_J at K_J = 10 1/s, dt = 15 ms).
-The second term is the optional feed-forward of the trajectory's reference velocity (angular
-velocity ω_ref in world, insertion rate δ̇_ref); with it a constant-rate reference is tracked
-without the lag ω_ref/K_J. The twist is carried from {F''} to J's point (d_HF along z):
-Ṗ_J = Ṗ + ω × ((d_HF − s)·z); zero when the caller evaluates J at d_HF = s, as it should.
-
-Which point the caller passes as p̂_F (the controller node's `pivot` parameter):
-- `along_shaft` (Table III's scenarios, config/experiments/exp1-4.yaml): the pivot of
-  `pivot_along_shaft`, which takes only the estimate's depth along the shaft (eq. (4)'s
-  |H'D_F''|, what section IV says the controller needs) and follows it at most at
-  `pivot_rate_max_m_s`; its position across the shaft stays where the shaft started, so the
-  only lateral correction is the force loop's ΔP_F, and the force it measures is the one it
-  acts on.
-- `point` (the node's default): the shaft is driven through the estimated point itself. The
-  fused estimate is corrected by F_lat/K_a (estimator.py), so the Kalman estimate then also
-  moves the shaft towards the fulcrum sideways, a second lateral force loop beside ΔP_F (with
-  it Table III's exps. 2 and 4 come out the same within noise); and at the start the mean of
-  the two arms' priors (30 mm from F, 15 mm off each shaft) drags both shafts sideways before
-  any motion. That start is also what lets a run without rotation (grasp, push: insertion
-  only) measure the fulcrum at all: along the shaft alone there is no lateral force, eq. (3)
-  has nothing to measure, and the estimate stays at its prior (grasp: 47.6 mm off at the end
-  with `along_shaft`, 0.8 mm with `point`).
-
-Inverse Jacobian with damped least squares (singularity robust; the common σ_min-based
-schedule, e.g. Chiaverini 1997): with the SVD J = U·diag(σ)·Vᵀ and σ_min its smallest
-singular value,
-
-    λ² = 0                               if σ_min ≥ ε
-    λ² = (1 − (σ_min/ε)²)·λ_max²         if σ_min < ε
-    θ̇ = V·diag(σ_i / (σ_i² + λ²))·Uᵀ·ṙ
-
-(λ² = 0 is the exact inverse J⁻¹; the damping rises smoothly from 0 at σ_min = ε to λ_max at a
-singularity, where |θ̇| ≤ |ṙ|/(2·λ_max)). σ and λ are in J's mixed units (m per rad for the
-linear rows, 1 for the angular rows). Joint velocity limits: if any |θ̇_i| > θ̇max_i the whole
-vector is divided by max_i |θ̇_i|/θ̇max_i, so the direction of motion is kept.
-
-Force loop (parallel), with the fuzzy gain tuner of ref. [19]
--------------------------------------------------------------
-The compensated wrench is the external wrench on the instrument in the sensor frame
-(docs/CONVENTIONS.md), so its force in world, F = R·f, away from tissue is the force the
-abdominal wall exerts on the instrument: K_a·r_m of eq. (2) pointing from the shaft towards the
-true fulcrum (beyond the channel clearance). Its lateral part F_lat = (I − z zᵀ)·F drives the
-pivot towards the true fulcrum by integral action,
-
-    ΔP_F ← bound((I − z zᵀ)·(ΔP_F + g·F_lat·dt), ΔP_max)       g in m/(N·s)
-
-so the steady lateral force goes to the clearance band even when p̂_F is wrong (bound scales
-the vector to |ΔP_F| ≤ ΔP_max). The gain g comes from a zero-order Sugeno tuner on the
-magnitude |F_lat| (N) and its trend D = d|F_lat|/dt (N/s), the latter a filtered derivative
-D = s/(τ_D·s + 1)·|F_lat| (τ_D = `trend_filter_s`). Membership functions (each input's three
-sets sum to 1, so the weighted average needs no normalisation):
-
-    |F_lat| (N)   Small   1 for |F| ≤ F_small, linear to 0 at F_medium         (trapezoid)
-                  Medium  0 at F_small, 1 at F_medium, 0 at F_large           (triangle)
-                  Large   0 at F_medium, linear to 1 at F_large, 1 beyond    (trapezoid)
-    D (N/s)       Decr.   1 for D ≤ −D_0, linear to 0 at 0                     (trapezoid)
-                  Steady  0 at −D_0, 1 at 0, 0 at +D_0                         (triangle)
-                  Incr.   0 at 0, linear to 1 at +D_0, 1 beyond              (trapezoid)
-
-Rule base (singleton outputs g, m/(N·s); firing strength = product of the two memberships,
-g = Σ μ_F·μ_D·g_rule):
-
-    |F_lat| \\ D     Decreasing    Steady        Increasing
-    Small           g_small       g_small       g_small       dead band (noise, clearance
-                                                              hysteresis): no chatter, g = 0
-    Medium          g_moderate    g_moderate    g_high
-    Large           g_moderate    g_high        g_high        growing error: act hard;
-                                                              shrinking: do not overshoot
-
-Defaults (`ControllerParams`): F_small = 0.1 N, F_medium = 0.5 N, F_large = 3 N, D_0 = 2 N/s,
-g_small, g_moderate, g_high = 0, 4, 10 mm/(N·s). The force loop's rate K_a·g is at most
-3.5 1/s at K_a = 350 N/m (10 1/s at 1000 N/m), not faster than the position loop's K_J = 10 1/s,
-so the two do not fight; a pivot error growing at v (m/s) during a motion is followed with a
-lateral force ≈ v/g_high. The price of the dead band: the steady lateral force ends near
-F_small, not at 0. The dead band only has to hold the sensor noise: with σ_F = 0.05 N per axis
-|F_lat| of noise alone has mean σ_F·√(π/2) = 0.06 N, and what noise above F_small integrates
-(g ≤ 4 mm/(N·s) below F_medium) is a random walk of under 0.1 mm over a run (at most
-4 mm/(N·s)·0.1 N·15 ms = 6 µm a cycle, √200·6 µm = 85 µm), inside the 0.5 mm channel
-clearance. With F_small = 0.2 N, F_medium = 1 N (the first defaults) the loop barely acted
-below 0.5 N: the PyBullet exp4 run (seed 1) ended at 0.31 N steady true force, against 0.16 N
-now. The gains
-were chosen on the floating-instrument model of test/test_force_position.py (35 mm error, π/6
-in 1.5 s, K_a = 200-1000 N/m; also with one extra cycle of delay, a 30 ms actuator lag and a
-10 ms sensor low-pass); the dead band on the PyBullet exp1-exp4 runs (README, Table III).
-
-Switches: `force_feedback=False` (Table III's "force feedback disabled") keeps ΔP_F = 0. While
-`touching` (the tissue detector's state TT) the lateral force is not the abdomen's, so ΔP_F is
-frozen: the last increment stays applied and nothing is integrated. `reset()` clears ΔP_F and
-the trend filter.
-
-Invalid inputs: a wrong shape raises ValueError naming the argument; a non-finite value (NaN,
-Inf, or a non-positive dt) returns a zero joint velocity, `valid=False` and the argument's name
-in `invalid_input`, and leaves the state untouched. The output is never non-finite.
+`force_feedback=False` (Table III) keeps ΔP_F = 0; while `touching` ΔP_F is frozen. A
+non-finite input gives a zero command, `valid=False` and its name; a wrong shape raises
+ValueError. Symbols, the DLS schedule, the fuzzy sets and rule base, the default gains and the
+pivot choice: docs/ARCHITECTURE.md "The force-position law".
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
-from spas_control.params import ParameterSpec, parameter_table, validate_ranged_fields
+from spas_control.geometry import as_scalar, cross3
+from spas_control.params import ParamSpec, parameter_table, ranged, validate_ranged_fields
 
 N_JOINTS = 6
-
-
-def _p(default, lo, hi, unit: str, description: str):
-    return field(default=default,
-                 metadata={"min": lo, "max": hi, "unit": unit, "description": description})
 
 
 @dataclass(frozen=True)
@@ -158,43 +43,43 @@ class ControllerParams:
     `PARAMETER_SPEC` lists the same table for the node's ROS parameter declarations.
     """
 
-    K_J: float = _p(10.0, 0.1, 60.0, "1/s",
-                    "position-loop gain: first-order closed loop with time constant 1/K_J "
-                    "(Fig. 6, ref. [19])")
-    force_feedback: bool = _p(True, None, None, "",
-                              "apply the force-feedback increment ΔP_F (Table III column)")
-    feed_forward: bool = _p(True, None, None, "",
-                            "add the reference velocity (ω_ref, dδ_ref/dt) to the twist")
-    dls_sigma_threshold: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
-                                    "damped least squares: damping starts when the smallest "
-                                    "singular value of J falls below this ε")
-    dls_lambda_max: float = _p(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
-                               "damped least squares: damping λ at a singularity (σ_min = 0)")
-    delta_P_max_m: float = _p(0.04, 0.0, 0.2, "m",
-                              "bound on |ΔP_F|, the force loop's pivot correction")
-    F_small_n: float = _p(0.1, 0.0, 20.0, "N",
-                          "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
-    F_medium_n: float = _p(0.5, 0.0, 20.0, "N",
-                           "fuzzy tuner: |F_lat| where the force is fully Medium")
-    F_large_n: float = _p(3.0, 0.0, 50.0, "N",
-                          "fuzzy tuner: |F_lat| from which the force is fully Large")
-    trend_n_per_s: float = _p(2.0, 1e-3, 1000.0, "N/s",
-                              "fuzzy tuner: |d|F_lat|/dt| from which the force is fully "
-                              "Increasing or Decreasing")
-    trend_filter_s: float = _p(0.1, 0.0, 5.0, "s",
-                               "time constant τ_D of the filtered derivative d|F_lat|/dt")
-    g_small_m_per_n_s: float = _p(0.0, 0.0, 0.1, "m/(N·s)",
-                                  "fuzzy tuner output for Small forces (clearance band)")
-    g_moderate_m_per_n_s: float = _p(0.004, 0.0, 0.1, "m/(N·s)",
-                                     "fuzzy tuner output for decreasing or medium forces")
-    g_high_m_per_n_s: float = _p(0.01, 0.0, 0.1, "m/(N·s)",
-                                 "fuzzy tuner output for large or increasing forces")
-    pivot_rate_max_m_s: float = _p(0.03, 1e-4, 10.0, "m/s",
-                                   "along_shaft pivot: the fastest the pivot follows a new "
-                                   "fulcrum estimate along the shaft (pivot_along_shaft)")
-    dt_max_s: float = _p(0.1, 1e-3, 1.0, "s",
-                         "a longer cycle is integrated as this long, so a stall does not "
-                         "throw the pivot")
+    K_J: float = ranged(10.0, 0.1, 60.0, "1/s",
+                        "position-loop gain: first-order closed loop with time constant 1/K_J "
+                        "(Fig. 6, ref. [19])")
+    force_feedback: bool = ranged(True, None, None, "",
+                                  "apply the force-feedback increment ΔP_F (Table III column)")
+    feed_forward: bool = ranged(True, None, None, "",
+                                "add the reference velocity (ω_ref, dδ_ref/dt) to the twist")
+    dls_sigma_threshold: float = ranged(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                                        "damped least squares: damping starts when the smallest "
+                                        "singular value of J falls below this ε")
+    dls_lambda_max: float = ranged(0.02, 1e-4, 1.0, "m/rad (J's singular values)",
+                                   "damped least squares: damping λ at a singularity (σ_min = 0)")
+    delta_P_max_m: float = ranged(0.04, 0.0, 0.2, "m",
+                                  "bound on |ΔP_F|, the force loop's pivot correction")
+    F_small_n: float = ranged(0.1, 0.0, 20.0, "N",
+                              "fuzzy tuner: |F_lat| up to which the force is Small (no action)")
+    F_medium_n: float = ranged(0.5, 0.0, 20.0, "N",
+                               "fuzzy tuner: |F_lat| where the force is fully Medium")
+    F_large_n: float = ranged(3.0, 0.0, 50.0, "N",
+                              "fuzzy tuner: |F_lat| from which the force is fully Large")
+    trend_n_per_s: float = ranged(2.0, 1e-3, 1000.0, "N/s",
+                                  "fuzzy tuner: |d|F_lat|/dt| from which the force is fully "
+                                  "Increasing or Decreasing")
+    trend_filter_s: float = ranged(0.1, 0.0, 5.0, "s",
+                                   "time constant τ_D of the filtered derivative d|F_lat|/dt")
+    g_small_m_per_n_s: float = ranged(0.0, 0.0, 0.1, "m/(N·s)",
+                                      "fuzzy tuner output for Small forces (clearance band)")
+    g_moderate_m_per_n_s: float = ranged(0.004, 0.0, 0.1, "m/(N·s)",
+                                         "fuzzy tuner output for decreasing or medium forces")
+    g_high_m_per_n_s: float = ranged(0.01, 0.0, 0.1, "m/(N·s)",
+                                     "fuzzy tuner output for large or increasing forces")
+    pivot_rate_max_m_s: float = ranged(0.03, 1e-4, 10.0, "m/s",
+                                       "along_shaft pivot: the fastest the pivot follows a new "
+                                       "fulcrum estimate along the shaft (pivot_along_shaft)")
+    dt_max_s: float = ranged(0.1, 1e-3, 1.0, "s",
+                             "a longer cycle is integrated as this long, so a stall does not "
+                             "throw the pivot")
 
     def __post_init__(self):
         validate_ranged_fields(self)
@@ -219,7 +104,7 @@ class ControllerParams:
         return cls(**dict(values))
 
 
-PARAMETER_SPEC: tuple[ParameterSpec, ...] = parameter_table(ControllerParams())
+PARAMETER_SPEC: tuple[ParamSpec, ...] = parameter_table(ControllerParams())
 """(name, default, min, max, unit, description) of every `ControllerParams` field; min/max are
 None for the booleans."""
 
@@ -281,7 +166,7 @@ def pivot_along_shaft(anchor_m, p_F_hat, T_world_sensor, max_step_m=None) -> np.
     z = np.asarray(T_world_sensor, dtype=float)[:3, 2]
     step = float(z @ (p - A))
     if max_step_m is not None:
-        limit = _as_scalar(max_step_m, "max_step_m")
+        limit = as_scalar(max_step_m, "max_step_m", finite=False)
         if not limit >= 0.0:
             raise ValueError(f"max_step_m: expected a number >= 0 m, got {max_step_m!r}")
         step = max(-limit, min(limit, step))
@@ -300,39 +185,8 @@ def reference_rates(R_prev, delta_prev_m, R_now, delta_now_m, dt_s):
 
 def rotation_log(R) -> np.ndarray:
     """Rotation vector ω (rad) with exp([ω]×) = R, |ω| ∈ [0, π]: the SO(3) logarithm used for
-    the orientation error e_ω = log(R_ref·Rᵀ) of Fig. 6 (R a proper 3x3 rotation)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=float).tolist()
-    return np.array(_log3(r00, r01, r02, r10, r11, r12, r20, r21, r22))
-
-
-def _log3(r00, r01, r02, r10, r11, r12, r20, r21, r22) -> tuple[float, float, float]:
-    c = max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
-    vx, vy, vz = r21 - r12, r02 - r20, r10 - r01        # 2·sin θ · axis
-    theta = math.acos(c)
-    if theta < 1e-4:
-        k = 0.5 + theta * theta / 12.0                   # θ / (2 sin θ), series
-        return k * vx, k * vy, k * vz
-    if theta < math.pi - 1e-3:
-        k = theta / (2.0 * math.sin(theta))
-        return k * vx, k * vy, k * vz
-    # Near π the antisymmetric part vanishes: the axis comes from the symmetric part,
-    # a·aᵀ = ((R + Rᵀ)/2 − cos θ·I) / (1 − cos θ); the sign from sin θ·a.
-    inv = 1.0 / (1.0 - c)
-    b00, b11, b22 = (r00 - c) * inv, (r11 - c) * inv, (r22 - c) * inv
-    b01, b02, b12 = 0.5 * (r01 + r10) * inv, 0.5 * (r02 + r20) * inv, 0.5 * (r12 + r21) * inv
-    if b00 >= b11 and b00 >= b22:
-        ax = math.sqrt(max(b00, 0.0))
-        ay, az = b01 / ax, b02 / ax
-    elif b11 >= b22:
-        ay = math.sqrt(max(b11, 0.0))
-        ax, az = b01 / ay, b12 / ay
-    else:
-        az = math.sqrt(max(b22, 0.0))
-        ax, ay = b02 / az, b12 / az
-    n = math.sqrt(ax * ax + ay * ay + az * az)
-    if ax * vx + ay * vy + az * vz < 0.0:
-        n = -n
-    return theta * ax / n, theta * ay / n, theta * az / n
+    the orientation error e_ω = log(R_ref·Rᵀ) of Fig. 6 (R a proper 3x3 rotation; pin.log3)."""
+    return pin.log3(np.asarray(R, dtype=float))
 
 
 # --------------------------------------------------------------------------- the law
@@ -384,10 +238,6 @@ def _perp(v, z) -> tuple[float, float, float]:
     return v[0] - k * z[0], v[1] - k * z[1], v[2] - k * z[2]
 
 
-def _cross(a, b) -> tuple[float, float, float]:
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
-
-
 def _as_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
@@ -396,13 +246,6 @@ def _as_array(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     return arr
-
-
-def _as_scalar(value, name: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
 
 
 class ForcePositionController:
@@ -471,11 +314,11 @@ class ForcePositionController:
         p_F = _as_array(p_F_hat, (3,), "p_F_hat")
         R_ref = _as_array(R_ref, (3, 3), "R_ref")
         w = _as_array(wrench_sensor, (6,), "wrench_sensor")
-        d = _as_scalar(d_HF_m, "d_HF_m")
-        delta_ref = _as_scalar(delta_ref_m, "delta_ref_m")
-        L_tip = _as_scalar(L_tip_m, "L_tip_m")
-        dt = _as_scalar(dt_s, "dt_s")
-        delta_dot = _as_scalar(delta_dot_ref_m_s, "delta_dot_ref_m_s")
+        d = as_scalar(d_HF_m, "d_HF_m", False)
+        delta_ref = as_scalar(delta_ref_m, "delta_ref_m", False)
+        L_tip = as_scalar(L_tip_m, "L_tip_m", False)
+        dt = as_scalar(dt_s, "dt_s", False)
+        delta_dot = as_scalar(delta_dot_ref_m_s, "delta_dot_ref_m_s", False)
         omega_ref = (self._zero3 if omega_ref_rad_s is None
                      else _as_array(omega_ref_rad_s, (3,), "omega_ref_rad_s"))
         qdot_max = self._qdot_max if qdot_max_rad_s is None else self._limits(qdot_max_rad_s)
@@ -531,17 +374,16 @@ class ForcePositionController:
         insertion_error = delta_ref - (L_tip - s)
         dP_lat = _perp(dP, z)
         e_p = tuple(lateral[i] + dP_lat[i] + insertion_error * z[i] for i in range(3))
-        E = (R_ref @ T[:3, :3].T).tolist()
-        e_w = _log3(*E[0], *E[1], *E[2])
+        e_w = pin.log3(R_ref @ T[:3, :3].T)
         K_d = -math.expm1(-p.K_J * dt) / dt
         v = [K_d * e for e in e_p]
-        omega = [K_d * e for e in e_w]
+        omega = [K_d * e for e in e_w.tolist()]
         if p.feed_forward:
             v = [v[i] + delta_dot * z[i] for i in range(3)]
             omega = [omega[i] + omega_ref_l[i] for i in range(3)]
         lever = d - s                         # carry the twist from {F''} to J's point
         if lever != 0.0:
-            c = _cross(omega, z)
+            c = cross3(np.array(omega), T[:3, 2]).tolist()
             v = [v[i] + lever * c[i] for i in range(3)]
         twist = np.array(v + omega)
 
@@ -563,7 +405,7 @@ class ForcePositionController:
 
         return ControlOutput(
             qdot_rad_s=qdot, valid=True, invalid_input="", e_p_m=np.array(e_p),
-            e_omega_rad=np.array(e_w), insertion_error_m=insertion_error, twist=twist,
+            e_omega_rad=e_w, insertion_error_m=insertion_error, twist=twist,
             delta_P_F_m=np.array(dP), F_lat_n=F_lat_n, F_lat_trend_n_per_s=self._trend,
             gain_m_per_n_s=gain, sigma_min=sigma_min, damping_lambda=math.sqrt(lam2),
             velocity_scale=scale, velocity_limited=scale < 1.0)

@@ -60,7 +60,7 @@ def test_h2_keeps_position_and_roll_and_is_re_aimed_at_f():
 
 
 def test_start_poses_follow_a_moved_fulcrum():
-    """DESIGN `scenario.fulcrum`: a different fulcrum moves the start poses with it."""
+    """A different fulcrum (`scenario.fulcrum`) moves the start poses with it."""
     moved = F_PAPER_M + [0.01, -0.02, 0.03]
     H0, H = paper_start_flange_poses(), paper_start_flange_poses(moved)
     for name in H0:
@@ -217,3 +217,23 @@ def test_turned_copies_double_the_platform_and_spas_platform_selects_it(tmp_path
     with pytest.raises(ValueError, match=r"platform file \S+missing.yaml \(SPAS_PLATFORM\): "
                                          "no such file"):
         load_platform()
+
+
+def test_the_paper_fulcrum_is_read_once_from_the_platform_file_and_is_every_default():
+    """F = (433, 63.4, −415.3) mm (section V): the nodes' prior and the scene's fulcrum."""
+    from spas_control.nodes import (
+        force_position_controller,
+        fulcrum_estimator,
+        trajectory_generator,
+    )
+    from spas_description import PAPER_FULCRUM_M
+    from spas_sim.scene_config import SceneConfig
+
+    assert PAPER_FULCRUM_M == (0.433, 0.0634, -0.4153)
+    assert SceneConfig().fulcrum_m == PAPER_FULCRUM_M
+    assert load_platform().fulcrum_m.tolist() == list(PAPER_FULCRUM_M)  # the shipped file
+    specs = {s.name: s.default for s in (*force_position_controller.PARAMS,
+                                         *fulcrum_estimator.NODE_PARAMS,
+                                         *trajectory_generator.PARAMS)}
+    for name in ("fulcrum_prior_m", "start_pivots_m"):
+        assert specs[name] == list(PAPER_FULCRUM_M), name

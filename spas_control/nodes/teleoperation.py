@@ -385,10 +385,10 @@ class TeleoperationNode(BurstRejects, Node):
     # -- diagnostics ----------------------------------------------------------------------
     def report(self, level, message: str, stamp) -> None:
         self.next_diag_ns = (stamp if isinstance(stamp, int) else 0) + self.diag_period_ns
-        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
         if self.mapping is not None:
             values.update({f"limited_{k}": str(v) for k, v in self.mapping.limits.items()})
-        values.update(cycles=str(self.cycles), burst=str(self.burst), estop=str(self.estop),
+        values.update(cycles=str(self.cycles), burst=str(self.rejects.run), estop=str(self.estop),
                       **self.last)
         entry = convert.DiagnosticEntry(f"{topics.arm_name(self.arm)}/teleoperation", level,
                                         message, values, topics.arm_name(self.arm))

@@ -2,45 +2,29 @@
 III — each sample's Table II observation (spas_control.tissue_features) decoded by the circular
 HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_hmm.WindowedViterbi).
 
-Subscribes `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`; publishes
+In: `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`. Out:
 `tissue/observation` and `tissue/state` (posteriors, decoded state, contact flag ⇔ S3), both
-stamped with the sample's t_k (wrench, joint_states and both outputs as raw CDR bytes,
-spas_msgs_py.cdr), once it has wrench(t_k) and joint_states(t_k) (docs/CONVENTIONS.md,
-"The cycle protocol"). Samples are decoded in stamp order: a sample whose pair completes after a
-newer one was decoded is dropped; a repeated stamp is answered again with the same two messages
-(re-published when its wrench comes again) and never pushed twice. The gripper state of a sample
-is the latest `gripper/command` received when the sample is decoded (open until the first).
-Non-finite or malformed input is rejected and counted, logged once per burst, on `/diagnostics`.
+stamped t_k, once it has wrench(t_k) and joint_states(t_k) (a `streams.StampSync`; raw CDR).
+Samples are decoded in stamp order, each once; a re-sent sample is answered again with the same
+two messages. The gripper state of a sample is the latest `gripper/command` (open until the
+first). Non-finite or malformed input is rejected and counted, logged once per burst, on
+`/diagnostics`.
 
 Parameters (validated before the first sample; a bad value or model file exits with code 2):
-- `arm` (int >= 1): which arm (kinematic model from config/platform.yaml, joint names).
-- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
-- `model_file` (str): the λ = (A, B, π) YAML written by spas-train-hmm; relative → under the
-  package's config/ (default `tissue_hmm.yaml`, the shipped model). Missing, malformed or wrong
-  shape → one message naming the file and the field, exit 2.
-- `window` (int, n of eq. (5)): previous observations in the Viterbi window.
-- `prior` ("pi" | "filtered"): the window's first-state prior (see WindowedViterbi).
-- `decoder` ("redecode" | "incremental"): `tissue_hmm.WindowedViterbi` (default; the window
-  decoded anew at each sample, its cost linear in the window: bench.components) or
-  `IncrementalWindowedViterbi` (amortised cost independent of the window: for large windows;
-  equal up to rounding, so a lockstep run is no longer bit-identical to one with `redecode`).
-- `F_min_n`, `F_max_n`, `v_min_m_s`: the Table II thresholds. They must equal the ones stored
-  in the model file (within 1e-9), else the node REFUSES to start: B = P(symbol | state) was
-  estimated with the stored quantizer, and other thresholds would feed it symbols of another
-  meaning with no visible failure — the fulcrum estimator would gate on a silently degraded
-  detector. Other thresholds need a model trained with them (`spas-train-hmm --F-min-n ...`).
-- `tip_velocity` ("jacobian" | "difference"): how the tip velocity is obtained
-  (tissue_features); refused, like the thresholds, if the model's provenance names another.
+`arm`, `mode`, `model_file` (the λ = (A, B, π) YAML of spas-train-hmm), `window` (n of eq.
+(5)), `prior`, `decoder` (redecode | incremental), the Table II thresholds `F_min_n`,
+`F_max_n`, `v_min_m_s`, `still_force`, and `tip_velocity`. The thresholds and the velocity
+method must equal the model file's, else the node refuses to start: docs/ARCHITECTURE.md
+"tissue_detector".
 """
 
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
-from pathlib import Path
 
 from rclpy.node import Node
 
+from spas_control.streams import StampSync
 from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import CircularHMM
 from spas_control.tissue_quantizer import DETECTOR_THRESHOLDS, STILL_FORCES
@@ -48,18 +32,18 @@ from spas_control.tissue_viterbi import DECODERS
 from spas_description.platform import load_platform
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
 from spas_node.runtime import (
     BurstRejects,
     ConfigError,
     ParamSpec,
+    config_file,
     declare_all,
     run_node,
 )
 
 BUFFER = 11
-"""Samples kept per input stream while waiting for the other half of a pair: the protocol's
-"drop entries older than the newest by > 10 cycles" at one sample per cycle."""
+"""Samples kept while waiting for the other half of a pair: the protocol's "drop entries older
+than the newest by > 10 cycles" at one sample per cycle."""
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm this detector serves (namespace /armN)",
@@ -92,15 +76,9 @@ PARAMS = (
 )
 
 
-def resolve_model_file(value: str) -> Path:
-    """An absolute path as given; a relative one under the package's config/ directory."""
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else config_path(value)
-
-
 def load_model(p: dict) -> CircularHMM:
     """The model file of the parameters, checked against them (ConfigError naming the field)."""
-    path = resolve_model_file(p["model_file"])
+    path = config_file(p["model_file"])
     try:
         model = CircularHMM.load(path)
     except FileNotFoundError:
@@ -131,17 +109,16 @@ class TissueDetector(BurstRejects, Node):
         super().__init__("tissue_detector", **kwargs)
         p = declare_all(self, PARAMS)
         self.model = load_model(p)
-        self.path = resolve_model_file(p["model_file"])
+        self.path = config_file(p["model_file"])
         setup = load_platform().arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
         self.features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
         self.decoder = DECODERS[p["decoder"]](self.model, p["window"], p["prior"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
-        self.joints: OrderedDict[int, tuple] = OrderedDict()  # stamp ns -> (q, qd)
-        self.wrenches: OrderedDict[int, object] = OrderedDict()  # stamp ns -> wrench (6,)
+        # (q, qd) and the wrench (6,) by stamp; a re-sent wrench gets the same two messages
+        self.sync = StampSync(("joint_state", "wrench"), keep=BUFFER, repeat_on="wrench")
         self.closure = 0.0  # latest gripper command, 0 open … 1 closed
-        self.last_stamp_ns = -1
-        self.last_out = None  # (observation, state) CDR bytes of last_stamp_ns
+        self.last_out = None  # (observation, state) CDR bytes of the last decoded sample
         self.decoded = 0
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
@@ -176,7 +153,7 @@ class TissueDetector(BurstRejects, Node):
             index = [js.names.index(n) for n in self.joint_names]
         except ValueError as exc:
             return self.reject("joint_state", exc)
-        self.store(self.joints, js.stamp_ns, (js.position[index], js.velocity[index]))
+        self.match("joint_state", js.stamp_ns, (js.position[index], js.velocity[index]))
 
     def on_wrench(self, data: bytes) -> None:
         try:
@@ -185,25 +162,17 @@ class TissueDetector(BurstRejects, Node):
             return self.reject("wrench", exc)
         if w.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {w.frame_id!r}, expected {self.frame_id!r}")
-        if w.stamp_ns == self.last_stamp_ns and self.last_out is not None:
-            return self.publish(*self.last_out)  # the re-sent sample: answer again
-        self.store(self.wrenches, w.stamp_ns, w.wrench)
+        self.match("wrench", w.stamp_ns, w.wrench)
 
-    def store(self, buffer: OrderedDict, stamp_ns: int, value) -> None:
-        if stamp_ns <= self.last_stamp_ns:
-            return None  # decoded already, or older than the last decoded sample
-        buffer[stamp_ns] = value
-        while len(buffer) > BUFFER:
-            buffer.popitem(last=False)
-        if stamp_ns in self.joints and stamp_ns in self.wrenches:
-            self.decode(stamp_ns)
+    def match(self, channel: str, stamp_ns: int, value) -> None:
+        """Samples are decoded in stamp order, each once (module docstring)."""
+        for m in self.sync.add(channel, stamp_ns, value):
+            if not m.repeat:
+                self.decode(m.stamp_ns, *m.values["joint_state"], m.values["wrench"])
+            elif self.last_out is not None:  # the re-sent sample: answer again
+                self.publish(*self.last_out)
 
-    def decode(self, stamp_ns: int) -> None:
-        q, qd = self.joints[stamp_ns]
-        wrench = self.wrenches[stamp_ns]
-        for buffer in (self.joints, self.wrenches):
-            while buffer and next(iter(buffer)) <= stamp_ns:
-                buffer.popitem(last=False)
+    def decode(self, stamp_ns: int, q, qd, wrench) -> None:
         try:
             inputs = self.features.update(stamp_ns, q, qd, wrench, self.closure)
             symbol = inputs.symbol(self.model.thresholds)
@@ -211,8 +180,9 @@ class TissueDetector(BurstRejects, Node):
             out = (cdr.tissue_observation_to_cdr(symbol, stamp_ns),
                    cdr.tissue_state_to_cdr(state, self.decoder.posteriors.copy(), stamp_ns))
         except ValueError as exc:
+            self.last_out = None
             return self.reject("sample", exc)
-        self.last_stamp_ns, self.last_out = stamp_ns, out
+        self.last_out = out
         self.decoded += 1
         self.publish(*out)
         self.end_burst(stamp_ns)
@@ -222,8 +192,8 @@ class TissueDetector(BurstRejects, Node):
         self.state_pub.publish(state)
 
     def report(self, level, message: str, stamp) -> None:
-        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
-        values.update(burst=str(self.burst), decoded=str(self.decoded))
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
+        values.update(burst=str(self.rejects.run), decoded=str(self.decoded))
         entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/tissue_detector",
                                         level, message, values, self.frame_id)
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))

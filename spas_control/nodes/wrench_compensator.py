@@ -2,47 +2,37 @@
 instrument's weight, i.e. the external wrench on the instrument (spas_control.wrench; the
 paper's gravity filter, section V.A, ref. [21]).
 
-Subscribes `ft_sensor/wrench_raw` and `joint_states`; publishes `ft_sensor/wrench` with the raw
-sample's stamp and frame (all three as raw CDR bytes, spas_msgs_py.cdr). The sensor
-orientation comes from FK of the joint state with the SAME stamp (the bridge publishes
-joint_states before wrench_raw for each sample; the last `joint_state_buffer` joint states are
-kept by stamp, and a wrench that overtakes its joint state waits for it in a buffer of the same
-size). A wrench whose joint state is missing,
-non-finite input, a reading beyond the sensor's rated range (`rated_force_n`, `rated_torque_nm`:
-a saturated or broken sensor, spas_control.safety.wrench_fault), a wrong frame and a non-finite
-result are rejected and counted, never
-published; each burst of rejects is logged once and reported on `/diagnostics` when it starts
-and when it ends.
+In: `ft_sensor/wrench_raw` and `joint_states`. Out: `ft_sensor/wrench` with the raw sample's
+stamp and frame (all three as raw CDR bytes, spas_msgs_py.cdr), and `/diagnostics` at the start
+and end of each burst of rejects. The sensor orientation comes from FK of the joint state with
+the SAME stamp (a `streams.StampSync` of `joint_state_buffer` stamps: a wrench that overtakes
+its joint state waits for it; a re-sent raw wrench gets the same answer). A wrench whose joint
+state never comes, non-finite input, a reading beyond the sensor's rated range (`rated_force_n`,
+`rated_torque_nm`: safety.wrench_fault), a wrong frame and a non-finite result are rejected and
+counted, never published.
 
-Parameters (validated before the first sample; a bad value exits with code 2):
-- `arm` (int >= 1): which arm; its model, instrument and frames come from config/platform.yaml.
-- `calibration_file` (str): YAML written by spas-calibrate-ft (bias, mass_kg, com_sensor_m);
-  a relative path is taken under the package's config/ directory (`ft_calibration/arm1.yaml`).
-  Empty: zero bias and the nominal instrument mass/COM of config/platform.yaml.
-- `mode` ("lockstep" | "realtime"): QoS profiles (spas_msgs_py.qos).
-- `joint_state_buffer` (int): joint states kept for stamp matching.
-- `rated_force_n`, `rated_torque_nm` (float): the sensor's rated range per axis (ATI Gamma
-  SI-65-5: 65 N, 5 N*m).
-- `use_sim_time` (bool): declared by rclpy itself; outputs carry the input stamp either way.
+Parameters (validated before the first sample; a bad value exits with code 2): `arm`,
+`calibration_file` (YAML of spas-calibrate-ft; relative: under config/; empty: zero bias and the
+nominal instrument of config/platform.yaml), `mode`, `joint_state_buffer`, `rated_force_n`,
+`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m); `use_sim_time` is rclpy's (outputs carry
+the input stamp either way).
 """
 
 from __future__ import annotations
-
-from collections import OrderedDict
-from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
+from spas_control.streams import StampSync
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
 from spas_node.runtime import (
     BurstRejects,
     ConfigError,
     ParamSpec,
+    config_file,
     declare_all,
     run_node,
 )
@@ -64,12 +54,6 @@ PARAMS = (
 )
 
 
-def resolve_calibration_file(value: str) -> Path:
-    """An absolute path as given; a relative one under the package's config/ directory."""
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else config_path(value)
-
-
 def load_arm(arm: int, calibration_file: str):
     """(ArmModel, CompensationParams, where the parameters came from) of one arm."""
     from spas_description.platform import load_platform
@@ -77,7 +61,7 @@ def load_arm(arm: int, calibration_file: str):
     platform = load_platform()
     setup = platform.arm(arm, f"parameter 'arm' = {arm}", ConfigError)
     if calibration_file:
-        path = resolve_calibration_file(calibration_file)
+        path = config_file(calibration_file)
         try:
             params = CompensationParams.load(path)
         except ValueError as exc:
@@ -96,9 +80,10 @@ class WrenchCompensator(BurstRejects, Node):
         self.model, self.params, source = load_arm(p["arm"], p["calibration_file"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joint_names = frames.arm_joint_names(p["arm"])
-        self.q_by_stamp: OrderedDict[int, object] = OrderedDict()  # stamp ns -> q (6,) rad
-        self.waiting: OrderedDict[int, bytes] = OrderedDict()  # stamp ns -> raw wrench CDR
-        self.buffer = p["joint_state_buffer"]
+        # q (6,) rad and the raw wrench by stamp; a re-sent raw wrench gets the same answer
+        self.sync = StampSync(("joint_state", "wrench_raw"), keep=p["joint_state_buffer"],
+                              repeat_on="wrench_raw")
+        self.last_out: bytes | None = None  # CDR published for the last matched stamp
         self.rated = (p["rated_force_n"], p["rated_torque_nm"])
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
@@ -122,12 +107,7 @@ class WrenchCompensator(BurstRejects, Node):
             q = js.position[[js.names.index(n) for n in self.joint_names]]
         except ValueError as exc:
             return self.reject("joint_state", exc)
-        self.q_by_stamp[js.stamp_ns] = q
-        while len(self.q_by_stamp) > self.buffer:
-            self.q_by_stamp.popitem(last=False)
-        waiting = self.waiting.pop(js.stamp_ns, None)
-        if waiting is not None:
-            self.on_wrench_raw(waiting)
+        self.match("joint_state", js.stamp_ns, q)
 
     def on_wrench_raw(self, data: bytes) -> None:
         try:
@@ -139,30 +119,34 @@ class WrenchCompensator(BurstRejects, Node):
             return self.reject("out_of_range", out_of_range)
         if raw.frame_id != self.frame_id:
             return self.reject("frame", f"frame_id {raw.frame_id!r}, expected {self.frame_id!r}")
-        q = self.q_by_stamp.get(raw.stamp_ns)
-        if q is None:
-            if self.q_by_stamp and raw.stamp_ns < next(reversed(self.q_by_stamp)):
-                return self.reject("no_joint_state",
-                                   f"no joint state with stamp {raw.stamp_ns} ns")
-            self.waiting[raw.stamp_ns] = data  # its joint state has not arrived yet
-            while len(self.waiting) > self.buffer:
-                stamp_ns, _ = self.waiting.popitem(last=False)
-                self.reject("no_joint_state", f"no joint state with stamp {stamp_ns} ns")
-            return None
-        R_world_sensor = self.model.sensor_pose(q)[:3, :3]
-        try:
-            out = cdr.wrench_to_cdr(compensate(raw.wrench, R_world_sensor, self.params),
-                                    raw.frame_id, raw.stamp_ns)
-        except ValueError as exc:
-            return self.reject("output", exc)
-        self.pub.publish(out)
-        while self.q_by_stamp and next(iter(self.q_by_stamp)) < raw.stamp_ns:
-            self.q_by_stamp.popitem(last=False)  # older samples will not be asked for
-        self.end_burst(raw.stamp_ns)
+        self.match("wrench_raw", raw.stamp_ns, raw.wrench)
+
+    def match(self, channel: str, stamp_ns: int, value) -> None:
+        lacking = self.sync.dropped_missing.get("joint_state", 0)
+        matches = self.sync.add(channel, stamp_ns, value)
+        for _ in range(self.sync.dropped_missing.get("joint_state", 0) - lacking):
+            self.reject("no_joint_state",
+                        f"no joint state with stamp {self.sync.last_dropped_ns} ns")
+        for m in matches:
+            if m.repeat:  # the bridge re-sent the sample: the same answer
+                if self.last_out is not None:
+                    self.pub.publish(self.last_out)
+                continue
+            R_world_sensor = self.model.sensor_pose(m.values["joint_state"])[:3, :3]
+            try:
+                out = cdr.wrench_to_cdr(compensate(m.values["wrench_raw"], R_world_sensor,
+                                                   self.params), self.frame_id, m.stamp_ns)
+            except ValueError as exc:
+                self.last_out = None
+                self.reject("output", exc)
+                continue
+            self.last_out = out
+            self.pub.publish(out)
+            self.end_burst(m.stamp_ns)
 
     def report(self, level, message: str, stamp) -> None:
-        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejected.items())}
-        values["burst"] = str(self.burst)
+        values = {f"rejected_{k}": str(v) for k, v in sorted(self.rejects.by_cause.items())}
+        values["burst"] = str(self.rejects.run)
         entry = convert.DiagnosticEntry(f"{self.get_namespace().strip('/')}/wrench_compensator",
                                         level, message, values, self.frame_id)
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
