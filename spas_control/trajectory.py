@@ -250,7 +250,9 @@ class FulcrumMove:
             raise ValueError(f"insertion change of {d_B - d_A:.6g} m: {e}") from None
         self.duration_s = self.angle_profile.duration_s
         self._R_A, self._d_A = R_A, d_A
-        self.start = transform(R_A, d_A * R_A[:, 2])
+        # the start is the pose given, bit for bit: a generator holding that pose and then
+        # starting the move publishes the same reference whichever it evaluates
+        self.start = np.asarray(T_A, dtype=float).copy()
         self.goal = transform(R_B, d_B * R_B[:, 2])
 
     def sample(self, t_s: float) -> np.ndarray:

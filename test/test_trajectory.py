@@ -220,3 +220,18 @@ def test_bad_goals_are_refused():
         plan_trapezoid(np.nan, 1.0, 1.0)
     with pytest.raises(ValueError, match="t_s"):
         FulcrumMove(A, B, LIMITS).sample(np.nan)
+
+
+def test_a_move_starts_at_its_start_pose_bit_for_bit():
+    """A generator holds a pose, then starts a move from it: the reference of the start sample
+    must be the same bits whichever of the two it evaluates (else whether a goal arrived just
+    before or just after that sample changes a lockstep run)."""
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        axis = rng.normal(size=3)
+        R = rotation_about_axis(axis / np.linalg.norm(axis), rng.uniform(0.1, 0.7))
+        T_A = fulcrum_tip_pose(R, rng.uniform(0.05, 0.15))
+        T_B = fulcrum_tip_pose(rotation_about_axis((0.0, 1.0, 0.0), 0.1) @ R, insertion_depth(T_A))
+        for T in (FulcrumMove(T_A, T_B, LIMITS).sample(0.0),
+                  FulcrumTrajectory(T_A, [(T_B, None)], LIMITS).sample(0.0)):
+            np.testing.assert_array_equal(T, T_A)

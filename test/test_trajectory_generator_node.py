@@ -112,6 +112,23 @@ def test_before_any_goal_it_holds_the_current_sensor_pose_and_insertion(ros_cont
         rig.close()
 
 
+def test_a_re_sent_sample_gets_the_same_reference_whatever_goal_came_in_between(ros_context):
+    """Lockstep re-sends an unanswered sample after `republish_period_s` of wall time; a goal
+    that arrives between the first answer and the re-send must not change the re-sent answer
+    (it starts with the next sample), else a loaded machine changes the run."""
+    rig = Rig(ros_context)
+    try:
+        rig.sample(0)
+        T1 = rig.sample(1)
+        assert "accepted" in rig.goal([(rotated(T1, 0.2), 1.0)], stamp_ns=PERIOD_NS).message
+        del rig.refs[PERIOD_NS]
+        np.testing.assert_array_equal(rig.sample(1), T1)  # the re-send: the same pose
+        T2 = rig.sample(2)
+        assert not np.array_equal(T2, T1)  # the motion started
+    finally:
+        rig.close()
+
+
 def test_invalid_goals_are_refused_with_a_diagnostic_and_the_reference_holds(ros_context):
     rig = Rig(ros_context)
     try:

@@ -171,6 +171,7 @@ class TrajectoryGenerator(BurstRejects, Node):
         self.joint_names = frames.arm_joint_names(p["arm"])
         self.schedule: ReferenceSchedule | None = None
         self.now_ns = -1  # latest joint_states stamp
+        self.answer: tuple[int, bytes] = (-1, b"")  # (stamp, reference) of the last sample
         self.accepted = 0
         self.refused = 0
         self.estop = False
@@ -218,9 +219,12 @@ class TrajectoryGenerator(BurstRejects, Node):
                                               (self.p["insertion_min_m"],
                                                self.p["insertion_max_m"]),
                                               self.p["goal_orientation"])
+        if stamp_ns == self.answer[0]:  # a re-sent sample: the same bytes, whatever goal came
+            return self.pub.publish(self.answer[1])  # since (it starts with the next sample)
         self.now_ns = max(self.now_ns, stamp_ns)
-        self.pub.publish(cdr.pose_stamped_to_cdr(self.schedule.sample(stamp_ns), frames.FULCRUM,
-                                                 stamp_ns))
+        self.answer = (stamp_ns, cdr.pose_stamped_to_cdr(self.schedule.sample(stamp_ns),
+                                                         frames.FULCRUM, stamp_ns))
+        self.pub.publish(self.answer[1])
         self.end_burst(stamp_ns)
 
     def hold_pose(self, q) -> np.ndarray:
