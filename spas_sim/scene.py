@@ -1,57 +1,24 @@
-"""The PyBullet scene of the single-port platform (docs/ARCHITECTURE.md "The simulation"): two (or
-`arm_count`) PowerCube-like arms under joint speed control, each with an F/T sensor and an
-instrument through one port on a compliant abdominal wall (eq. 2), and a tissue surface inside the
-abdomen. Pure of rclpy; `spas_sim.bridge_node` puts it on the graph.
+"""The PyBullet scene of the single-port platform: two (or `arm_count`) PowerCube-like arms
+under joint speed control, each with an F/T sensor and an instrument through one port on a
+compliant abdominal wall (eq. 2), and a tissue surface inside the abdomen. Pure of rclpy;
+`spas_sim.bridge_node` puts it on the graph.
 
-Physics: PyBullet in its own client (p.DIRECT, or p.GUI on request; every call carries the
-client id, so several scenes coexist in one process), gravity (0, 0, −9.81), fixed bases at
-their `world` poses, URDF inertias, no link damping (PyBullet's default 0.04 would be a drag
-force on the instrument the sensor reads), no sleeping. The arms are velocity-controlled with a
-large motor force: the instrument does not yield to the port and tissue loads, which reach the
-arm only through the F/T joint. The motors are solved by PyBullet's MLCP Dantzig solver, exact
-where the default iterative solver leaves the arm sagging under gravity by ~0.6 mrad/s.
+In: the scene configuration (`SceneConfig`), joint speed commands per arm (rad/s), gripper
+commands. Out, per control cycle: joint states, the F/T reading in the sensor convention of
+docs/CONVENTIONS.md (`ft_wrench_map`), and the ground truth (never for the control stack):
+`true_fulcrum`, `port_position`, `abdominal_force`, `tip_contact`, `tip_force`,
+`instrument_inertial`, and with the simulator effects on, each channel's pivot, the friction
+and the sensor bias.
 
-Per physics step (dt = 1 ms by default), in this order:
+Per 1 ms physics step: the joint speed servo, the port (eq. 2) and tissue loads of the previous
+state, `p.stepSimulation()`, the F/T joint reaction through the sensor model, then the port and
+tissue forces of the new state. The step order, the solver, why the port is massless, the
+plain-float arithmetic and the simulator effects (all off by default): docs/SIMULATOR.md
+"The baseline scene" and "The models".
 
-1. joint speed servo (`JointSpeedServo`: first-order, clamped, stopped at the limits) → motors
-   (one setJointMotorControlArray per arm, skipped when the targets did not change);
-2. the port and tissue loads of the current state (step 5 of the previous step) applied with
-   p.applyExternalForce in WORLD_FRAME (PyBullet clears them after every step): the abdominal
-   force on each instrument at the shaft point nearest the port centre (the reaction stays in
-   the massless port), the tissue force at the tip;
-3. p.stepSimulation();
-4. joint states, link states and the F/T joint reaction of each arm, which feeds the sensor
-   model (`FTSensorModel`: internal low-pass, bias, noise) in the convention of
-   docs/CONVENTIONS.md (`ft_wrench_map`). Link frames are taken from the COM states
-   (getLinkState [0], [1], double precision; [4], [5] come back in float32) with forward
-   kinematics recomputed (the cached ones are one step old): one getJointStates and one
-   getLinkStates per arm;
-5. port (`PortModel`, eq. 2) and tissue (`TissueContact`) forces of the new state: the ground
-   truth of "now", applied over the next step. The sensor reading of a step therefore reflects
-   the loads of the state one step (1 ms) earlier, as any explicit coupling does. The tip
-   velocity (tissue damping and friction) is read only for a tip in the tissue or a grasp.
-
-Steps 1–5 are Python around PyBullet every 1 ms, so they work in plain floats and tuples (a
-numpy call on a 3-vector costs more than its arithmetic); arrays are built only where the
-state is read, once a control cycle. Each rewrite keeps the arithmetic, its order and the
-min/max ties, so results are bit-identical to the numpy formulation (lockstep bags compare).
-
-Port: by default each instrument's channel is held by the abdominal wall on its own
-(`PortModel` with one channel per arm), which is eq. (2) per instrument: F_m = K_a·(r_m − δ).
-`scenario.shared_port: true` puts all channels in one rigid port body instead (see
-`SceneConfig.shared_port` for why that is not the default).
-
-Simulator effects (docs/SIMULATOR.md, all off by default, and off the steps above are exactly
-today's): a port body with offset channels on a stiffening, relaxing wall (`PortBody`, in place
-of the `PortModel`s), trocar friction applied with the port force, F/T bias drift added to the
-reading, command delay, joint backlash after the servo.
-
-Time is the integer step count: `sim_time_ns` = steps × dt_ns exactly, `sim_time_s` =
-steps × dt. Two scenes with the same config and the same call sequence are bit-identical.
-
-Arms are numbered 1 … arm_count everywhere (`arm` arguments), as in the frame names `armN_*`.
-Ground truth (never for the control stack): `true_fulcrum`, `port_position`,
-`abdominal_force`, `tip_contact`, `tip_force`, `instrument_inertial`.
+Time is the integer step count (`sim_time_ns` = steps × dt_ns exactly). Two scenes with the same
+config and the same call sequence are bit-identical. Arms are numbered 1 … arm_count, as in
+the frame names `armN_*`.
 """
 
 from __future__ import annotations

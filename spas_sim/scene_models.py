@@ -1,56 +1,16 @@
-"""The analytic parts of the simulated scene: joint speed servo, port on the
-abdominal wall (eq. 2), tissue surface with grasping, and the F/T sensor's signal chain.
+"""The analytic parts of the simulated scene: the joint speed servo, the port on the abdominal
+wall (eq. 2, F_m = K_a·r_m, a massless port solved by backward Euler), the tissue surface with
+grasping, and the F/T sensor's signal chain (`ft_wrench_map`, `FTSensorModel`: low-pass, bias,
+noise).
 
 Pure numpy, no pybullet and no rclpy: `spas_sim.scene` feeds these models with the link states
 PyBullet integrates and applies the forces they return. Frames: `world` (z up). Units SI.
+In: shaft origins and axes (m), tip positions and velocities (m, m/s), the gripper command.
+Out: the forces on each instrument (N, world) and the port's displacement (m).
 
-Port and abdomen (eq. 2, F_m = K_a·r_m), a massless ("quasi-static") port
--------------------------------------------------------------------------
-The port centre p is held at the true fulcrum F by the abdominal wall, a spring K_a (N/m) in
-parallel with a damper c_a (N·s/m). Instrument i passes through its own channel, centred on the
-port centre, of radial clearance δ_i (m). Let d_i be the vector from p to the nearest point
-q_i = s_i + ((p − s_i)·a_i)·a_i of shaft i (origin s_i, unit axis a_i), ρ_i = |d_i|. The
-channel wall is a stiff penalty spring k_c (N/m): instrument i pushes the port with
-
-    f_i = k_c·max(0, ρ_i − δ_i)·d_i/ρ_i          (force ON the port, world)
-
-and the port pushes instrument i with −f_i at q_i: the true abdominal force. The port has no
-mass, so its equilibrium is
-
-    K_a·(p − F) + c_a·(ṗ − Ḟ) = Σ_i f_i(p).
-
-Why massless: a port of a few grams against k_c = 1e5 N/m rings at ~500 Hz, which an explicit
-1 kHz step cannot integrate, and its inertia is irrelevant to the forces the sensors see at the
-paper's speeds. Without mass the model is a first-order ODE in u = p − F, stiff in contact
-(time constant c_a/(K_a + k_c) ≈ 50 µs), so it is integrated by backward Euler, solved exactly
-by Newton's method on the convex energy
-
-    E(u) = c_a/(2·dt)·|u − u_n|² + K_a/2·|u|² + Σ_i k_c/2·max(0, ρ_i − δ_i)²
-
-(with line search; for a single channel the minimum is in closed form): unconditionally stable
-at any dt, and at rest it is the exact static equilibrium. Displacing one instrument laterally
-by r > δ from F gives, after settling,
-
-    |F_m| = K_a·k_c/(K_a + k_c)·(r − δ)   (k_c = 1e5, K_a = 350: 0.35 % below K_a·(r − δ))
-
-and exactly zero while r ≤ δ: the clearance is the hysteresis the paper mentions. With several
-channels in one model the instruments are coupled through the rigid port body; the scene by
-default gives each instrument its own one-channel model (eq. 2 per instrument).
-
-Tissue (a horizontal compliant surface, normal +z)
---------------------------------------------------
-Penetration δ_t = z_s − z_tip. While δ_t > 0 the tip feels a normal force
-N = max(0, k_t·δ_t − c_t·v_z) (never pulling) and regularised Coulomb friction
-F_t = −μ·N·v_t/sqrt(|v_t|² + v_ε²). A gripper that closes (command crosses 0.5 upwards) while
-the tip penetrates grasps: from then on the tip is held by a spring k_g (and the damper c_t) to a
-grasp point g, chosen as g = x_tip + F_contact/k_g so that the force is continuous at the grasp
-instant. Pulling up then produces tension; opening (command < 0.5) releases.
-
-F/T sensor chain
-----------------
-`ft_wrench_map` converts PyBullet's joint reaction to the sensor convention
-(docs/CONVENTIONS.md); `FTSensorModel` adds the internal first-order low-pass, the bias and
-Gaussian noise.
+The equations (the channel's penalty force, the port's equilibrium and its convex energy, the
+settled force K_a·k_c/(K_a + k_c)·(r − δ), the tissue's normal force, friction and grasp) and
+why the port has no mass: docs/SIMULATOR.md "The baseline scene".
 """
 
 from __future__ import annotations
