@@ -15,7 +15,7 @@ from geometry_msgs.msg import (
     WrenchStamped,
 )
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -34,6 +34,7 @@ _CLASSES = {
     topics.CLOCK_TYPE: Clock,
     topics.DIAGNOSTICS_TYPE: DiagnosticArray,
     topics.BOOL_TYPE: Bool,
+    topics.JOY_TYPE: Joy,
     topics.TRIGGER_TYPE: Trigger,
     "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,

@@ -297,22 +297,31 @@ _TELEOP_PER_ARM = (
 )
 
 
-def teleop_topic_table(n_arms: int = 2) -> tuple[TopicSpec, ...]:
-    """The teleoperation topics of arms (and masters) 1..n_arms. Not in `topic_table` (yet):
+def teleop_topic_table(arms=(1, 2)) -> tuple[TopicSpec, ...]:
+    """The teleoperation topics of the teleoperated arms (each arm N driven by master N), arm by
+    arm; an int n means arms 1..n. Part of `topic_table` only for the arms a run teleoperates:
     a graph without teleoperation has none of them."""
-    if isinstance(n_arms, bool) or not isinstance(n_arms, int) or n_arms < 1:
-        raise ValueError(f"n_arms: expected an integer >= 1, got {n_arms!r}")
-    return tuple(TopicSpec(name(arm), type_, role, text) for arm in range(1, n_arms + 1)
+    if isinstance(arms, int) and not isinstance(arms, bool):
+        if arms < 1:
+            raise ValueError(f"arms: expected an integer >= 1, got {arms!r}")
+        arms = range(1, arms + 1)
+    indices = [arm_index(a) for a in arms]
+    return tuple(TopicSpec(name(arm), type_, role, text) for arm in indices
                  for name, type_, role, text in _TELEOP_PER_ARM)
 
 
-def topic_table(n_arms: int = 2) -> tuple[TopicSpec, ...]:
-    """Every topic of a graph with `n_arms` arms: global ones first, then arm by arm."""
+def topic_table(n_arms: int = 2, teleop_arms=()) -> tuple[TopicSpec, ...]:
+    """Every topic of a graph with `n_arms` arms: global ones first, then arm by arm, then the
+    teleoperation topics of `teleop_arms` (none by default: `teleop_topic_table`)."""
     if isinstance(n_arms, bool) or not isinstance(n_arms, int) or n_arms < 1:
         raise ValueError(f"n_arms: expected an integer >= 1, got {n_arms!r}")
     rows = list(_GLOBAL)
     for arm in range(1, n_arms + 1):
         rows.extend(TopicSpec(name(arm), type_, role, text) for name, type_, role, text in _PER_ARM)
+    outside = [a for a in teleop_arms if not 1 <= arm_index(a) <= n_arms]
+    if outside:
+        raise ValueError(f"teleop_arms: {outside} not among the arms 1..{n_arms}")
+    rows.extend(teleop_topic_table(teleop_arms) if teleop_arms else ())
     return tuple(rows)
 
 
@@ -337,7 +346,11 @@ def _key(name: str) -> "tuple[bool, str]":
     return sim, suffix
 
 
-_BY_SUFFIX = {_key(row[0](1)): row for row in _PER_ARM}
+_BY_SUFFIX = {_key(row[0](1)): row for row in _PER_ARM + _TELEOP_PER_ARM
+              if row[0](1).startswith(("/arm", "/sim/arm"))}
+_MASTER_NAME = re.compile(r"^/master([1-9][0-9]*)/(.+)$")
+_BY_MASTER_SUFFIX = {row[0](1).split("/", 2)[2]: row for row in _TELEOP_PER_ARM
+                     if row[0](1).startswith("/master")}
 
 
 def find_topic(name: str) -> "TopicSpec | None":
@@ -347,7 +360,12 @@ def find_topic(name: str) -> "TopicSpec | None":
         return spec
     parts = _split(name)
     if parts is None:
-        return None
+        master = _MASTER_NAME.match(name)
+        row = None if master is None else _BY_MASTER_SUFFIX.get(master.group(2))
+        if row is None:
+            return None
+        fn, type_, role, text = row
+        return TopicSpec(fn(int(master.group(1))), type_, role, text)
     sim, index, suffix = parts
     row = _BY_SUFFIX.get((sim, suffix))
     if row is None:

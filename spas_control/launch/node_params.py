@@ -12,7 +12,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from spas_control.launch.coerce import coerce
-from spas_control.launch.node_table import KIND, NODE_KINDS, node_specs, producer, start_stages
+from spas_control.launch.node_table import (
+    KIND,
+    NODE_KINDS,
+    kind_arms,
+    node_specs,
+    producer,
+    start_stages,
+)
 from spas_control.launch.prior import prior_points, start_pivots
 from spas_control.launch.routes import ROUTES
 from spas_control.launch.schema import ScenarioError
@@ -96,6 +103,15 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
             return True
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
+        if name == "@recorder_topics":  # the contract's, plus the teleoperated arms' topics
+            if not scenario.teleop_arms:  # but the unstamped clutch (Bool), the stamped
+                return None  # buttons carry it: a bag's records are all stamped by sample
+            from spas_msgs_py import topics
+
+            return ["all", *(t.name for t in topics.teleop_topic_table(scenario.teleop_arms)
+                             if t.type != topics.BOOL_TYPE)]
+        if name == "@script_file":
+            return scenario.teleop_scripts[arm]
         if name in ("@fulcrum_prior_m", "@start_pivots_m") and "points" not in derived_cache:
             derived_cache["points"] = prior_points(scenario)
             derived_cache["pivots"] = start_pivots(scenario, derived_cache["points"])
@@ -113,7 +129,8 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
     for kind in kinds:
         k = KIND[kind]
         specs = node_specs(kind)
-        arms = range(1, scenario.arm_count + 1) if k.per_arm else [None]
+        arms = kind_arms(kind, scenario.arm_count, scenario.teleop_arms,
+                         tuple(scenario.teleop_scripts))
         for arm in arms:
             params: dict[str, Any] = {}
             for r in ROUTES:
@@ -135,7 +152,7 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
                     continue
                 params[r.parameter] = coerce(spec, value, r.source, scenario.source)
             params.update(scenario.node_values.get(kind, {}))
-            inst = NodeInstance(kind, f"/arm{arm}" if arm else "", arm, params)
+            inst = NodeInstance(kind, f"/{k.namespace}{arm}" if arm else "", arm, params)
             inst.remaps = relay_remaps(scenario, inst)
             out.append(inst)
     return out
@@ -148,6 +165,6 @@ def relay_remaps(scenario: Scenario, node: NodeInstance) -> list[tuple[str, str]
 
     out = []
     for topic in relayed_topics(scenario.faults):
-        if producer(topic, scenario.arm_count) == (node.kind, node.arm):
+        if producer(topic, scenario.arm_count, scenario.teleop_arms) == (node.kind, node.arm):
             out.append((topic, relay_input(topic)))
     return out

@@ -25,6 +25,9 @@ class NodeKind:
     producer kind) of what it may subscribe (readiness: each one it does subscribe is matched
     to a publisher when the producer is part of the run); when: "always", "detector"
     (detector.enabled), "bag" (--bag), "faults" (the scenario has a `faults:` list).
+    arms (per-arm kinds): "all", "driven" (the arms not teleoperated: their goals come from the
+    experiment), "teleop" (the arms of `teleop.arms`), "scripted" (those of `teleop.scripts`);
+    namespace: the prefix of a per-arm node's namespace, "arm" (/armN) or "master" (/masterN).
     """
 
     name: str
@@ -35,6 +38,8 @@ class NodeKind:
     stages: tuple[int, int]
     inputs: Callable[[int | None, int], tuple[tuple[str, str], ...]]
     when: str = "always"
+    arms: str = "all"
+    namespace: str = "arm"
 
 
 def _t():
@@ -56,7 +61,20 @@ NODE_KINDS: tuple[NodeKind, ...] = (
                                     (_t().wrench_raw(a), "sim_bridge"))),
     NodeKind("trajectory_generator", "spas_control.nodes.trajectory_generator", ("PARAMS",),
              True, "trajectory", (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
-                                                  (_t().trajectory_goal(a), "experiment"))),
+                                                  (_t().trajectory_goal(a), "experiment")),
+             arms="driven"),
+    NodeKind("teleoperation", "spas_control.nodes.teleoperation", ("PARAMS",), True, "teleop",
+             (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
+                                   (_t().wrench(a), "wrench_compensator"),
+                                   (_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),
+                                   (_t().master_pose(a), "virtual_master"),
+                                   (_t().master_buttons(a), "virtual_master"),
+                                   (_t().master_clutch(a), "virtual_master")),
+             arms="teleop"),
+    NodeKind("virtual_master", "spas_control.tools.teleop", ("PARAMS",), True, None, (1, 0),
+             lambda a, n: ((_t().CLOCK, "sim_bridge"),
+                           (_t().master_force_command(a), "teleoperation")),
+             arms="scripted", namespace="master"),
     NodeKind("tissue_detector", "spas_control.nodes.tissue_detector", ("PARAMS",), True,
              "detector", (1, 0), lambda a, n: ((_t().wrench(a), "wrench_compensator"),
                                           (_t().joint_states(a), "sim_bridge")),
@@ -71,6 +89,7 @@ NODE_KINDS: tuple[NodeKind, ...] = (
              lambda a, n: ((_t().joint_states(a), "sim_bridge"),
                            (_t().wrench(a), "wrench_compensator"),
                            (_t().trajectory_reference(a), "trajectory_generator"),
+                           (_t().trajectory_reference(a), "teleoperation"),
                            (_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),
                            (_t().fulcrum_measurement(a), "fulcrum_estimator"),
                            (_t().tissue_state(a), "tissue_detector"))),
@@ -85,7 +104,8 @@ NODE_KINDS: tuple[NodeKind, ...] = (
     NodeKind("fault_injector", "spas_control.nodes.fault_injector", ("PARAMS",), False, None,
              (0, 0), lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="faults"),
     NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, (1, 0),
-             lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"))),
+             lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"),
+                                   (_t().trajectory_reference, "teleoperation"))),
     NodeKind("sim_bridge", "spas_sim.bridge_node", ("BRIDGE_PARAMETERS", "scene_specs"), False,
              "sim", (0, 1),
              lambda a, n: _per_arm(n, (_t().joint_command, "force_position_controller"),
@@ -93,6 +113,17 @@ NODE_KINDS: tuple[NodeKind, ...] = (
 )
 KIND = {k.name: k for k in NODE_KINDS}
 SECTION_NODE = {k.section: k.name for k in NODE_KINDS if k.section}
+
+
+def kind_arms(kind: str, arm_count: int, teleop_arms=(), scripted_arms=()) -> list[int | None]:
+    """The arms a node kind runs for ([None]: one global node), by its `arms` rule."""
+    k = KIND[kind]
+    if not k.per_arm:
+        return [None]
+    every = range(1, arm_count + 1)
+    return {"all": list(every), "driven": [a for a in every if a not in teleop_arms],
+            "teleop": [a for a in every if a in teleop_arms],
+            "scripted": [a for a in every if a in scripted_arms]}[k.arms]
 
 
 def start_stages(mode: str) -> dict[str, int]:
@@ -134,14 +165,18 @@ def node_specs(kind: str) -> dict[str, Any]:
     return specs
 
 
-def producer(topic: str, arm_count: int) -> tuple[str, int | None] | None:
-    """(node kind, arm) that publishes a topic, from the node table's inputs."""
+def producer(topic: str, arm_count: int, teleop_arms=()) -> tuple[str, int | None] | None:
+    """(node kind, arm) that publishes a topic, from the node table's inputs (a teleoperated
+    arm's reference: its teleoperation node, else its trajectory generator)."""
     for k in NODE_KINDS:
         for a in (range(1, arm_count + 1) if k.per_arm else [None]):
             for t, who in k.inputs(a, arm_count):
                 if t == topic:
                     arm = None
                     if KIND[who].per_arm:
-                        arm = int(topic.split("/")[1][3:])
+                        arm = int("".join(c for c in topic.split("/")[1] if c.isdigit()))
+                    if arm is not None and arm not in kind_arms(who, arm_count, teleop_arms,
+                                                                teleop_arms):
+                        continue
                     return who, arm
     return None

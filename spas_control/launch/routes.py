@@ -41,6 +41,7 @@ ROUTES: tuple[Route, ...] = (
     Route("sensor.noise_torque_nm", "fulcrum_estimator", "sensor_noise_torque_nm"),
     Route("@fulcrum_prior_m", "force_position_controller", "fulcrum_prior_m"),
     Route("@fulcrum_prior_m", "trajectory_generator", "fulcrum_prior_m"),
+    Route("@fulcrum_prior_m", "teleoperation", "fulcrum_prior_m"),
     # tissue detector in the graph or not
     Route("detector.enabled", "fulcrum_estimator", "use_tissue_state"),
     Route("detector.enabled", "force_position_controller", "use_tissue_state"),
@@ -54,6 +55,10 @@ ROUTES: tuple[Route, ...] = (
     Route("@wait_for_start", "sim_bridge", "wait_for_start"),
     Route("@bag_dir", "recorder", "output_dir"),
     Route("@plan_file", "recorder", "scenario_file"),
+    Route("@recorder_topics", "recorder", "topics"),
+    # teleoperation: a virtual master per scripted arm, master N drives arm N
+    Route("@script_file", "virtual_master", "script_file"),
+    Route("@arm", "virtual_master", "master"),
 )
 """The launcher's map from scenario keys to node parameters (module docstring). Keys of a
 node's section not named here go to the parameter of the same name."""

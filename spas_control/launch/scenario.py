@@ -28,7 +28,10 @@ from spas_control.launch.scenario_checks import (
     check_feasible,
     check_motion_end,
     check_plan,
+    check_teleop,
     cut,
+    resolve_script,
+    script_keys,
 )
 from spas_control.launch.scenario_file import (
     flatten,
@@ -80,6 +83,17 @@ class Scenario:
     @property
     def detector_enabled(self) -> bool:
         return bool(self.data.get("detector", {}).get("enabled", False))
+
+    @property
+    def teleop_arms(self) -> tuple[int, ...]:
+        """The arms driven by a master (`teleop.arms`), () without teleoperation."""
+        return tuple((self.data.get("teleop") or {}).get("arms") or ())
+
+    @property
+    def teleop_scripts(self) -> dict[int, str]:
+        """{arm: its virtual master's script file} (`teleop.scripts`, resolved)."""
+        scripts = script_keys((self.data.get("teleop") or {}).get("scripts"))
+        return {arm: str(resolve_script(name)) for arm, name in scripts.items()}
 
     @property
     def control_period_s(self) -> float:
@@ -233,6 +247,7 @@ def _validate(data: dict, flat: dict, source: str, source_of, stem: str,
         cut(data, duration, warnings)  # a run cut short on purpose (--duration) only warns
     plan = check_plan(data, scene.arm_count, source_of)
     check_feasible(plan, node_values["trajectory_generator"], source_of)
+    check_teleop(data, plan, scene.arm_count, sc.get("mode", "lockstep"), source_of)
     check_motion_end(sc.get("motion"), duration, source_of("scenario.motion"),
                       source_of("scenario.duration").startswith("--set"), warnings)
     check_cycle(node_values["sim_bridge"], scene, source_of)

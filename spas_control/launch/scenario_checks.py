@@ -1,11 +1,13 @@
 """The rules of a scenario that span sections, checked before any process starts: the motion and
 actions by the experiment's plan parser, every goal within the trajectory limits, the motion
-ends in the run, the cycle a whole number of physics steps, the `faults:` list; and `cut`, what
-a run shortened by `--set`/`--duration` drops (with a warning).
+ends in the run, the cycle a whole number of physics steps, the `faults:` list, the `teleop:`
+section (its arms, their master scripts, no goal for a teleoperated arm); and `cut`, what a run
+shortened by `--set`/`--duration` drops (with a warning).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from spas_control.launch.node_table import NODE_KINDS, node_specs
@@ -105,6 +107,73 @@ def check_feasible(plan, trajectory_values: dict, source_of) -> None:
                         "trajectory.* sets the limits)", where, source_of(
                             "scenario.motion" if where.startswith("scenario.motion")
                             else "actions"))
+
+
+def script_keys(scripts) -> dict[int, str]:
+    """{arm: script file as written} of `teleop.scripts` (keys 2 or "2", as --set writes)."""
+    out = {}
+    for key, value in (scripts or {}).items():
+        text = str(key)
+        if isinstance(key, bool) or not text.isdigit():
+            raise ScenarioError(f"expected arm numbers as keys, got {key!r}", "teleop.scripts")
+        out[int(text)] = value
+    return out
+
+
+def resolve_script(name: str) -> Path:
+    """A master script's file: as given (absolute, or relative to the working directory) when
+    it exists, else under config/ (`teleop/palpate_master.yaml`)."""
+    from spas_msgs_py.paths import config_path
+
+    path = Path(name).expanduser()
+    return path.resolve() if path.is_absolute() or path.exists() else config_path(name)
+
+
+def check_teleop(data: dict, plan, arm_count: int, mode: str, source_of) -> None:
+    """`teleop.arms` distinct arms of the run; each `teleop.scripts` entry an arm of them whose
+    script parses (spas-teleop's own parser) and drives master N = its arm; in lockstep a
+    script for every teleoperated arm (the node waits for its master's sample of each cycle);
+    no goal (an action, scenario.motion) for a teleoperated arm: its master moves it."""
+    section = data.get("teleop") or {}
+    arms = section.get("arms") or []
+    where = source_of("teleop.arms")
+    if len(set(arms)) != len(arms) or any(not 1 <= a <= arm_count for a in arms):
+        raise ScenarioError(f"expected distinct arms of 1..{arm_count}, got {arms}",
+                            "teleop.arms", where)
+    scripts = script_keys(section.get("scripts"))
+    for arm, name in sorted(scripts.items()):
+        key = f"teleop.scripts.{arm}"
+        if arm not in arms:
+            raise ScenarioError(f"arm {arm} is not teleoperated (teleop.arms = {arms})", key,
+                                source_of("teleop.scripts"))
+        from spas_control.tools.teleop import ScriptError, load_script
+
+        path = resolve_script(name)
+        if not path.is_file():
+            raise ScenarioError(f"no such script {name!r} (nor {path})", key,
+                                source_of("teleop.scripts"))
+        try:
+            script = load_script(path)
+        except ScriptError as exc:
+            raise ScenarioError(str(exc), key, source_of("teleop.scripts")) from None
+        if script.master != arm:
+            raise ScenarioError(f"{name} drives master {script.master}; arm {arm} is driven by "
+                                f"master {arm} (set `master: {arm}` in the script)", key,
+                                source_of("teleop.scripts"))
+    if mode == "lockstep":
+        missing = [a for a in arms if a not in scripts]
+        if missing:
+            raise ScenarioError(
+                f"arm(s) {missing} have no script: in lockstep the teleoperation node waits "
+                "for its master's sample of every cycle (give a script, or run --realtime "
+                "and drive the master with spas-teleop --keyboard)", "teleop.scripts",
+                source_of("teleop.scripts"))
+    for action in plan.actions:
+        if action.is_goal and action.arm in arms:
+            raise ScenarioError(f"a goal for arm {action.arm}, which is teleoperated (its "
+                                "master moves it; teleop.arms)", action.source,
+                                source_of("scenario.motion" if action.source ==
+                                          "scenario.motion" else "actions"))
 
 
 def check_faults(items, arm_count: int, duration: float, running, source_of) -> None:

@@ -117,11 +117,12 @@ def set_key(data: dict, key: str, value: Any) -> None:
 
 
 def flatten(data: dict, source_of: Callable[[str], str]) -> dict[str, Any]:
-    """Nested sections → {dotted key: value}; `actions` and `scenario.motion` stay whole."""
+    """Nested sections → {dotted key: value}; `actions`, `scenario.motion` and
+    `teleop.scripts` stay whole."""
     flat: dict[str, Any] = {}
 
     def walk(prefix: str, value: Any) -> None:
-        if isinstance(value, dict) and prefix not in ("scenario.motion",):
+        if isinstance(value, dict) and prefix not in ("scenario.motion", "teleop.scripts"):
             for k, v in value.items():
                 if not isinstance(k, str):
                     raise ScenarioError(f"keys must be strings, got {k!r}",

@@ -2,7 +2,8 @@
 key (docs/launcher.md).
 
 Every other key belongs to a node (`routes.section_target`); the launcher validates only these:
-`scenario.name`, `description`, `mode`, `duration` and `detector.enabled`.
+`scenario.name`, `description`, `mode`, `duration`, `detector.enabled`, `teleop.arms` and
+`teleop.scripts` (their rules across sections: `scenario_checks.check_teleop`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ LAYOUTS = ("stack", "isolated", "composed")
 "Deployment layouts"); the first is the default."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
-            "trajectory", "safety", "actions", "faults")
+            "trajectory", "safety", "actions", "faults", "teleop")
 MODES = ("lockstep", "realtime")
 
 
@@ -35,7 +36,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class LauncherKey:
-    kind: str  # "str", "float", "bool", "choice"
+    kind: str  # "str", "float", "bool", "choice", "arms" (list of arm numbers), "scripts"
     description: str
     default: Any = None
     minimum: float | None = None
@@ -51,6 +52,10 @@ LAUNCHER_KEYS = {
     "scenario.duration": LauncherKey("float", "simulated duration of the run, s", None,
                                      minimum=0.0, minimum_open=True),
     "detector.enabled": LauncherKey("bool", "run a tissue_detector per arm", False),
+    "teleop.arms": LauncherKey("arms", "the arms driven by a master (a teleoperation node each, "
+                               "instead of the trajectory generator), e.g. [2]"),
+    "teleop.scripts": LauncherKey("scripts", "{arm: master script (spas-teleop --script YAML, "
+                                  "a path or one under config/)}: a virtual master per arm"),
 }
 NOT_BRIDGE_PARAMETERS = ("sim.base_poses", "sim.start_q")
 """Scene keys the bridge has no parameter for (the platform's bases and start joints are used,
@@ -66,6 +71,14 @@ def check_launcher_key(key: str, value: Any, where: str) -> None:
                             where)
     if spec.kind == "choice" and value not in spec.choices:
         raise ScenarioError(f"expected one of {list(spec.choices)}, got {value!r}", key, where)
+    if spec.kind == "arms" and (not isinstance(value, list) or any(
+            isinstance(a, bool) or not isinstance(a, int) for a in value)):
+        raise ScenarioError(f"expected a list of arm numbers, got {value!r} ({spec.description})",
+                            key, where)
+    if spec.kind == "scripts" and (not isinstance(value, dict) or any(
+            not isinstance(v, str) or not v for v in value.values())):
+        raise ScenarioError(f"expected a mapping {{arm: script file}}, got {value!r} "
+                            f"({spec.description})", key, where)
     if spec.kind == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
                 value):
