@@ -117,6 +117,22 @@ class MappingOutput:
     limited: tuple
 
 
+def _turn_z_to(R_prev, u) -> np.ndarray:
+    """R_prev turned by the minimal rotation that takes its z axis to the unit vector u (roll
+    kept). A turn of less than 1e-12 rad is done here: geometry.aim_z_at reads a cross product
+    that small as antiparallel and turns the shaft half round (seen when the cone limit held
+    the direction to 1e-16 while the depth changed: the reference flipped through the
+    fulcrum for one cycle and the arm jerked at 2 rad/s)."""
+    z_prev = R_prev[:, 2]
+    cross = np.cross(z_prev, u)
+    sin, cos = float(np.linalg.norm(cross)), float(z_prev @ u)
+    if cos > 0.0 and sin < 1e-12:
+        if sin == 0.0:
+            return R_prev.copy()
+        return rotation_about_axis(cross / sin, math.atan2(sin, cos)) @ R_prev
+    return aim_z_at(transform(R_prev, np.zeros(3)), u)[:3, :3]
+
+
 def twist_angle(R_rel, axis) -> float:
     """The rotation angle (rad) of R_rel about `axis` (its twist in a swing-twist split):
     2·atan2(vee(R − Rᵀ)·axis, 1 + tr R)."""
@@ -243,7 +259,7 @@ class TeleopMapping:
             self.limits[name] += 1
 
         depth, u, cone = self._spherical(self.target, p_F)
-        R = aim_z_at(transform(self.R_prev, np.zeros(3)), u)[:3, :3]
+        R = _turn_z_to(self.R_prev, u)
         if roll:
             R = rotation_about_axis(u, roll) @ R
         self.R_prev = R

@@ -167,6 +167,17 @@ def test_a_start_outside_the_cone_is_not_pulled_in_and_only_tightens():
     assert all(o.cone_rad <= inward[-1].cone_rad + 1e-12 for o in back)
 
 
+def test_a_shaft_turned_by_less_than_1e_12_rad_is_not_turned_half_round():
+    # the target 1e-13 rad off the current shaft (what the cone limit leaves while the depth
+    # changes): the reference keeps its shaft, never flipped through the fulcrum
+    u = rotation_about_axis([0.0, 1.0, 0.0], 1e-13) @ R_DOWN[:, 2]
+    m = TeleopMapping(MappingParams(), R_DOWN, 0.1 * u)
+    out = m.step(at(0, clutched=False), F0, DT)
+    check_reference(out)
+    assert out.reference[:3, 2] @ u == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(out.reference[:3, 3], 0.1 * u, atol=1e-16)
+
+
 def test_the_tip_stays_in_the_world_when_the_fulcrum_estimate_moves():
     m = mapping()
     run(m, [at(0)])
