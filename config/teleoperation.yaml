@@ -19,7 +19,8 @@
 #   stylus_roll_axis, max_roll_speed_rad_s, max_master_step_rad.
 # Feedback: force_scale (N per N), feedback_cutoff_hz, max_feedback_force_n,
 #   max_feedback_rate_n_s. Tip-force solver: sigma_force_n, sigma_moment_nm (the sensor noise of
-#   config/experiments/*.yaml), min_lever_m.
+#   config/experiments/*.yaml), min_lever_m; tip_force_cutoff_hz: low-pass of the published
+#   estimate (the feedback takes the unfiltered one through its own filter).
 /**/teleoperation:
   ros__parameters:
     master: 0
@@ -49,6 +50,7 @@
     max_feedback_rate_n_s: 30.0
     sigma_force_n: 0.05
     sigma_moment_nm: 0.002
+    tip_force_cutoff_hz: 10.0
     min_lever_m: 0.005
     diagnostics_period_s: 0.5
 /arm1/teleoperation:

@@ -17,6 +17,8 @@ least squares, rows scaled by 1/σ_F (force) and 1/σ_M (moment). With the tip o
 r_P = L·z, m_z has no unknown in it (torsion about the shaft), the other five rows determine x
 exactly when L ≠ d; the residual |w − A·x| (force N, moment N·m) is the quality figure. Inputs
 and outputs in N, N·m, m; `estimate_tip_force` takes world poses and returns world forces too.
+`TipForceFilter`: a first-order low-pass of the per-sample estimate (the sensor noise passes
+through the solve at ~0.09 N RMS; 10 Hz takes it to ~0.06 N for one cycle of lag).
 """
 
 from __future__ import annotations
@@ -129,5 +131,29 @@ def estimate_tip_force(wrench_sensor, T_world_sensor, p_F_hat_world_m, p_tip_wor
     return WorldTipForce(sol, R @ sol.tip_force_sensor_n, R @ sol.abdominal_force_sensor_n)
 
 
-__all__ = ["TipForceEstimate", "WorldTipForce", "design_matrix", "solve_tip_force",
-           "estimate_tip_force"]
+class TipForceFilter:
+    """First-order low-pass of the tip force (N, any frame): y ← y + α(F − y), α = 1 −
+    exp(−2π·f_c·dt); with no estimate (None) it outputs zeros and restarts from the next one."""
+
+    def __init__(self, cutoff_hz: float):
+        cutoff = float(cutoff_hz)
+        if not (np.isfinite(cutoff) and cutoff > 0.0):
+            raise ValueError(f"cutoff_hz: must be a finite number > 0, got {cutoff_hz!r}")
+        self.cutoff_hz = cutoff
+        self.y: np.ndarray | None = None
+
+    def step(self, force_n, dt_s: float) -> np.ndarray:
+        if force_n is None:
+            self.y = None
+            return np.zeros(3)
+        F = as_vector3(force_n, "force_n")
+        if self.y is None:
+            self.y = F.copy()
+        else:
+            alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * max(0.0, float(dt_s)))
+            self.y = self.y + alpha * (F - self.y)
+        return self.y.copy()
+
+
+__all__ = ["TipForceFilter", "TipForceEstimate", "WorldTipForce", "design_matrix",
+           "solve_tip_force", "estimate_tip_force"]

@@ -228,7 +228,8 @@ def test_recorded_run_metrics_have_the_contract_shape_and_the_known_errors(recor
     result = run_metrics(read_bag(recorded_run))
     m = result.metrics
     assert set(m) == {"bag", "scenario", "sim_duration_s", "truncated", "arms", "fused", "loop",
-                      "safety"}
+                      "safety", "teleop"}
+    assert m["teleop"] is None  # no teleoperated arm in this graph
     assert m["truncated"] is None
     assert m["safety"] == {"stops": None, "deadline_misses": 0}  # no monitor in this graph
     assert set(m["arms"]) == {"arm1", "arm2"}

@@ -107,3 +107,17 @@ def test_bad_wrenches_are_refused(bad):
         solve_tip_force(bad, 0.2, [0.0, 0.0, 0.3])
     with pytest.raises(ValueError, match="tip_point_sensor_m"):
         solve_tip_force(np.zeros(6), 0.2, [0.0, math.nan, 0.3])
+
+
+def test_the_tip_force_filter_is_a_first_order_low_pass_that_restarts_without_an_estimate():
+    from spas_control.tip_force import TipForceFilter
+
+    dt = 0.015
+    lp = TipForceFilter(math.log(2.0) / (2.0 * math.pi * dt))  # alpha = 1/2 per cycle
+    np.testing.assert_allclose(lp.step([2.0, 0.0, 0.0], dt), [2.0, 0.0, 0.0])  # starts there
+    np.testing.assert_allclose(lp.step([0.0, 0.0, 0.0], dt), [1.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(lp.step([0.0, 0.0, 4.0], dt), [0.5, 0.0, 2.0], atol=1e-15)
+    np.testing.assert_array_equal(lp.step(None, dt), np.zeros(3))  # no estimate: zeros ...
+    np.testing.assert_allclose(lp.step([0.0, 3.0, 0.0], dt), [0.0, 3.0, 0.0])  # ... restart
+    with pytest.raises(ValueError, match="cutoff_hz"):
+        TipForceFilter(0.0)

@@ -7,9 +7,10 @@ Out, per arm: `peak_force_n` and `steady_force_n` (|true abdominal force| and |F
 mean over the last 0.5 s), `est_error_mm` (|estimate − true fulcrum| at the end and its RMS over
 the hold, mm), `tissue` (frame accuracy, precision/recall/F1 of touching, onset/release latency,
 ms); fused `est_error_mm`; loop (cycles, deadline misses, sample → command latency p50/p99, ms);
-safety (protective stops). Scored up to t_start + `scenario.duration` when known; the hold starts
-at the end of the last commanded motion. A metric that does not apply is None (JSON null), never
-left out. The exact definitions (time base, hold, edges, nulls): docs/metrics.md.
+safety (protective stops); teleop (per teleoperated arm, None without: analysis.teleop).
+Scored up to t_start + `scenario.duration` when known; the hold starts at the end of the last
+commanded motion. A metric that does not apply is None (JSON null), never left out. The exact
+definitions (time base, hold, edges, nulls): docs/metrics.md.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spas_control.analysis.bag import command_latency_topic
+from spas_control.analysis.teleop import teleop_metrics
 from spas_msgs_py import topics
 
 NS_PER_S = 1_000_000_000
@@ -380,6 +382,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
                                       bag.get(topics.ESTOP)),
             "deadline_misses": misses,
         },
+        "teleop": teleop_metrics(bag),
     }
     return RunResult(bag, metrics, t_start, t_end, hold_ns, t_score)
 

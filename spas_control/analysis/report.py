@@ -215,12 +215,53 @@ def run_markdown(result) -> str:
     row("tissue F1", lambda a: a["tissue"]["f1"], 3)
     row("tissue onset latency, ms", lambda a: a["tissue"]["onset_latency_ms"], 0)
     row("tissue release latency, ms", lambda a: a["tissue"]["release_latency_ms"], 0)
+    if m.get("teleop"):
+        lines += ["", *teleop_markdown(m)]
     loop = m["loop"]
     lines += ["", f"loop: {loop['cycles'] if loop['cycles'] is not None else NA} cycles, "
               f"{loop['deadline_misses'] if loop['deadline_misses'] is not None else NA} "
               f"deadline misses, sample -> command latency p50 "
               f"{_n(loop['latency_ms']['p50'])} ms, p99 {_n(loop['latency_ms']['p99'])} ms"]
     return "\n".join(lines)
+
+
+def teleop_markdown(m: dict) -> list[str]:
+    """The teleoperation goals of a run (analysis.teleop.GOALS), one column per teleoperated
+    arm: value, and "ok" or "MISSED" against the goal."""
+    from spas_control.analysis.teleop import FULCRUM_END_GOAL_MM, GOALS, goal_value
+
+    arms = list(m["teleop"])
+    lines = ["teleoperation (from the first clutch close; tracking over the clutched samples "
+             "with no mapping limit active):", "",
+             md_row(["goal", *arms, "bound"]), "|---|" + "---|" * (len(arms) + 1)]
+
+    def verdict(value, bound):
+        return "" if value is None else (" ok" if value <= bound else " MISSED")
+
+    for label, path, bound, unit in GOALS:
+        digits = 0 if unit == "cycles" else (3 if unit == "N" else 2)
+        cells = []
+        for a in arms:
+            value = goal_value(m["teleop"][a], path)
+            n = goal_value(m["teleop"][a], path[:-1] + ("n",)) if len(path) > 1 else None
+            count = f" (n={n})" if isinstance(n, int) else ""
+            cells.append(f"{_n(value, digits)}{verdict(value, bound)}{count}")
+        lines.append(md_row([f"{label}, {unit}", *cells, f"<= {bound:g}"]))
+    for label, path, digits in (("tracking where a limit was active, RMS / max, mm",
+                                 "tracking_limited_mm", 2),
+                                ("master goal vs tip, RMS / max, mm", "master_to_tip_mm", 2)):
+        cells = [f"{_n(m['teleop'][a][path]['rms'], digits)} / "
+                 f"{_n(m['teleop'][a][path]['max'], digits)} (n={m['teleop'][a][path]['n']})"
+                 for a in arms]
+        lines.append(md_row([label, *cells, "reported"]))
+    for label, key in (("true tip force peak, N", "tip_force_peak_n"),
+                       ("feedback force peak, N", "feedback_peak_n"),
+                       ("tip in contact, s", "contact_s"), ("clutch closed, s", "clutched_s")):
+        lines.append(md_row([label, *[_n(m["teleop"][a][key]) for a in arms], ""]))
+    end = m["fused"]["est_error_mm"]["end"]
+    lines += ["", f"fulcrum estimate error at the end: {_n(end)} mm"
+              f"{verdict(end, FULCRUM_END_GOAL_MM)} (goal <= {FULCRUM_END_GOAL_MM:g} mm)"]
+    return lines
 
 
 def markdown(results) -> str:

@@ -9,8 +9,9 @@ stamped; `clutch` = `/masterN/clutch` std_msgs/Bool, its latest value), `joint_s
 cycle trigger; FK gives the sensor pose and the tip), `ft_sensor/wrench` (compensated),
 `/fulcrum/estimate` (before any: `fulcrum_prior_m`), `/estop` (while true: held, as unclutched).
 Out, per sample t_k, stamped t_k: `trajectory/reference` (fulcrum frame, the controller's input),
-`tip/wrench_estimate` (the tissue's force on the tip in `armN_tip`, torque zero; zeros when the
-tip is too near the fulcrum to separate the forces), `/masterN/force_command` (device frame,
+`tip/wrench_estimate` (the tissue's force on the tip in `armN_tip`, low-passed at
+`tip_force_cutoff_hz`, torque zero; zeros when the tip is too near the fulcrum to separate the
+forces), `/masterN/force_command` (device frame,
 the pose's frame_id) and `/diagnostics` (`armN/teleoperation`: counts of rejects and limits,
 insertion, cone, tip force, residual, feedback; every `diagnostics_period_s` and per burst).
 
@@ -42,7 +43,7 @@ from spas_control.teleoperation import (
     MasterSample,
     TeleopMapping,
 )
-from spas_control.tip_force import estimate_tip_force
+from spas_control.tip_force import TipForceFilter, estimate_tip_force
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
@@ -108,6 +109,9 @@ PARAMS = (
               "weight 1/sigma, N", min=1e-6, max=100.0),
     ParamSpec("sigma_moment_nm", 0.002, "sensor moment noise, the moment-row weight, N*m",
               min=1e-7, max=100.0),
+    ParamSpec("tip_force_cutoff_hz", 10.0, "cutoff of the first-order low-pass of the "
+              "published tip-force estimate, Hz (the feedback filters the unfiltered one)",
+              min=0.01, max=1000.0),
     ParamSpec("min_lever_m", 0.005, "tip nearer the fulcrum along the shaft than this: no "
               "tip-force estimate (zeros), m", min=1e-4, max=0.1),
     ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
@@ -154,6 +158,7 @@ class TeleoperationNode(BurstRejects, Node):
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from exc
         self.prior = _vector3(p, "fulcrum_prior_m")
+        self.tip_filter = TipForceFilter(p["tip_force_cutoff_hz"])
         from spas_description.platform import load_platform
 
         self.arm = p["arm"]
@@ -360,7 +365,7 @@ class TeleoperationNode(BurstRejects, Node):
                                      self.p["min_lever_m"])
             if est.solution.valid:
                 F_world, residual = est.tip_force_world_n, est.solution.residual_moment_nm
-        F_tip = np.zeros(3) if F_world is None else T_tip[:3, :3].T @ F_world
+        F_tip = T_tip[:3, :3].T @ self.tip_filter.step(F_world, dt_s)
         feel = sample.clutched and out.rejected in ("", "jump")
         F_dev = self.feedback.step(F_world, feel, dt_s)
         answer = (cdr.pose_stamped_to_cdr(out.reference, frames.FULCRUM, stamp),
