@@ -14,7 +14,12 @@ inside the functions).
   HMM, with the true contact intervals (`/sim/armN/tip_contact`) shaded. None if no arm has a
   detector in the bag.
 
-Both: every font at least 9 pt at 100 % (DPI 110), one legend per figure (below the plots), the
+- `teleop_figure(result, path)`: per teleoperated arm (analysis.teleop), the master's scaled
+  goal path against the tip (FK), x/y/z relative to the true fulcrum, mm; then the feedback
+  force on the stylus, the true tip force, the tip-force estimate and the true abdominal force,
+  N; true contact shaded, the clutch closed marked along the bottom. None without teleoperation.
+
+All: every font at least 9 pt at 100 % (DPI 110), one legend per figure (below the plots), the
 time axis from 0 (the run's first sample) to the bag's last sample, the same span as the
 report's "s simulated".
 """
@@ -251,4 +256,62 @@ def _fig9(plt, result, path, arms) -> Path:
     return _save(fig, plt, path)
 
 
-__all__ = ["fig9", "fig10"]
+def teleop_figure(result, path) -> Path | None:
+    """Write the teleoperation figure of a run (module docstring); None without teleoperation."""
+    from spas_control.analysis.teleop import _teleop_config, arm_series, master_path, teleop_arms
+
+    bag = result.bag
+    series = {n: s for n in teleop_arms(bag) if (s := arm_series(bag, n)) is not None}
+    if not series:
+        return None
+    scale, R = _teleop_config(bag.scenario)
+    plt = _pyplot()
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, len(series), figsize=(7 * len(series), 7), sharex=True,
+                                 squeeze=False)
+        truth = bag.get(topics.SIM_FULCRUM)
+        F = truth.values["point"][0] if truth is not None else np.zeros(3)
+        for col, (n, s) in enumerate(series.items()):
+            ax_p, ax_f = axes[:, col]
+            t = _t(result, s["t_ns"])
+            goal = master_path(s["stylus_m"], s["clutched"], s["commanded_m"], scale, R)
+            for i, (axis, colour) in enumerate(zip("xyz", ("tab:blue", "tab:green", "tab:red"))):
+                ax_p.plot(t, (s["tip_m"][:, i] - F[i]) * 1e3, color=colour, lw=1.2,
+                          label=f"tip {axis} (FK)" if col == 0 else None)
+                ax_p.plot(t, (goal[:, i] - F[i]) * 1e3, color=colour, lw=1, ls="--",
+                          label=f"master {axis} (scaled)" if col == 0 else None)
+            ax_p.set_ylabel("tip − true fulcrum (mm)")
+            ax_p.set_title(f"arm {n}: master vs tip")
+            for values, label, style in (
+                    (s["feedback_n"], "feedback force (stylus)", dict(color="tab:purple")),
+                    (s["tip_force_true_n"], "true tip force (/sim)", dict(color="black", lw=1.5)),
+                    (s["tip_force_est_n"], "tip-force estimate", dict(color="tab:orange", ls="--")),
+                    (s["abdominal_n"], "true abdominal force (/sim)", dict(color="tab:gray"))):
+                ax_f.plot(t, np.linalg.norm(values, axis=1), lw=style.pop("lw", 1),
+                          label=label if col == 0 else None, **style)
+            ax_f.set_ylabel("|force| (N)")
+            ax_f.set_xlabel("simulated time (s)")
+            spans = _contact_spans(result, bag.get(topics.sim_tip_contact(n)))
+            clutch = np.r_[False, s["clutched"], False].astype(int)
+            on, off = np.flatnonzero(np.diff(clutch) == 1), np.flatnonzero(np.diff(clutch) == -1)
+            for ax in (ax_p, ax_f):
+                for i, (a, b) in enumerate(spans):
+                    ax.axvspan(a, b, color="tab:orange", alpha=0.15,
+                               label="true contact" if i == 0 and col == 0 and ax is ax_p
+                               else None)
+                for i, (a, b) in enumerate(zip(on, off)):
+                    ax.axvspan(t[a], t[min(b, len(t) - 1)], ymin=0.0, ymax=0.03,
+                               color="tab:blue", alpha=0.6,
+                               label="clutch closed" if i == 0 and col == 0 and ax is ax_p
+                               else None)
+                ax.grid(alpha=0.3)
+        flat = list(axes.ravel())
+        _mark_stops(flat, result)
+        _time_axis(flat[0], result)
+        fig.suptitle(_title(result, "Teleoperation"))
+        bottom = _figure_legend(fig, flat)
+        fig.tight_layout(rect=(0, bottom, 1, 1))
+        return _save(fig, plt, path)
+
+
+__all__ = ["fig9", "fig10", "teleop_figure"]

@@ -1,6 +1,7 @@
 """spas-analyze: the metrics of recorded runs (docs/ARCHITECTURE.md "Metrics"; computed in
 spas_control/analysis/metrics.py), as Markdown (Table III with the paper's values beside ours
-when the runs are exp1-exp4, then every run) or as JSON, and Figs. 9 and 10 as PNG.
+when the runs are exp1-exp4, then every run, with the teleoperation goals of teleoperated
+runs) or as JSON, and Figs. 9 and 10 (and the teleoperation figure) as PNG.
 
     spas-analyze BAG... [--json] [--plots DIR] [--out DIR] [--scenario FILE] [--hold-start S]
 
@@ -34,8 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print JSON ({\"runs\": [...]}, one object per bag; a field "
                              "that does not apply is null) instead of Markdown")
     parser.add_argument("--plots", metavar="DIR",
-                        help="write <bag>_fig10.png for every run and <bag>_fig9.png for runs "
-                             "with a tissue detector into DIR")
+                        help="write <bag>_fig10.png for every run, <bag>_fig9.png for runs "
+                             "with a tissue detector and <bag>_teleop.png for teleoperated "
+                             "runs into DIR")
     parser.add_argument("--out", metavar="DIR",
                         help="also write report.md and metrics.json into DIR")
     parser.add_argument("--scenario", metavar="FILE",
@@ -137,7 +139,8 @@ def main(argv=None) -> int:
         if args.plots:
             for r, name in zip(results, _plot_names(results)):
                 written = [plots.fig10(r, Path(args.plots) / f"{name}_fig10.png"),
-                           plots.fig9(r, Path(args.plots) / f"{name}_fig9.png")]
+                           plots.fig9(r, Path(args.plots) / f"{name}_fig9.png"),
+                           plots.teleop_figure(r, Path(args.plots) / f"{name}_teleop.png")]
                 for path in written:
                     if path is not None:
                         print(f"figure: {path}", file=sys.stderr)
