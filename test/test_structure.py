@@ -124,12 +124,14 @@ NODES_UP = BLOCKED + textwrap.dedent('''
 
     scenario = load_scenario("exp4")  # validation: the scene keys, the start poses, the nodes
     node_parameters(scenario, run_dir=".", bag_dir=None)
+    node_parameters(load_scenario("teleop_palpate"), run_dir=".", bag_dir=None)  # its scripts
     NODES = [  # (module, class, namespace, overrides: only what has no default)
         ("wrench_compensator", "WrenchCompensator", "/arm1", {}),
         ("tissue_detector", "TissueDetector", "/arm1", {}),
         ("fulcrum_estimator", "FulcrumEstimatorNode", "/", {}),
         ("trajectory_generator", "TrajectoryGenerator", "/arm1", {}),
         ("force_position_controller", "ForcePositionControllerNode", "/arm1", {}),
+        ("teleoperation", "TeleoperationNode", "/arm2", {"arm": 2}),
         ("experiment", "Experiment", "/",
          {"plan_file": str(config_path("experiments", "exp4.yaml"))}),
         ("safety_monitor", "SafetyMonitor", "/", {}),

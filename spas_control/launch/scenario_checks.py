@@ -145,21 +145,21 @@ def check_teleop(data: dict, plan, arm_count: int, mode: str, source_of) -> None
         key = f"teleop.scripts.{arm}"
         if arm not in arms:
             raise ScenarioError(f"arm {arm} is not teleoperated (teleop.arms = {arms})", key,
-                                source_of("teleop.scripts"))
+                                source_of(key))
         from spas_control.tools.teleop import ScriptError, load_script
 
         path = resolve_script(name)
         if not path.is_file():
             raise ScenarioError(f"no such script {name!r} (nor {path})", key,
-                                source_of("teleop.scripts"))
+                                source_of(key))
         try:
             script = load_script(path)
         except ScriptError as exc:
-            raise ScenarioError(str(exc), key, source_of("teleop.scripts")) from None
+            raise ScenarioError(str(exc), key, source_of(key)) from None
         if script.master != arm:
             raise ScenarioError(f"{name} drives master {script.master}; arm {arm} is driven by "
                                 f"master {arm} (set `master: {arm}` in the script)", key,
-                                source_of("teleop.scripts"))
+                                source_of(key))
     if mode == "lockstep":
         missing = [a for a in arms if a not in scripts]
         if missing:
