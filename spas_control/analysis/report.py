@@ -230,7 +230,8 @@ def teleop_markdown(m: dict) -> list[str]:
     arm: value, and "ok" or "MISSED" against the goal."""
     from spas_control.analysis.teleop import FULCRUM_END_GOAL_MM, GOALS, goal_value
 
-    arms = list(m["teleop"])
+    teleop = m["teleop"]["arms"]
+    arms = list(teleop)
     lines = ["teleoperation (from the first clutch close; tracking over the clutched samples "
              "with no mapping limit active):", "",
              md_row(["goal", *arms, "bound"]), "|---|" + "---|" * (len(arms) + 1)]
@@ -242,25 +243,27 @@ def teleop_markdown(m: dict) -> list[str]:
         digits = 0 if unit == "cycles" else (3 if unit == "N" else 2)
         cells = []
         for a in arms:
-            value = goal_value(m["teleop"][a], path)
-            n = goal_value(m["teleop"][a], path[:-1] + ("n",)) if len(path) > 1 else None
+            value = goal_value(teleop[a], path)
+            n = goal_value(teleop[a], path[:-1] + ("n",)) if len(path) > 1 else None
             count = f" (n={n})" if isinstance(n, int) else ""
             cells.append(f"{_n(value, digits)}{verdict(value, bound)}{count}")
         lines.append(md_row([f"{label}, {unit}", *cells, f"<= {bound:g}"]))
     for label, path, digits in (("tracking where a limit was active, RMS / max, mm",
                                  "tracking_limited_mm", 2),
                                 ("master goal vs tip, RMS / max, mm", "master_to_tip_mm", 2)):
-        cells = [f"{_n(m['teleop'][a][path]['rms'], digits)} / "
-                 f"{_n(m['teleop'][a][path]['max'], digits)} (n={m['teleop'][a][path]['n']})"
+        cells = [f"{_n(teleop[a][path]['rms'], digits)} / "
+                 f"{_n(teleop[a][path]['max'], digits)} (n={teleop[a][path]['n']})"
                  for a in arms]
         lines.append(md_row([label, *cells, "reported"]))
     for label, key in (("true tip force peak, N", "tip_force_peak_n"),
                        ("feedback force peak, N", "feedback_peak_n"),
                        ("tip in contact, s", "contact_s"), ("clutch closed, s", "clutched_s")):
-        lines.append(md_row([label, *[_n(m["teleop"][a][key]) for a in arms], ""]))
-    end = m["fused"]["est_error_mm"]["end"]
-    lines += ["", f"fulcrum estimate error at the end: {_n(end)} mm"
-              f"{verdict(end, FULCRUM_END_GOAL_MM)} (goal <= {FULCRUM_END_GOAL_MM:g} mm)"]
+        lines.append(md_row([label, *[_n(teleop[a][key]) for a in arms], ""]))
+    fe = m["teleop"]["fulcrum_error_mm"]
+    lines += ["", f"fulcrum estimate error at the end: {_n(fe['end'])} mm"
+              f"{verdict(fe['end'], FULCRUM_END_GOAL_MM)} (goal <= {FULCRUM_END_GOAL_MM:g} mm);"
+              f" from the first clutch close: RMS {_n(fe['rms'])} mm, max {_n(fe['max'])} mm, "
+              f"max while a teleoperated tip touches {_n(fe['max_in_contact'])} mm"]
     return lines
 
 

@@ -253,7 +253,10 @@ def arm_metrics(series: dict, motion_scale: float, R_world_device, command_stamp
 
 
 def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
-    """{"armN": arm_metrics} of every teleoperated arm of a bag; None without teleoperation."""
+    """{"arms": {"armN": arm_metrics} of every teleoperated arm, "fulcrum_error_mm": |fused
+    estimate − true fulcrum| from the first clutch close on ("end", "rms", "max", and "max"
+    while a teleoperated tip touches: what the tissue gating keeps small)}; None without
+    teleoperation."""
     arms = teleop_arms(bag)
     if not arms:
         return None
@@ -262,7 +265,7 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
         clock = bag.get(topics.CLOCK)
         period_ns = (int(np.median(np.diff(clock.stamp_ns))) if clock is not None
                      and len(clock) > 1 else 15_000_000)
-    out = {}
+    out, driven_from, touching = {}, None, []
     for n in arms:
         series = arm_series(bag, n)
         if series is None:
@@ -272,7 +275,32 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
         arm = arm_metrics(series, scale, R, stamps, period_ns)
         arm["goals_met"] = goals_met(arm)
         out[topics.arm_name(n)] = arm
-    return out or None
+        first = np.flatnonzero(series["clutched"])
+        if first.size:
+            t0 = int(series["t_ns"][first[0]])
+            driven_from = t0 if driven_from is None else min(driven_from, t0)
+        touching.append(series["t_ns"][series["contact"]])
+    if not out:
+        return None
+    return {"arms": out, "fulcrum_error_mm": _fulcrum_error(bag, driven_from, touching)}
+
+
+def _fulcrum_error(bag, t0_ns, touching) -> dict:
+    from spas_control.analysis.metrics import estimate_error_m
+
+    none = {"end": None, "rms": None, "max": None, "max_in_contact": None}
+    truth, estimate = bag.get(topics.SIM_FULCRUM), bag.get(topics.FULCRUM_ESTIMATE)
+    if truth is None or estimate is None or t0_ns is None:
+        return none
+    t, e = estimate_error_m(truth.stamp_ns, truth.values["point"], estimate.stamp_ns,
+                            estimate.values["position"])
+    keep = t >= t0_ns
+    t, e = t[keep], e[keep] * 1e3
+    if not t.size:
+        return none
+    contact = np.isin(t, np.concatenate(touching)) if touching else np.zeros(t.size, bool)
+    return {"end": float(e[-1]), "rms": float(np.sqrt(np.mean(e ** 2))), "max": float(e.max()),
+            "max_in_contact": float(e[contact].max()) if contact.any() else None}
 
 
 def fmt(value, digits: int = 2) -> str:
