@@ -55,3 +55,18 @@ def test_summaries_and_goals():
     assert met["tip tracking RMS"] is True and met["tip tracking max"] is False
     assert met["abdominal force peak"] is True  # <= 2.0 N
     assert met["tip-force error free RMS"] is None  # no free sample: not judged
+
+
+def test_a_commanded_tip_on_a_mapping_bound_is_at_a_limit():
+    from spas_control.analysis.teleop import at_limit
+    from spas_control.teleoperation import MappingParams
+
+    p = MappingParams(max_cone_angle_rad=0.5, insertion_min_m=0.03, insertion_max_m=0.25,
+                      max_tip_speed_m_s=0.05)
+    F = np.zeros((5, 3))
+    c = np.array([[0.0, 0.0, -0.1],  # on the axis, 0.1 m deep: free
+                  [0.1 * np.sin(0.5), 0.0, -0.1 * np.cos(0.5)],  # on the cone
+                  [0.0, 0.0, -0.25],  # deepest
+                  [0.0, 0.0, -0.2],  # 50 mm in one 15 ms cycle: on the speed limit
+                  [0.0, 0.0, -0.2]])
+    assert at_limit(c, F, p, 0.015).tolist() == [False, True, True, True, False]

@@ -84,6 +84,10 @@ def test_what_a_teleop_section_may_not_say_is_refused_naming_the_key(tmp_path):
     # in realtime a person may drive it (spas-teleop --keyboard): no virtual master then
     scn, nodes = nodes_of(unscripted, tmp_path, ["scenario.mode=realtime"])
     assert "/arm2/teleoperation" in nodes and not any("master" in fqn for fqn in nodes)
+    _, nodes = nodes_of("teleop_palpate", tmp_path, ["scenario.mode=realtime",
+                                                     "teleop.scripts=null"])
+    assert "/arm2/teleoperation" in nodes and not any("master" in fqn for fqn in nodes)
+    assert "teleop.scripts: expected a mapping" in refused(["teleop.scripts=[a.yaml]"])
 
 
 def test_a_bad_script_is_refused_naming_its_key(tmp_path):

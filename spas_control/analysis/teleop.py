@@ -9,7 +9,10 @@ tip-force estimate (rotated from armN_tip to world by FK), `/sim/armN/tip_force`
 `/sim/armN/tip_contact`, `/sim/armN/abdominal_force`, `/armN/joint_command`.
 Out:
 - `master_path`: g_k = g_k-1 + motion_scale·R_WD·(s_k − s_k-1) while clutched, = c_k otherwise
-  (spas_control.teleoperation's goal before its limits); `limited` where |g − c| > 0.1 mm;
+  (spas_control.teleoperation's goal before its limits, for the figure and `master_to_tip_mm`);
+- limited: the commanded tip sits on a mapping bound (`at_limit`: cone, depth range, tip speed;
+  the scenario's `teleop.*` or the mapping's defaults) while the master's goal is elsewhere
+  (|g − c| > 0.1 mm; a start outside the cone is no limit until the master pushes out);
 - `tracking_mm`: |c − p| (RMS, max) over the clutched samples with no limit active, and over
   the limited ones apart;
 - `tip_force_error_n`: |F̂ − F_true| RMS in contact with 0.5 N <= |F_true| <= 3 N and
@@ -27,8 +30,10 @@ import numpy as np
 
 from spas_msgs_py import frames, topics
 
-LIMIT_TOLERANCE_M = 1e-4
-"""|master goal − commanded tip| above this: a limit of the mapping is active."""
+LIMIT_TOLERANCE = 1e-6
+"""A commanded tip within this (rad, m, m/s·dt) of a mapping bound is on it."""
+GOAL_TOLERANCE_M = 1e-4
+"""|master goal − commanded tip| above this: the master asks for more than the tip does."""
 CONTACT_FORCE_RANGE_N = (0.5, 3.0)
 ABDOMINAL_MAX_N = 2.0
 MOVE_TOLERANCE_M = 1e-9
@@ -88,6 +93,22 @@ def master_path(stylus_m, clutched, commanded_m, motion_scale: float,
     return g
 
 
+def at_limit(commanded_m, fulcrum_m, params, dt_s: float) -> np.ndarray:
+    """Per sample: the commanded tip is on a bound of the mapping (`params`: a
+    spas_control.teleoperation.MappingParams) — the cone about the port axis, the depth range,
+    or the tip speed in the step that reached it."""
+    c = np.asarray(commanded_m, dtype=float).reshape(-1, 3)
+    v = c - np.asarray(fulcrum_m, dtype=float).reshape(-1, 3)
+    depth = np.linalg.norm(v, axis=1)
+    cos = (v @ np.asarray(params.port_axis_world)) / np.where(depth > 0, depth, 1.0)
+    cone = np.arccos(np.clip(cos, -1.0, 1.0))
+    step = np.r_[0.0, np.linalg.norm(np.diff(c, axis=0), axis=1)]
+    tol = LIMIT_TOLERANCE
+    return ((cone >= params.max_cone_angle_rad - tol) | (depth <= params.insertion_min_m + tol)
+            | (depth >= params.insertion_max_m - tol)
+            | (step >= params.max_tip_speed_m_s * dt_s * (1.0 - 1e-6)))
+
+
 def rms_max_mm(error_m) -> dict:
     """{"rms", "max", "n"} of distances in m, as mm (None when there are none)."""
     e = np.asarray(error_m, dtype=float).ravel()
@@ -132,17 +153,27 @@ def response_latency_cycles(t_ns, stylus_m, clutched, commanded_m, command_stamp
 # ----------------------------------------------------------------------------- from a bag
 
 
-def _teleop_config(scenario: dict | None) -> tuple[float, np.ndarray]:
-    """(motion_scale, R_world_device) of the run: the scenario's `teleop` keys, else the
-    mapping's defaults (spas_control.teleoperation.MappingParams)."""
+def mapping_params(scenario: dict | None):
+    """The run's spas_control.teleoperation.MappingParams: the scenario's `teleop` keys of the
+    mapping, else its defaults."""
+    import dataclasses
+
     from scipy.spatial.transform import Rotation
 
     from spas_control.teleoperation import MappingParams
 
     section = (scenario or {}).get("teleop") or {}
-    scale = float(section.get("motion_scale", MappingParams.motion_scale))
-    rpy = section.get("device_to_world_rpy_rad", [0.0, 0.0, 0.0])
-    return scale, Rotation.from_euler("xyz", np.asarray(rpy, dtype=float)).as_matrix()
+    names = {f.name for f in dataclasses.fields(MappingParams)} - {"R_world_device"}
+    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in section.items()
+              if k in names}
+    rpy = np.asarray(section.get("device_to_world_rpy_rad", [0.0, 0.0, 0.0]), dtype=float)
+    return MappingParams(R_world_device=Rotation.from_euler("xyz", rpy).as_matrix(), **values)
+
+
+def _teleop_config(scenario: dict | None) -> tuple[float, np.ndarray]:
+    """(motion_scale, R_world_device) of the run (`mapping_params`)."""
+    params = mapping_params(scenario)
+    return params.motion_scale, params.R_world_device
 
 
 def teleop_arms(bag) -> list[int]:
@@ -215,13 +246,13 @@ def _held_flags(contact, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return value[:, 0] > 0.5, valid
 
 
-def arm_metrics(series: dict, motion_scale: float, R_world_device, command_stamps_ns,
-                period_ns: int) -> dict:
-    """The metrics of one arm's series (module docstring "Out")."""
+def arm_metrics(series: dict, params, command_stamps_ns, period_ns: int) -> dict:
+    """The metrics of one arm's series (module docstring "Out"); params: MappingParams."""
     t, tip, c = series["t_ns"], series["tip_m"], series["commanded_m"]
     on = series["clutched"]
-    goal = master_path(series["stylus_m"], on, c, motion_scale, R_world_device)
-    limited = np.linalg.norm(goal - c, axis=1) > LIMIT_TOLERANCE_M
+    goal = master_path(series["stylus_m"], on, c, params.motion_scale, params.R_world_device)
+    limited = at_limit(c, series["fulcrum_m"], params, period_ns / 1e9) & (
+        np.linalg.norm(goal - c, axis=1) > GOAL_TOLERANCE_M)
     error = np.linalg.norm(c - tip, axis=1)
     first = np.flatnonzero(on)
     driven = np.zeros(t.size, dtype=bool)
@@ -260,7 +291,7 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
     arms = teleop_arms(bag)
     if not arms:
         return None
-    scale, R = _teleop_config(bag.scenario)
+    params = mapping_params(bag.scenario)
     if period_ns is None:
         clock = bag.get(topics.CLOCK)
         period_ns = (int(np.median(np.diff(clock.stamp_ns))) if clock is not None
@@ -272,7 +303,7 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
             continue
         command = bag.get(topics.joint_command(n))
         stamps = command.stamp_ns if command is not None else np.zeros(0, dtype=np.int64)
-        arm = arm_metrics(series, scale, R, stamps, period_ns)
+        arm = arm_metrics(series, params, stamps, period_ns)
         arm["goals_met"] = goals_met(arm)
         out[topics.arm_name(n)] = arm
         first = np.flatnonzero(series["clutched"])
@@ -311,5 +342,6 @@ def fmt(value, digits: int = 2) -> str:
 
 
 __all__ = ["GOALS", "FULCRUM_END_GOAL_MM", "goals_met", "goal_value", "master_path",
+           "at_limit", "mapping_params",
            "rms_max_mm", "rms_n", "response_latency_cycles", "arm_series", "arm_metrics",
            "teleop_metrics", "teleop_arms", "quat_to_matrix", "fmt"]

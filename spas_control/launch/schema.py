@@ -55,7 +55,8 @@ LAUNCHER_KEYS = {
     "teleop.arms": LauncherKey("arms", "the arms driven by a master (a teleoperation node each, "
                                "instead of the trajectory generator), e.g. [2]"),
     "teleop.scripts": LauncherKey("scripts", "{arm: master script (spas-teleop --script YAML, "
-                                  "a path or one under config/)}: a virtual master per arm"),
+                                  "a path or one under config/)}: a virtual master per arm; "
+                                  "null: none (a person drives, realtime)"),
 }
 NOT_BRIDGE_PARAMETERS = ("sim.base_poses", "sim.start_q")
 """Scene keys the bridge has no parameter for (the platform's bases and start joints are used,
@@ -75,7 +76,7 @@ def check_launcher_key(key: str, value: Any, where: str) -> None:
             isinstance(a, bool) or not isinstance(a, int) for a in value)):
         raise ScenarioError(f"expected a list of arm numbers, got {value!r} ({spec.description})",
                             key, where)
-    if spec.kind == "scripts" and (not isinstance(value, dict) or any(
+    if spec.kind == "scripts" and value is not None and (not isinstance(value, dict) or any(
             not isinstance(v, str) or not v for v in value.values())):
         raise ScenarioError(f"expected a mapping {{arm: script file}}, got {value!r} "
                             f"({spec.description})", key, where)
