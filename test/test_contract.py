@@ -58,7 +58,7 @@ def random_stamp_ns(rng):
 
 def test_every_topic_name_is_a_valid_ros_name():
     for n_arms in (1, 2, 4):
-        for spec in topics.topic_table(n_arms):
+        for spec in topics.topic_table(n_arms, teleop_arms=range(1, n_arms + 1)):
             assert validate_full_topic_name(spec.name)
             assert spec.role in topics.ROLES, spec
     for name, _type, _text in topics.SERVICES:
@@ -133,6 +133,25 @@ def test_topic_table_lookup_and_types():
     assert topics.find_topic("/arm12/ft_sensor/wrench").name == "/arm12/ft_sensor/wrench"
     assert topics.find_topic("/arm1/unknown") is None
     assert topics.find_topic("/sim/arm1/joint_states") is None
+    with pytest.raises(ValueError, match="not a spas topic"):
+        msg_types.topic_class("/chatter")
+
+
+def test_teleoperated_arms_add_their_topics_to_the_table_and_the_others_none():
+    plain = topics.topic_table(2)
+    both = topics.topic_table(2, teleop_arms=[2])
+    assert both[:len(plain)] == plain  # a graph without teleoperation keeps its contract
+    assert [s.name for s in both[len(plain):]] == [
+        "/arm2/tip/wrench_estimate", "/master2/pose", "/master2/clutch", "/master2/buttons",
+        "/master2/force_command"]
+    for spec in topics.topic_table(2, teleop_arms=[1, 2]):
+        assert topics.find_topic(spec.name) == spec
+        assert msg_types.topic_class(spec.name) is msg_types.message_class(spec.type)
+    assert topics.find_topic("/master7/pose").type == topics.POSE_TYPE
+    assert topics.find_topic("/master1/unknown") is None
+    assert msg_types.type_name(msg_types.message_class(topics.JOY_TYPE)) == topics.JOY_TYPE
+    with pytest.raises(ValueError, match=r"teleop_arms: \[3\] not among the arms 1..2"):
+        topics.topic_table(2, teleop_arms=[3])
     with pytest.raises(ValueError, match="not a spas topic"):
         msg_types.topic_class("/chatter")
 
