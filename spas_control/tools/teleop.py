@@ -29,9 +29,6 @@ simulator).
                        tip depth.
 
 Exit codes: 0 done, 2 a bad script (naming the key) or --keyboard without a terminal.
-
-As a node of a launched run (the launcher's `virtual_master`, one per arm of a scenario's
-`teleop.scripts`): `spas-teleop --ros-args ... -p script_file:=FILE`.
 """
 
 from __future__ import annotations
@@ -366,7 +363,8 @@ def _keyboard(args) -> int:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv[:1] == ["--ros-args"]:  # as a node of a launched run: parameters, script_file
+    if argv[:1] == ["--ros-args"]:  # the launcher's /masterN/virtual_master (teleop.scripts):
+        # its parameters (script_file, master, mode) from --params-file, run as every node is
         from spas_node.runtime import run_node
 
         return run_node(VirtualMaster, ["spas-teleop", *argv], name="virtual_master")
