@@ -88,6 +88,10 @@ def test_what_a_teleop_section_may_not_say_is_refused_naming_the_key(tmp_path):
                                                      "teleop.scripts=null"])
     assert "/arm2/teleoperation" in nodes and not any("master" in fqn for fqn in nodes)
     assert "teleop.scripts: expected a mapping" in refused(["teleop.scripts=[a.yaml]"])
+    # a fault names the nodes this run has: arm 2's teleoperation, no longer its generator
+    assert "got 'arm2/trajectory_generator'" in refused(
+        ["faults=[{time: 1.0, kind: kill, node: arm2/trajectory_generator}]"])
+    load_scenario("teleop_palpate", ["faults=[{time: 1.0, kind: kill, node: arm2/teleoperation}]"])
 
 
 def test_a_bad_script_is_refused_naming_its_key(tmp_path):

@@ -251,7 +251,8 @@ def _validate(data: dict, flat: dict, source: str, source_of, stem: str,
     check_motion_end(sc.get("motion"), duration, source_of("scenario.motion"),
                       source_of("scenario.duration").startswith("--set"), warnings)
     check_cycle(node_values["sim_bridge"], scene, source_of)
-    check_faults(data.get("faults"), scene.arm_count, duration, running, source_of)
+    check_faults(data.get("faults"), scene.arm_count, duration, running, source_of,
+                 data.get("teleop"))
     result = Scenario(data=data, values=flat, source=source, overrides=pairs, scene=scene,
                       node_values=node_values, warnings=warnings)
     start_configuration(result)  # the start poses, moved with scenario.fulcrum, reachable

@@ -176,18 +176,22 @@ def check_teleop(data: dict, plan, arm_count: int, mode: str, source_of) -> None
                                           "scenario.motion" else "actions"))
 
 
-def check_faults(items, arm_count: int, duration: float, running, source_of) -> None:
+def check_faults(items, arm_count: int, duration: float, running, source_of,
+                 teleop: dict | None = None) -> None:
     """The `faults:` list (spas_control.faults): kinds, fields, times before the end, topics of
-    the contract, nodes of the run."""
+    the contract, nodes of the run (`teleop`: the scenario's section, which arms run which)."""
     if items is None:
         return
     from spas_control.faults import parse_faults
+    from spas_control.launch.node_table import kind_arms
     from spas_msgs_py import topics
 
     names = {t.name for t in topics.topic_table(arm_count)}
-    nodes = {k.name if not k.per_arm else f"arm{a}/{k.name}" for k in NODE_KINDS
+    arms = tuple((teleop or {}).get("arms") or ())
+    scripted = tuple(script_keys((teleop or {}).get("scripts")))
+    nodes = {k.name if not k.per_arm else f"{k.namespace}{a}/{k.name}" for k in NODE_KINDS
              if k.name in running and k.name not in ("recorder", "fault_injector")
-             for a in (range(1, arm_count + 1) if k.per_arm else [0])}
+             for a in kind_arms(k.name, arm_count, arms, scripted)}
     try:
         parse_faults(items, arm_count=arm_count, duration_s=duration, topics=names, nodes=nodes)
     except ValueError as exc:
