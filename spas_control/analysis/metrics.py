@@ -382,7 +382,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
                                       bag.get(topics.ESTOP)),
             "deadline_misses": misses,
         },
-        "teleop": teleop_metrics(bag),
+        "teleop": teleop_metrics(bag, t_end_ns=t_score),
     }
     return RunResult(bag, metrics, t_start, t_end, hold_ns, t_score)
 

@@ -193,9 +193,9 @@ def _on(data, stamps: np.ndarray, field: str, default=0.0) -> np.ndarray:
     return value
 
 
-def arm_series(bag, n: int) -> dict | None:
+def arm_series(bag, n: int, t_end_ns: int | None = None) -> dict | None:
     """Per-sample arrays of arm N's teleoperation (module docstring "In"), on its joint states'
-    stamps; None without joint states or reference."""
+    stamps up to t_end_ns; None without joint states or reference."""
     joints = bag.get(topics.joint_states(n))
     reference = bag.get(topics.trajectory_reference(n))
     if joints is None or reference is None:
@@ -204,6 +204,8 @@ def arm_series(bag, n: int) -> dict | None:
 
     model = load_platform().arms[topics.arm_name(n)].model
     t = joints.stamp_ns[np.isin(joints.stamp_ns, reference.stamp_ns)]
+    if t_end_ns is not None:
+        t = t[t <= t_end_ns]
     index = [joints.names.index(j) for j in frames.arm_joint_names(n)]
     q = joints.values["position"][np.searchsorted(joints.stamp_ns, t)][:, index]
     poses = np.array([model.tip_pose(qi) for qi in q])
@@ -283,11 +285,12 @@ def arm_metrics(series: dict, params, command_stamps_ns, period_ns: int) -> dict
     }
 
 
-def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
+def teleop_metrics(bag, period_ns: int | None = None, t_end_ns: int | None = None
+                   ) -> dict | None:
     """{"arms": {"armN": arm_metrics} of every teleoperated arm, "fulcrum_error_mm": |fused
     estimate − true fulcrum| from the first clutch close on ("end", "rms", "max", and "max"
     while a teleoperated tip touches: what the tissue gating keeps small)}; None without
-    teleoperation."""
+    teleoperation. t_end_ns: scored up to it (metrics.score_end_ns)."""
     arms = teleop_arms(bag)
     if not arms:
         return None
@@ -298,7 +301,7 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
                      and len(clock) > 1 else 15_000_000)
     out, driven_from, touching = {}, None, []
     for n in arms:
-        series = arm_series(bag, n)
+        series = arm_series(bag, n, t_end_ns)
         if series is None:
             continue
         command = bag.get(topics.joint_command(n))
@@ -313,10 +316,11 @@ def teleop_metrics(bag, period_ns: int | None = None) -> dict | None:
         touching.append(series["t_ns"][series["contact"]])
     if not out:
         return None
-    return {"arms": out, "fulcrum_error_mm": _fulcrum_error(bag, driven_from, touching)}
+    return {"arms": out, "fulcrum_error_mm": _fulcrum_error(bag, driven_from, touching,
+                                                            t_end_ns)}
 
 
-def _fulcrum_error(bag, t0_ns, touching) -> dict:
+def _fulcrum_error(bag, t0_ns, touching, t_end_ns) -> dict:
     from spas_control.analysis.metrics import estimate_error_m
 
     none = {"end": None, "rms": None, "max": None, "max_in_contact": None}
@@ -325,7 +329,7 @@ def _fulcrum_error(bag, t0_ns, touching) -> dict:
         return none
     t, e = estimate_error_m(truth.stamp_ns, truth.values["point"], estimate.stamp_ns,
                             estimate.values["position"])
-    keep = t >= t0_ns
+    keep = (t >= t0_ns) & (t <= (t_end_ns if t_end_ns is not None else t.max(initial=0)))
     t, e = t[keep], e[keep] * 1e3
     if not t.size:
         return none
