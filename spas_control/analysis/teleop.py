@@ -251,7 +251,7 @@ def _held_flags(contact, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def arm_metrics(series: dict, params, command_stamps_ns, period_ns: int) -> dict:
     """The metrics of one arm's series (module docstring "Out"); params: MappingParams."""
     t, tip, c = series["t_ns"], series["tip_m"], series["commanded_m"]
-    on = series["clutched"]
+    on = series["clutched"] & np.isfinite(c).all(axis=1)  # no estimate yet: nothing commanded
     goal = master_path(series["stylus_m"], on, c, params.motion_scale, params.R_world_device)
     limited = at_limit(c, series["fulcrum_m"], params, period_ns / 1e9) & (
         np.linalg.norm(goal - c, axis=1) > GOAL_TOLERANCE_M)
