@@ -1,11 +1,13 @@
 """The rules of a scenario that span sections, checked before any process starts: the motion and
 actions by the experiment's plan parser, every goal within the trajectory limits, the motion
-ends in the run, the cycle a whole number of physics steps, the `faults:` list; and `cut`, what
-a run shortened by `--set`/`--duration` drops (with a warning).
+ends in the run, the cycle a whole number of physics steps, the `faults:` list, the `teleop:`
+section (its arms, their master scripts, no goal for a teleoperated arm); and `cut`, what a run
+shortened by `--set`/`--duration` drops (with a warning).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from spas_control.launch.node_table import NODE_KINDS, node_specs
@@ -107,18 +109,89 @@ def check_feasible(plan, trajectory_values: dict, source_of) -> None:
                             else "actions"))
 
 
-def check_faults(items, arm_count: int, duration: float, running, source_of) -> None:
+def script_keys(scripts) -> dict[int, str]:
+    """{arm: script file as written} of `teleop.scripts` (keys 2 or "2", as --set writes)."""
+    out = {}
+    for key, value in (scripts or {}).items():
+        text = str(key)
+        if isinstance(key, bool) or not text.isdigit():
+            raise ScenarioError(f"expected arm numbers as keys, got {key!r}", "teleop.scripts")
+        out[int(text)] = value
+    return out
+
+
+def resolve_script(name: str) -> Path:
+    """A master script's file: as given (absolute, or relative to the working directory) when
+    it exists, else under config/ (`teleop/palpate_master.yaml`)."""
+    from spas_msgs_py.paths import config_path
+
+    path = Path(name).expanduser()
+    return path.resolve() if path.is_absolute() or path.exists() else config_path(name)
+
+
+def check_teleop(data: dict, plan, arm_count: int, mode: str, source_of) -> None:
+    """`teleop.arms` distinct arms of the run; each `teleop.scripts` entry an arm of them whose
+    script parses (spas-teleop's own parser) and drives master N = its arm; in lockstep a
+    script for every teleoperated arm (the node waits for its master's sample of each cycle);
+    no goal (an action, scenario.motion) for a teleoperated arm: its master moves it."""
+    section = data.get("teleop") or {}
+    arms = section.get("arms") or []
+    where = source_of("teleop.arms")
+    if len(set(arms)) != len(arms) or any(not 1 <= a <= arm_count for a in arms):
+        raise ScenarioError(f"expected distinct arms of 1..{arm_count}, got {arms}",
+                            "teleop.arms", where)
+    scripts = script_keys(section.get("scripts"))
+    for arm, name in sorted(scripts.items()):
+        key = f"teleop.scripts.{arm}"
+        if arm not in arms:
+            raise ScenarioError(f"arm {arm} is not teleoperated (teleop.arms = {arms})", key,
+                                source_of(key))
+        from spas_control.tools.teleop import ScriptError, load_script
+
+        path = resolve_script(name)
+        if not path.is_file():
+            raise ScenarioError(f"no such script {name!r} (nor {path})", key,
+                                source_of(key))
+        try:
+            script = load_script(path)
+        except ScriptError as exc:
+            raise ScenarioError(str(exc), key, source_of(key)) from None
+        if script.master != arm:
+            raise ScenarioError(f"{name} drives master {script.master}; arm {arm} is driven by "
+                                f"master {arm} (set `master: {arm}` in the script)", key,
+                                source_of(key))
+    if mode == "lockstep":
+        missing = [a for a in arms if a not in scripts]
+        if missing:
+            raise ScenarioError(
+                f"arm(s) {missing} have no script: in lockstep the teleoperation node waits "
+                "for its master's sample of every cycle (give a script, or run --realtime "
+                "and drive the master with spas-teleop --keyboard)", "teleop.scripts",
+                source_of("teleop.scripts"))
+    for action in plan.actions:
+        if action.is_goal and action.arm in arms:
+            raise ScenarioError(f"a goal for arm {action.arm}, which is teleoperated (its "
+                                "master moves it; teleop.arms)", action.source,
+                                source_of("scenario.motion" if action.source ==
+                                          "scenario.motion" else "actions"))
+
+
+def check_faults(items, arm_count: int, duration: float, running, source_of,
+                 teleop: dict | None = None) -> None:
     """The `faults:` list (spas_control.faults): kinds, fields, times before the end, topics of
-    the contract, nodes of the run."""
+    the contract, nodes of the run (`teleop`: the scenario's section, which arms run which)."""
     if items is None:
         return
     from spas_control.faults import parse_faults
+    from spas_control.launch.node_table import kind_arms
     from spas_msgs_py import topics
 
     names = {t.name for t in topics.topic_table(arm_count)}
-    nodes = {k.name if not k.per_arm else f"arm{a}/{k.name}" for k in NODE_KINDS
+    arms = tuple((teleop or {}).get("arms") or ())
+    scripted = tuple(script_keys((teleop or {}).get("scripts")))
+    nodes = {k.name if not k.per_arm else f"{k.namespace}{a}/{k.name}" for k in NODE_KINDS
              if k.name in running and k.name not in ("recorder", "fault_injector")
-             for a in (range(1, arm_count + 1) if k.per_arm else [0])}
+             for a in kind_arms(k.name, arm_count, arms, scripted)}
     try:
         parse_faults(items, arm_count=arm_count, duration_s=duration, topics=names, nodes=nodes)
     except ValueError as exc:

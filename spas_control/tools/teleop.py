@@ -362,6 +362,12 @@ def _keyboard(args) -> int:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--ros-args"]:  # the launcher's /masterN/virtual_master (teleop.scripts):
+        # its parameters (script_file, master, mode) from --params-file, run as every node is
+        from spas_node.runtime import run_node
+
+        return run_node(VirtualMaster, ["spas-teleop", *argv], name="virtual_master")
     p = argparse.ArgumentParser(prog="spas-teleop", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     what = p.add_mutually_exclusive_group(required=True)
