@@ -28,6 +28,7 @@ from bench.harness import (
     target_text,
     time_interleaved,
 )
+from spas_description import PAPER_FULCRUM_M
 
 WINDOWS = (10, 20, 50, 100, 200)
 """Windowed Viterbi sizes n (previous observations in the window)."""
@@ -234,7 +235,7 @@ def _conversion_rows() -> list:
     T[:3, :3] = rotation_about_axis([0.0, 1.0, 0.0], 0.3)
     T[:3, 3] = 0.13 * T[:3, 2]
     C = np.diag([1e-6, 2e-6, 3e-6])
-    p3 = np.array([0.433, 0.0634, -0.4153])
+    p3 = np.array(PAPER_FULCRUM_M)
     post = [0.7, 0.2, 0.05, 0.05]
     diag = [cv.DiagnosticEntry(f"sim_bridge: arm{i}", 0, "ok",
                                {"accepted": "1200", "rejected": "0", "last_reason": "",

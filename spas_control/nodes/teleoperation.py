@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
+from spas_control.streams import StampSync
 from spas_control.teleoperation import (
     FeedbackParams,
     ForceFeedback,
@@ -44,13 +44,14 @@ from spas_control.teleoperation import (
     TeleopMapping,
 )
 from spas_control.tip_force import TipForceFilter, estimate_tip_force
+from spas_description import PAPER_FULCRUM_M
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
 
-PAPER_FULCRUM_M = [0.433, 0.0634, -0.4153]
 BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
+HISTORY = ("estimate", "pose", "buttons", "wrench")  # looked up by stamp (newest at or before)
 CLUTCH_SOURCES = ("buttons", "clutch")
 
 PARAMS = (
@@ -72,7 +73,7 @@ PARAMS = (
               "latest value)", choices=CLUTCH_SOURCES),
     ParamSpec("clutch_button", 0, "index of the clutch in Joy.buttons (non-zero = closed)",
               min=0, max=63),
-    ParamSpec("fulcrum_prior_m", PAPER_FULCRUM_M, "fulcrum estimate [x, y, z] before any "
+    ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "fulcrum estimate [x, y, z] before any "
               "/fulcrum/estimate, m, world"),
     ParamSpec("motion_scale", 0.3, "tip displacement per stylus displacement, m/m",
               min=0.001, max=10.0),
@@ -181,10 +182,12 @@ class TeleoperationNode(BurstRejects, Node):
             self.required += ["pose", "buttons"] if self.use_buttons else ["pose"]
         self.init_rejects()
         self.mapping: TeleopMapping | None = None
-        self.samples: OrderedDict[int, dict] = OrderedDict()  # lockstep: stamp -> inputs
-        self.answers: OrderedDict[int, tuple] = OrderedDict()  # stamp -> bytes published
-        self.history: dict[str, OrderedDict] = {k: OrderedDict() for k in
-                                                ("estimate", "pose", "buttons", "wrench")}
+        keep_ns = BUFFER_CYCLES * self.period_ns
+        # lockstep: the sample's inputs by stamp; the answer to the last one is sent again
+        self.sync = StampSync(self.required, keep_ns=keep_ns, repeat_on="joint_states")
+        self.history = StampSync(HISTORY, required=(), keep_ns=keep_ns)  # valid values only
+        self.answer: tuple = ()  # the CDR messages of the last answered sample
+        self.answered_ns = -1  # its stamp
         self.latest: dict = {}  # realtime: input -> (stamp, value)
         self.pose_wall_s: float | None = None  # realtime: arrival of the newest master pose
         self.clutch_bool = False
@@ -265,9 +268,9 @@ class TeleoperationNode(BurstRejects, Node):
             return self.reject(name, "unreadable header stamp")
         if name == "joint_states" and isinstance(value, _Invalid):
             return self.reject(name, value.reason)  # no FK: this sample cannot be answered
-        if name in self.history and not (name in ("estimate", "wrench")
-                                         and isinstance(value, _Invalid)):
-            _put(self.history[name], stamp, value, self.period_ns)
+        if name in HISTORY and not (name in ("estimate", "wrench")
+                                    and isinstance(value, _Invalid)):
+            self.history.add(name, stamp, value)
         if self.mode == qos.REALTIME_MODE:
             if name == "pose":
                 self.pose_wall_s = time.monotonic()
@@ -275,20 +278,16 @@ class TeleoperationNode(BurstRejects, Node):
             if name == "joint_states":
                 self.realtime_cycle(stamp, value)
             return None
-        if stamp in self.answers:  # a re-sent sample: answer again, never recompute
-            if name == "joint_states":
-                for pub, data_out in zip((self.ref_pub, self.tip_pub, self.force_pub),
-                                         self.answers[stamp]):
-                    pub.publish(data_out)
+        if name not in self.sync.channels:
             return None
-        if self.answers and stamp < next(reversed(self.answers)):
-            return None  # older than the last answer
-        self.samples.setdefault(stamp, {})[name] = value
-        _prune(self.samples, self.period_ns)
-        slots = self.samples[stamp]
-        if "joint_states" in slots and all(k in slots for k in self.required):
-            del self.samples[stamp]
-            self.lockstep_cycle(stamp, slots)
+        for match in self.sync.add(name, stamp, value):
+            if not match.repeat:
+                self.lockstep_cycle(match.stamp_ns, match.values)
+            elif match.stamp_ns == self.answered_ns:  # a re-sent sample: never recompute
+                for pub, data_out in zip((self.ref_pub, self.tip_pub, self.force_pub),
+                                         self.answer):
+                    pub.publish(data_out)
+        return None
 
     def on_clutch(self, msg) -> None:
         self.clutch_bool = bool(msg.data)
@@ -299,8 +298,8 @@ class TeleoperationNode(BurstRejects, Node):
     # -- cycles ---------------------------------------------------------------------------
     def _newest(self, name: str, stamp: int):
         """(stamp, value) of the newest `name` at or before `stamp`, or (None, None)."""
-        stamps = [s for s in self.history[name] if s <= stamp]
-        return (max(stamps), self.history[name][max(stamps)]) if stamps else (None, None)
+        found = self.history.latest(name, stamp)
+        return found if found is not None else (None, None)
 
     def lockstep_cycle(self, stamp: int, slots: dict) -> None:
         p_F = slots.get("estimate", self._newest("estimate", stamp)[1])
@@ -316,7 +315,7 @@ class TeleoperationNode(BurstRejects, Node):
                    wrench, p_F, pose, buttons, problem)
 
     def realtime_cycle(self, stamp: int, q) -> None:
-        if self.answers and stamp <= next(reversed(self.answers)):
+        if stamp <= self.answered_ns:
             return  # repeated or late
         wrench = self.latest.get("wrench", (None, None))
         wrench = wrench[1] if wrench[0] is not None and stamp - wrench[0] <= self.stale_ns \
@@ -374,8 +373,7 @@ class TeleoperationNode(BurstRejects, Node):
                                     stamp))
         for pub, data in zip((self.ref_pub, self.tip_pub, self.force_pub), answer):
             pub.publish(data)
-        self.answers[stamp] = answer
-        _prune(self.answers, self.period_ns)
+        self.answer, self.answered_ns = answer, stamp
         self.cycles += 1
         self.last = dict(following=str(out.following), insertion_mm=f"{out.insertion_m * 1e3:.2f}",
                          cone_deg=f"{math.degrees(out.cone_rad):.2f}",
@@ -398,18 +396,6 @@ class TeleoperationNode(BurstRejects, Node):
         entry = convert.DiagnosticEntry(f"{topics.arm_name(self.arm)}/teleoperation", level,
                                         message, values, topics.arm_name(self.arm))
         self.diag_pub.publish(convert.diagnostics_to_msg([entry], stamp))
-
-
-def _put(buffer: OrderedDict, stamp: int, value, period_ns: int) -> None:
-    buffer[stamp] = value
-    _prune(buffer, period_ns)
-
-
-def _prune(buffer: OrderedDict, period_ns: int) -> None:
-    """Drop entries older than the newest stamp by more than BUFFER_CYCLES cycles."""
-    newest = max(buffer)
-    for s in [s for s in buffer if s < newest - BUFFER_CYCLES * period_ns]:
-        del buffer[s]
 
 
 def main(args=None) -> int:
