@@ -209,8 +209,8 @@ def aim_z_at(T, point_m) -> np.ndarray:
     z_old = T[:3, 2]
     cross = np.cross(z_old, z_new)
     angle = np.arctan2(np.linalg.norm(cross), float(z_old @ z_new))
-    if angle < 1e-15:
-        R_min = np.eye(3)
+    if angle < 1e-15 or (np.linalg.norm(cross) < 1e-12 and float(z_old @ z_new) > 0.0):
+        R_min = np.eye(3)  # already aimed (a turn below 1e-12 rad is no turn, never a half)
     elif np.linalg.norm(cross) < 1e-12:
         R_min = rotation_about_axis(T[:3, 0], np.pi)
     else:

@@ -129,6 +129,8 @@ def test_aim_z_at_edge_cases():
     assert np.allclose(behind[:3, 2], [0.0, 0.0, -1.0]) and np.allclose(behind[:3, 0], [1, 0, 0])
     with pytest.raises(ValueError, match="point_m"):
         aim_z_at(T, [0.0, 0.0, 0.0])
+    nearly = aim_z_at(T, [3e-14, 0.0, 0.3])  # a 1e-13 rad turn: no turn, never a half turn
+    np.testing.assert_allclose(nearly, T, atol=1e-12)
 
 
 def test_rotation_about_axis_rodrigues():
