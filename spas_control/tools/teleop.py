@@ -1,5 +1,33 @@
 """spas-teleop: a virtual haptic master for the teleoperation node (simulation and tests).
 
+In: a stylus script (`--script FILE.yaml`) or the keyboard (`--keyboard`), /clock (one sample
+per simulated cycle), /masterN/force_command and /armN/trajectory/reference (shown live). Out:
+what a haptic-device driver publishes — /masterN/pose (PoseStamped, frame masterN_base, m),
+/masterN/buttons (Joy, the clutch, stamped) and /masterN/clutch (Bool). The command line, the
+script keys, the keys of --keyboard and the frames are in `HELP` (the --help text);
+docs/teleoperation.md shows a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+
+from spas_control.geometry import rot_z, transform
+from spas_msgs_py import cdr, convert, qos, topics
+from spas_msgs_py.msg_types import message_class
+from spas_msgs_py.paths import config_path
+from spas_node.runtime import ConfigError, ParamSpec, declare_all
+
+HELP = """spas-teleop: a virtual haptic master for the teleoperation node (simulation and tests).
+
 It publishes what a haptic-device driver would: the stylus pose on /masterN/pose
 (geometry_msgs/PoseStamped, frame masterN_base), the clutch on /masterN/buttons
 (sensor_msgs/Joy, buttons[0] = 1 while closed, stamped) and on /masterN/clutch (std_msgs/Bool),
@@ -30,24 +58,6 @@ simulator).
 
 Exit codes: 0 done, 2 a bad script (naming the key) or --keyboard without a terminal.
 """
-
-from __future__ import annotations
-
-import argparse
-import math
-import sys
-from dataclasses import dataclass
-from pathlib import Path
-
-import numpy as np
-from rclpy.node import Node
-from sensor_msgs.msg import Joy
-
-from spas_control.geometry import rot_z, transform
-from spas_msgs_py import cdr, convert, qos, topics
-from spas_msgs_py.msg_types import message_class
-from spas_msgs_py.paths import config_path
-from spas_node.runtime import ConfigError, ParamSpec, declare_all
 
 DEFAULT_MASTER = 2
 KEY_AXES = {"a": (0, -1), "d": (0, 1), "s": (1, -1), "w": (1, 1), "f": (2, -1), "r": (2, 1)}
@@ -337,7 +347,7 @@ def _keyboard(args) -> int:
         return 2
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)
-    print(__doc__.split("  --keyboard")[1].split("Exit codes")[0].strip(), file=sys.stderr)
+    print(HELP.split("  --keyboard")[1].split("Exit codes")[0].strip(), file=sys.stderr)
 
     def tick():
         while select.select([sys.stdin], [], [], 0.0)[0]:
@@ -368,7 +378,7 @@ def main(argv=None) -> int:
         from spas_node.runtime import run_node
 
         return run_node(VirtualMaster, ["spas-teleop", *argv], name="virtual_master")
-    p = argparse.ArgumentParser(prog="spas-teleop", description=__doc__,
+    p = argparse.ArgumentParser(prog="spas-teleop", description=HELP,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--script", metavar="FILE.yaml", help="play a timed stylus trajectory")
