@@ -11,14 +11,13 @@ cycle trigger; FK gives the sensor pose and the tip), `ft_sensor/wrench` (compen
 Out, per sample t_k, stamped t_k: `trajectory/reference` (fulcrum frame, the controller's input),
 `tip/wrench_estimate` (the tissue's force on the tip in `armN_tip`, low-passed at
 `tip_force_cutoff_hz`, torque zero; zeros when the tip is too near the fulcrum to separate the
-forces), `/masterN/force_command` (device frame,
-the pose's frame_id) and `/diagnostics` (`armN/teleoperation`: counts of rejects and limits,
-insertion, cone, tip force, residual, feedback; every `diagnostics_period_s` and per burst).
+forces), `/masterN/force_command` (device frame, the pose's frame_id) and `/diagnostics`
+(rejects, limits, insertion, cone, tip force, residual, feedback).
 
-Cycle (docs/CONVENTIONS.md "The cycle protocol"): lockstep: t_k is computed once joint_states,
-wrench, the estimate (`wait_for_estimate`) and the master's pose and buttons of t_k
-(`wait_for_master`; a virtual master, spas-teleop, answers each /clock) are in; a repeated
-stamp is answered again with the same bytes. Without waiting, the newest master sample ≤ t_k
+Cycle (docs/CONVENTIONS.md "The cycle protocol"; inputs matched by spas_control.streams.StampSync):
+lockstep: t_k is computed once joint_states, wrench, the estimate (`wait_for_estimate`) and the
+master's pose and buttons of t_k (`wait_for_master`; spas-teleop answers each /clock) are in; a
+repeated stamp is answered again with the same bytes. Without waiting, the newest master sample ≤ t_k
 is used and is stale when more than `stale_cycles` cycles older. realtime: computed on
 joint_states with the latest of the others; the master is stale when no pose arrived for
 `stale_cycles` cycles of wall time. A stale master, a non-finite or malformed master message,
