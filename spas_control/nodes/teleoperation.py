@@ -14,7 +14,7 @@ Out, per sample t_k, stamped t_k: `trajectory/reference` (fulcrum frame, the con
 forces), `/masterN/force_command` (device frame, the pose's frame_id) and `/diagnostics`
 (rejects, limits, insertion, cone, tip force, residual, feedback).
 
-Cycle (docs/CONVENTIONS.md "The cycle protocol"; inputs matched by spas_control.streams.StampSync):
+Cycle (docs/CONVENTIONS.md "The cycle protocol"; matched by spas_control.streams.StampSync):
 lockstep: t_k is computed once joint_states, wrench, the estimate (`wait_for_estimate`) and the
 master's pose and buttons of t_k (`wait_for_master`; spas-teleop answers each /clock) are in; a
 repeated stamp is answered again with the same bytes. Without waiting, the newest master sample ≤ t_k
