@@ -17,8 +17,8 @@ forces), `/masterN/force_command` (device frame, the pose's frame_id) and `/diag
 Cycle (docs/CONVENTIONS.md "The cycle protocol"; matched by spas_control.streams.StampSync):
 lockstep: t_k is computed once joint_states, wrench, the estimate (`wait_for_estimate`) and the
 master's pose and buttons of t_k (`wait_for_master`; spas-teleop answers each /clock) are in; a
-repeated stamp is answered again with the same bytes. Without waiting, the newest master sample ≤ t_k
-is used and is stale when more than `stale_cycles` cycles older. realtime: computed on
+repeated stamp is answered again with the same bytes. Without waiting, the newest master sample
+≤ t_k is used and is stale when more than `stale_cycles` cycles older. realtime: computed on
 joint_states with the latest of the others; the master is stale when no pose arrived for
 `stale_cycles` cycles of wall time. A stale master, a non-finite or malformed master message,
 or a master jump holds the arm (spas_control.teleoperation), counted per cause and logged and
