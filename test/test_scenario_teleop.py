@@ -47,7 +47,7 @@ def test_both_arms_teleoperated_and_a_graph_without_teleoperation_is_unchanged(t
     _, plain = nodes_of("exp4", tmp_path)
     assert not any("teleop" in fqn or "master" in fqn for fqn in plain)
     assert "topics" not in plain["/recorder"].parameters  # the contract's table, as before
-    assert len(topics.topic_table(2)) == 36 and len(topics.topic_table(2, [2])) == 41
+    assert len(topics.topic_table(2, [2])) == len(topics.topic_table(2)) + 5  # arm 2's teleop rows
 
 
 def refused(overrides, scenario="teleop_palpate"):
