@@ -1,6 +1,6 @@
 """tissue_detector (one per arm, namespace /armN): the interaction-with-tissue detector of section
 III — each sample's Table II observation (spas_control.tissue_features) decoded by the circular
-HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_hmm.WindowedViterbi).
+HMM with the windowed Viterbi of eq. (5) (spas_control.tissue_viterbi.WindowedViterbi).
 
 In: `ft_sensor/wrench` (compensated), `joint_states` and `gripper/command`. Out:
 `tissue/observation` and `tissue/state` (posteriors, decoded state, contact flag ⇔ S3), both
