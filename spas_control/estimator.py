@@ -12,6 +12,9 @@ One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i (
 3. Fig. 3 case from the tissue states: (a) no arm touching, (b) some, (c) all.
 4. `kalman: true`: Kalman measurement fusion (fusion.FulcrumFusion, eqs. 6-7) of the usable
    arms; `kalman: false` (Table III): each arm pivots about its own latest raw measurement.
+   Fusion model: `paper` (one fulcrum shared by all arms) or `channels` (each arm pivots in its
+   own channel c + o_i of a port centred at c: arm i enters the fusion as p_i − o_i, the state
+   is c, and arm i pivots about c + o_i; `offsets_m` o_i, world, m; docs/SIMULATOR.md).
 
     R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)   (m²)
     σ_d² = (σ_M² + d²·σ_F²) / |z × F|²,    Q = Q_m2·I per cycle (n·Q after a gap of n)
@@ -157,30 +160,47 @@ def prior_points(fulcrum_true_m, shaft_axes, prior_error_m: float) -> np.ndarray
     return F + e * Z
 
 
-def start_prior_points(fulcrum_true_m, prior_error_m: float, start_q=None) -> np.ndarray:
+def start_prior_points(fulcrum_true_m, prior_error_m: float, start_q=None,
+                       offsets_m=None) -> np.ndarray:
     """(n, 3) `prior_points` with the shaft axes from FK of the platform's start configuration
     (config/platform.yaml) or of `start_q` (one 6-vector per arm): what a launcher gives the
-    estimator as `start_pivots_m`, and their mean as `fulcrum_prior_m` (`prior_mean`)."""
+    estimator as `start_pivots_m`, and their mean as `fulcrum_prior_m` (`prior_mean`).
+    offsets_m (n, 3), the `channels` model: each arm's point is its channel's pivot F + o_i
+    displaced along its start shaft (None: the paper's, F for every arm)."""
     from spas_description.platform import load_platform
 
     setups = list(load_platform().arms.values())
     qs = [s.q_start for s in setups] if start_q is None else start_q
     axes = [s.model.sensor_pose(q)[:3, 2] for s, q in zip(setups, qs)]
-    return prior_points(fulcrum_true_m, axes, prior_error_m)
+    points = prior_points(fulcrum_true_m, axes, prior_error_m)
+    return points if offsets_m is None else points + np.asarray(offsets_m, dtype=float)
 
 
-def prior_mean(points) -> np.ndarray:
-    """(3,) x0 of the fusion: the mean of the arms' prior points (n, 3)."""
-    return np.asarray(points, dtype=float).mean(axis=0)
+def prior_mean(points, offsets_m=None) -> np.ndarray:
+    """(3,) x0 of the fusion: the mean of the arms' prior points (n, 3), each moved back by
+    its channel offset with `offsets_m` (the `channels` model: x0 is the port centre)."""
+    points = np.asarray(points, dtype=float)
+    if offsets_m is not None:
+        points = points - np.asarray(offsets_m, dtype=float)
+    return points.mean(axis=0)
 
 
 def start_pivots(fulcrum_true_m, prior_error_m: float, kalman: bool,
-                 start_q=None) -> np.ndarray:
+                 start_q=None, offsets_m=None) -> np.ndarray:
     """(n, 3) the point each arm starts pivoting about (m, world) — what a launcher gives the
     controllers and trajectory generators as `fulcrum_prior_m`: the fused prior x0 for every
-    arm with `kalman`, else each arm's own prior point (`start_prior_points`)."""
-    points = start_prior_points(fulcrum_true_m, prior_error_m, start_q)
-    return np.tile(prior_mean(points), (len(points), 1)) if kalman else points
+    arm with `kalman` (x0 + o_i with `offsets_m`), else each arm's own prior point
+    (`start_prior_points`)."""
+    points = start_prior_points(fulcrum_true_m, prior_error_m, start_q, offsets_m)
+    return fused_start_pivots(points, offsets_m) if kalman else points
+
+
+def fused_start_pivots(points, offsets_m=None) -> np.ndarray:
+    """(n, 3) with the Kalman fusion: x0 = `prior_mean` for every arm, + o_i with
+    `offsets_m` (the `channels` model)."""
+    x0 = prior_mean(points, offsets_m)
+    pivots = np.tile(x0, (len(points), 1))
+    return pivots if offsets_m is None else pivots + np.asarray(offsets_m, dtype=float)
 
 
 # ------------------------------------------------------------------------------- one cycle
@@ -257,10 +277,13 @@ class FulcrumEstimator:
     arms: one `EstimatorArm` per arm (arm i + 1 is arms[i]). params: `EstimatorParams`.
     prior_m: the prior fulcrum x0 (m, world), where the fusion starts. start_pivots_m: (n, 3)
     where each arm pivots before its first measurement with `kalman: false`; None: prior_m.
+    offsets_m: (n, 3) each arm's channel offset o_i from the port centre (m, world), the
+    `channels` model; None: the paper's single fulcrum (x0 and the state are then the port
+    centre c, arm i pivots about c + o_i).
     """
 
     def __init__(self, arms: Sequence[EstimatorArm], params: EstimatorParams, prior_m,
-                 start_pivots_m=None):
+                 start_pivots_m=None, offsets_m=None):
         if len(arms) == 0:
             raise ValueError("arms: expected at least one arm")
         if not isinstance(params, EstimatorParams):
@@ -276,6 +299,11 @@ class FulcrumEstimator:
         if pivots is None:
             raise ValueError(f"start_pivots_m: expected {self.n} points of 3 finite numbers "
                              f"(m), got {start_pivots_m!r}")
+        offsets = None if offsets_m is None else _finite(offsets_m, (self.n, 3))
+        if offsets_m is not None and offsets is None:
+            raise ValueError(f"offsets_m: expected {self.n} offsets of 3 finite numbers (m), "
+                             f"got {offsets_m!r}")
+        self.offsets_m = offsets
         self.prior_m = x0.copy()
         self.start_pivots_m = pivots.copy()
         p = params
@@ -283,9 +311,15 @@ class FulcrumEstimator:
         self._Q = p.Q_m2 * np.eye(3)
         R0 = (p.R_lateral_m2 + p.R_floor_m2) * np.eye(3)
         self.fusion = FulcrumFusion(x0, self.P0, self._Q, [R0] * self.n, n_arms=self.n)
-        self.pivots_m = pivots.copy() if not p.kalman else np.tile(x0, (self.n, 1))
+        self.pivots_m = pivots.copy() if not p.kalman else self._arm_pivots(x0)
         self.last_stamp_ns: int | None = None
         self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
+
+    def _arm_pivots(self, centre) -> np.ndarray:
+        """(n, 3) the point each arm pivots about for the fused `centre`: the centre itself
+        (paper), or its channel's c + o_i (channels)."""
+        pivots = np.tile(centre, (self.n, 1))
+        return pivots if self.offsets_m is None else pivots + self.offsets_m
 
     def measurement_covariance(self, z, distance_m: float, lateral_force_n: float,
                                sigma_dyn_f_n: float = 0.0,
@@ -352,6 +386,8 @@ class FulcrumEstimator:
             published.append(m.point_world_m.copy() if publish else None)
             fuse = ok and m.lateral_force_n >= p.min_lateral_force_n
             point, R = self._for_fusion(m, T, w, s_dyn_f, s_dyn_m) if fuse else (None, None)
+            if point is not None and self.offsets_m is not None:
+                point = point - self.offsets_m[i]  # channels: arm i's view of the centre
             fused.append(point)
             R_used.append(R)
 
@@ -371,13 +407,15 @@ class FulcrumEstimator:
             kf.P = 0.5 * (kf.P + kf.P.T)
             used = result.used
             mean, cov = result.mean_m, kf.P.copy()
-            self.pivots_m = np.tile(mean, (self.n, 1))
+            self.pivots_m = self._arm_pivots(mean)
         else:
             used = tuple(point is not None for point in published)
             for i, point in enumerate(published):
                 if point is not None:
                     self.pivots_m[i] = point
-            mean, cov = self.pivots_m.mean(axis=0), self.P0.copy()
+            centres = (self.pivots_m if self.offsets_m is None
+                       else self.pivots_m - self.offsets_m)
+            mean, cov = centres.mean(axis=0), self.P0.copy()
         return EstimatorOutput(stamp_ns, tuple(measurements), tuple(published), tuple(touching),
                                case, tuple(used), mean, cov, self.pivots_m.copy(),
                                tuple(R_used), gap)

@@ -5,8 +5,10 @@ In: per-sample streams keyed by integer-ns stamps (the bag's `/clock`, `/sim/` t
 compensated wrenches, the fulcrum measurements and estimate, the tissue states, `/diagnostics`).
 Out, per arm: `peak_force_n` and `steady_force_n` (|true abdominal force| and |F_H|, N; steady =
 mean over the last 0.5 s), `est_error_mm` (|estimate − true fulcrum| at the end and its RMS over
-the hold, mm), `tissue` (frame accuracy, precision/recall/F1 of touching, onset/release latency,
-ms); fused `est_error_mm`; loop (cycles, deadline misses, sample → command latency p50/p99, ms);
+the hold, mm), `pivot_error_mm` (the arm's pivot against its channel's true pivot, when the
+bag has `/sim/armN/channel_pivot`), `tissue` (frame accuracy, precision/recall/F1 of touching,
+onset/release latency, ms); fused `est_error_mm`; loop (cycles, deadline misses, sample →
+command latency p50/p99, ms);
 safety (protective stops). Scored up to t_start + `scenario.duration` when known; the hold starts
 at the end of the last commanded motion. A metric that does not apply is None (JSON null), never
 left out. The exact definitions (time base, hold, edges, nulls): docs/metrics.md.
@@ -322,6 +324,41 @@ def estimate_error_series(bag, arm: int | None) -> tuple[np.ndarray, np.ndarray]
                             data.values[field])
 
 
+def channel_offsets(scenario: dict | None, n: int) -> np.ndarray | None:
+    """(3,) offset o_n of arm n's channel from the port centre (m, world) when the run's
+    estimator used the `channels` model (its pivot is the fused estimate + o_n), else None (the
+    paper's model: every arm pivots about the fused point)."""
+    sc = scenario or {}
+    if (sc.get("estimator") or {}).get("model") != "channels":
+        return None
+    flat = ((sc.get("scenario") or {}).get("port") or {}).get("channel_offsets") or [0.0, 0.0]
+    xy = np.asarray(flat, dtype=float).reshape(-1, 2)
+    x, y = xy[0] if len(xy) == 1 else xy[n - 1]  # one [x, y] for all arms, or one per arm
+    return np.array([x, y, 0.0])
+
+
+def arm_pivot_series(bag, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(stamps, points m) of the point arm n pivots about: the fused estimate (+ its channel's
+    offset with the `channels` model); None without an estimate."""
+    data = bag.get(topics.FULCRUM_ESTIMATE)
+    if data is None:
+        return None
+    offset = channel_offsets(bag.scenario, n)
+    points = data.values["position"]
+    return data.stamp_ns, points if offset is None else points + offset
+
+
+def pivot_error(bag, n: int, hold_ns: int, t_score_ns: int) -> dict:
+    """{"end", "rms_hold"} mm: arm n's pivot (`arm_pivot_series`) against its channel's true
+    pivot `/sim/armN/channel_pivot` (only with the simulator's port body; else None)."""
+    truth, series = bag.get(topics.sim_channel_pivot(n)), arm_pivot_series(bag, n)
+    if truth is None or series is None:
+        return {"end": None, "rms_hold": None}
+    t, e = estimate_error_m(truth.stamp_ns, truth.values["point"], *series)
+    keep = t <= t_score_ns
+    return error_summary_mm(t[keep], e[keep], hold_ns)
+
+
 def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
     """Every metric of one bag (module docstring)."""
     t_start, t_end = _run_span(bag)
@@ -352,6 +389,7 @@ def run_metrics(bag, hold_start_s: float | None = None) -> RunResult:
             "est_error_mm": _error_of(bag, topics.fulcrum_measurement(n), "point", truth,
                                       hold_ns, t_score),
             "tissue": tissue,
+            "pivot_error_mm": pivot_error(bag, n, hold_ns, t_score),
         }
     clock = bag.get(topics.CLOCK)
     diagnostics = bag.get(topics.DIAGNOSTICS)
@@ -388,5 +426,5 @@ __all__ = [
     "magnitudes", "peak", "steady_mean", "held", "estimate_error_m", "error_summary_mm",
     "detection_metrics", "latency_percentiles_ms", "deadline_misses", "hold_start_ns",
     "run_metrics", "estimate_error_series", "score_end_ns", "RunResult", "STEADY_WINDOW_S",
-    "protective_stops", "short_cause",
+    "protective_stops", "short_cause", "channel_offsets", "arm_pivot_series", "pivot_error",
 ]

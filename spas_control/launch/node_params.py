@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from spas_control.launch.coerce import coerce
 from spas_control.launch.node_table import KIND, NODE_KINDS, node_specs, producer, start_stages
-from spas_control.launch.prior import prior_points, start_pivots
+from spas_control.launch.prior import channel_offsets, prior_points, start_pivots
 from spas_control.launch.routes import ROUTES
 from spas_control.launch.schema import ScenarioError
 
@@ -102,9 +102,15 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
         if name == "@fulcrum_prior_m":  # a node of one arm: its start pivot; of all: x0
             from spas_control.estimator import prior_mean
 
-            point = (prior_mean(derived_cache["points"]) if arm is None
-                     else derived_cache["pivots"][arm - 1])
+            point = (prior_mean(derived_cache["points"], channel_offsets(scenario))
+                     if arm is None else derived_cache["pivots"][arm - 1])
             return [float(v) for v in point]
+        if name in ("@channel_offsets_m", "@channel_offset_m"):  # estimator.model: channels
+            offsets = channel_offsets(scenario)
+            if offsets is None:  # paper: the nodes' defaults (no offsets)
+                return None
+            flat = [float(v) for o in offsets for v in o]
+            return flat if arm is None else flat[3 * (arm - 1):3 * arm]
         if name == "@start_pivots_m":  # each arm's prior point, flat [x1, y1, z1, x2, ...]
             return [float(v) for point in derived_cache["points"] for v in point]
         raise KeyError(name)

@@ -3,6 +3,9 @@ configuration (`start_configuration`, the platform's, moved with `scenario.fulcr
 prior point (`prior_points`: the fulcrum displaced by `estimator.prior_error`, m, along the arm's
 start shaft axis, `estimator.start_prior_points`) and the point each arm starts pivoting about
 (`start_pivots`: its own point, or with the Kalman fusion their mean x0, eqs. (6), (7)).
+With `estimator.model: channels` (`channel_offsets`) each arm's point is its own channel's pivot
+F + o_i displaced along its start shaft, x0 = mean(prior_i − o_i) the port centre, and a fused
+arm starts pivoting about x0 + o_i.
 """
 
 from __future__ import annotations
@@ -40,7 +43,17 @@ def prior_points(scenario: Scenario):
 
     error_m = scenario.owner_value("estimator.prior_error")
     return estimator.start_prior_points(scenario.scene.fulcrum_m, float(error_m),
-                                        start_q=start_configuration(scenario))
+                                        start_q=start_configuration(scenario),
+                                        offsets_m=channel_offsets(scenario))
+
+
+def channel_offsets(scenario: Scenario):
+    """(n, 3) m, world: each arm's channel offset o_i from the port axis
+    (`scenario.port.channel_offsets`, the port's geometry) with `estimator.model: channels`;
+    None with the paper's single fulcrum (`paper`, the default)."""
+    if scenario.owner_value("estimator.model") != "channels":
+        return None
+    return scenario.scene.channel_offsets()
 
 
 def start_pivots(scenario: Scenario, points=None):
@@ -51,5 +64,8 @@ def start_pivots(scenario: Scenario, points=None):
 
     points = prior_points(scenario) if points is None else points
     if scenario.owner_value("estimator.kalman"):
+        offsets = channel_offsets(scenario)
+        if offsets is not None:
+            return list(estimator.fused_start_pivots(points, offsets))
         return [estimator.prior_mean(points)] * len(points)
     return points

@@ -41,6 +41,9 @@ ROUTES: tuple[Route, ...] = (
     Route("sensor.noise_torque_nm", "fulcrum_estimator", "sensor_noise_torque_nm"),
     Route("@fulcrum_prior_m", "force_position_controller", "fulcrum_prior_m"),
     Route("@fulcrum_prior_m", "trajectory_generator", "fulcrum_prior_m"),
+    # the channels fusion model: each channel's offset from the port axis (zeros with paper)
+    Route("@channel_offsets_m", "fulcrum_estimator", "channel_offsets_m"),
+    Route("@channel_offset_m", "force_position_controller", "channel_offset_m"),
     # tissue detector in the graph or not
     Route("detector.enabled", "fulcrum_estimator", "use_tissue_state"),
     Route("detector.enabled", "force_position_controller", "use_tissue_state"),

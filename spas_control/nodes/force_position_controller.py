@@ -20,7 +20,8 @@ is waited for, the feed-forward, the watchdogs, shutdown): docs/ARCHITECTURE.md
 
 Parameters (validated before the first sample; a bad value exits with code 2): `arm`, `mode`,
 `control_period_s`, `wait_for_estimate`, `use_tissue_state`, `kalman`, `pivot`,
-`fulcrum_prior_m`, `stale_cycles`, `diagnostics_period_s`, and every field of
+`fulcrum_prior_m`, `channel_offset_m` (kalman: the pivot is the estimate plus it, the
+channels fusion model), `stale_cycles`, `diagnostics_period_s`, and every field of
 force_position.ControllerParams under its own name (`K_J`, `force_feedback`, ...).
 """
 
@@ -74,6 +75,9 @@ PARAMS = (
               choices=("along_shaft", "point")),
     ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "fulcrum estimate [x, y, z] before "
               "any message, m, world"),
+    ParamSpec("channel_offset_m", [0.0, 0.0, 0.0], "kalman: pivot about /fulcrum/estimate "
+              "plus this offset, m, world (estimator model channels: this arm's channel offset "
+              "from the port centre; 0: the paper's shared fulcrum)"),
     ParamSpec("stale_cycles", 3, "realtime: sensor input older than this many cycles gives a "
               "zero command", min=1, max=1000),
     ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
@@ -107,6 +111,11 @@ class ForcePositionControllerNode(Node):
         if prior.shape != (3,) or not np.isfinite(prior).all():
             raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] finite in m, "
                               f"got {p['fulcrum_prior_m']}")
+        offset = np.asarray(p["channel_offset_m"], dtype=float)
+        if offset.shape != (3,) or not np.isfinite(offset).all():
+            raise ConfigError(f"parameter 'channel_offset_m': expected [x, y, z] finite in m, "
+                              f"got {p['channel_offset_m']}")
+        self.channel_offset = offset if offset.any() else None
         from spas_description.platform import load_platform
 
         platform = load_platform()
@@ -326,6 +335,8 @@ class ForcePositionControllerNode(Node):
         found = self.history.latest("estimate" if self.kalman else "measurement", stamp)
         if found is not None:
             self.p_F_hat = found[1]
+            if self.kalman and self.channel_offset is not None:  # this arm's channel
+                self.p_F_hat = self.p_F_hat + self.channel_offset
             self.fulcrum_source = "estimate" if self.kalman else "measurement"
 
     def reference_rates(self, stamp: int, R_ref, delta_ref):

@@ -18,7 +18,9 @@ what it has. Which point each controller pivots about (kalman on and off), the p
 realtime rules: docs/ARCHITECTURE.md "fulcrum_estimator".
 
 Parameters: `arm_count`, `mode`, `use_tissue_state`, `fulcrum_prior_m`, `start_pivots_m`,
-`stale_cycles`, `buffer_cycles`, and every field of estimator.EstimatorParams (defaults:
+`model` (paper: one fulcrum; channels: the port centre, each arm in its own channel at
+`channel_offsets_m`, docs/SIMULATOR.md "The estimator under the preset"), `stale_cycles`,
+`buffer_cycles`, and every field of estimator.EstimatorParams (defaults:
 config/kalman_tuning.yaml for Q_m2, R_scale, R_lateral_m2, min_lateral_force_n).
 """
 
@@ -53,6 +55,12 @@ NODE_PARAMS = (
     ParamSpec("start_pivots_m", list(PAPER_FULCRUM_M), "kalman false: where each arm pivots "
               "before its first measurement, [x1, y1, z1, x2, ...] m, world (3 per arm, or 3 "
               "for all arms)"),
+    ParamSpec("model", "paper", "fusion model: paper (one fulcrum shared by all arms, eqs. "
+              "6-7) or channels (each arm pivots in its own channel: the state is the port "
+              "centre, arm i enters as its point minus channel_offsets_m[i]; /fulcrum/estimate "
+              "is the port centre)", choices=("paper", "channels")),
+    ParamSpec("channel_offsets_m", [0.0, 0.0, 0.0], "channels: each arm's channel offset from "
+              "the port centre, [x1, y1, z1, x2, ...] m, world (3 per arm, or 3 for all arms)"),
     ParamSpec("stale_cycles", 3, "realtime: process a sample still incomplete this many cycles "
               "after a newer input", min=1, max=1000),
     ParamSpec("buffer_cycles", 10, "drop unmatched inputs older than the newest by this many "
@@ -82,6 +90,18 @@ def prior_parameters(p: dict, n: int) -> tuple[list, list]:
     return prior, [flat[3 * i:3 * i + 3] for i in range(n)]
 
 
+def channel_offsets(p: dict, n: int) -> list:
+    """(n, 3) the channels model's offsets from the parameter `channel_offsets_m` (3 numbers
+    per arm, or 3 for every arm); ConfigError naming it when malformed."""
+    flat = list(p["channel_offsets_m"])
+    if len(flat) == 3:
+        flat = flat * n
+    if len(flat) != 3 * n:
+        raise ConfigError(f"parameter 'channel_offsets_m': expected 3 numbers per arm ({3 * n} "
+                          f"for {n} arms) or 3 for all, got {len(flat)}")
+    return [flat[3 * i:3 * i + 3] for i in range(n)]
+
+
 class FulcrumEstimatorNode(BurstRejects, Node):
     def __init__(self, **kwargs):
         super().__init__("fulcrum_estimator", **kwargs)
@@ -97,8 +117,9 @@ class FulcrumEstimatorNode(BurstRejects, Node):
         n = p["arm_count"]
         setups = platform.arms_up_to(n, f"parameter 'arm_count' = {n}", ConfigError)
         prior, pivots = prior_parameters(p, n)
+        offsets = channel_offsets(p, n) if p["model"] == "channels" else None
         self.estimator = FulcrumEstimator([EstimatorArm.from_setup(s) for s in setups],
-                                           params, prior, pivots)
+                                           params, prior, pivots, offsets)
         self.n = n
         self.use_tissue = p["use_tissue_state"]
         realtime = p["mode"] == qos.REALTIME_MODE
@@ -134,6 +155,7 @@ class FulcrumEstimatorNode(BurstRejects, Node):
             f"{n} arms, kalman {params.kalman}, Q {params.Q_m2:.3g} m^2/cycle, R_scale "
             f"{params.R_scale:.3g}, R_lateral {params.R_lateral_m2:.3g} m^2, gate "
             f"{params.min_lateral_force_n:g} N, prior error {params.prior_error_m:g} m, "
+            f"model {p['model']}, "
             f"tissue gating {self.use_tissue}")
 
     # -- inputs: every message with a readable stamp completes its part of the sample ---------
