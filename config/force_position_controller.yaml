@@ -16,6 +16,8 @@
 #   point the caller passes as p̂_F".
 # fulcrum_prior_m: the pivot before any estimate (m, world); give the trajectory generator the
 #   same point (spas_control.estimator.start_pivots).
+# channel_offset_m: kalman, the pivot is /fulcrum/estimate plus this offset (m, world): the
+#   arm's channel offset with the estimator's model channels, 0 with paper.
 # stale_cycles: realtime, sensor input older than this many cycles -> zero command.
 # force_feedback: Table III's "force feedback" column. K_J: position-loop gain, 1/s (Fig. 6).
 /arm1/force_position_controller:
@@ -28,6 +30,7 @@
     kalman: true
     pivot: point
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
+    channel_offset_m: [0.0, 0.0, 0.0]
     stale_cycles: 3
     diagnostics_period_s: 0.5
     K_J: 10.0
@@ -56,6 +59,7 @@
     kalman: true
     pivot: point
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
+    channel_offset_m: [0.0, 0.0, 0.0]
     stale_cycles: 3
     diagnostics_period_s: 0.5
     K_J: 10.0

@@ -16,6 +16,9 @@
 #   shaft sits F_lat/K_a off the fulcrum); a fixed nominal value, NOT the scenario's K_a.
 # measurement_min_lateral_force_n: the gate of the published /armN/fulcrum/measurement (and of
 #   the pivots without Kalman); the fusion's own gate is the tuned min_lateral_force_n.
+# model: paper (one fulcrum shared by all arms, the paper's eqs. 6-7) or channels (each arm
+#   pivots in its own channel of a port centred at the fused point: arm i's measurement enters
+#   minus channel_offsets_m[i], 3 per arm, m, world; /fulcrum/estimate is the port centre).
 # Q_m2, R_scale, R_lateral_m2, min_lateral_force_n are NOT set here: their defaults come from
 #   config/kalman_tuning.yaml (spas-tune-kalman). Set them only to override the tuning.
 fulcrum_estimator:
@@ -29,6 +32,8 @@ fulcrum_estimator:
     prior_error_m: 0.035
     sensor_noise_force_n: 0.05
     sensor_noise_torque_nm: 0.002
+    model: paper
+    channel_offsets_m: [0.0, 0.0, 0.0]
     max_distance_m: 0.3
     abdomen_stiffness_n_m: 350.0
     measurement_min_lateral_force_n: 0.5

@@ -8,15 +8,34 @@
 #   sensor bias off).
 # mode: lockstep (reliable QoS) or realtime (best effort), as the bridge.
 # joint_state_buffer: joint states kept to find the one with a wrench's stamp.
+# control_period_s: the bridge's cycle, the bias observer's dt (s).
+# bias_observer: remove the sensor's drift online (spas_control/bias_observer.py): re-zero
+#   while every joint is slower than bias_still_speed_rad_s for bias_still_time_s and the
+#   residual is below bias_max_force_n / bias_max_torque_nm, with the low-pass time constant
+#   bias_time_constant_s. Off (default): the calibrated bias only.
 /arm1/wrench_compensator:
   ros__parameters:
     arm: 1
     calibration_file: ""
     mode: lockstep
     joint_state_buffer: 32
+    control_period_s: 0.015
+    bias_observer: false
+    bias_time_constant_s: 10.0
+    bias_still_speed_rad_s: 0.01
+    bias_still_time_s: 0.5
+    bias_max_force_n: 0.5
+    bias_max_torque_nm: 0.05
 /arm2/wrench_compensator:
   ros__parameters:
     arm: 2
     calibration_file: ""
     mode: lockstep
     joint_state_buffer: 32
+    control_period_s: 0.015
+    bias_observer: false
+    bias_time_constant_s: 10.0
+    bias_still_speed_rad_s: 0.01
+    bias_still_time_s: 0.5
+    bias_max_force_n: 0.5
+    bias_max_torque_nm: 0.05

@@ -66,6 +66,7 @@ PARAMETER_DESCRIPTIONS = {
     "drift_walk_torque_nm": "F/T torque bias random walk, N*m/sqrt(s) (S2)",
     "drift_ramp_force_n_per_s": "std dev of each F/T force bias ramp rate, N/s (S2)",
     "drift_ramp_torque_nm_per_s": "std dev of each F/T torque bias ramp rate, N*m/s (S2)",
+    "drift_fixed_ramp_force_n_per_s": "deterministic ramp of every arm's F_x bias, N/s (S2)",
     "command_delay_cycles": "joint commands a command waits before it acts, 0..3 (S3)",
     "joint_backlash_rad": "dead band of every arm joint, rad (S4)",
 }

@@ -341,6 +341,7 @@ class SpasScene:
             rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(7, n)))
             f, t = cfg.drift_ramp_force_n_per_s, cfg.drift_ramp_torque_nm_per_s
             ramp = np.array([f] * 3 + [t] * 3) * rng.standard_normal(6)
+            ramp[0] += cfg.drift_fixed_ramp_force_n_per_s
             walk = [cfg.drift_walk_force_n] * 3 + [cfg.drift_walk_torque_nm] * 3
             a.drift = BiasDrift(self.dt_s, walk, ramp, rng)
         a.friction_model = (ShaftFriction(

@@ -78,6 +78,8 @@ _KEYS = {
                                  "a finite number >= 0 (N/s, std dev of each axis' rate)"),
     "drift_ramp_torque_nm_per_s": ("sensor.drift.ramp_torque_nm_per_s",
                                    "a finite number >= 0 (N·m/s, std dev of each axis' rate)"),
+    "drift_fixed_ramp_force_n_per_s": ("sensor.drift.fixed_ramp_force_n_per_s",
+                                       "a finite number (N/s, every arm's F_x bias ramp)"),
     "command_delay_cycles": ("sim.command_delay_cycles", "an integer in 0..3 (commands)"),
     "joint_backlash_rad": ("sim.joint_backlash_rad", "a finite number >= 0 (rad)"),
 }
@@ -203,6 +205,9 @@ class SceneConfig:
     drift_ramp_force_n_per_s: float = 0.0
     """Std dev of each force channel's bias ramp rate, drawn once per arm (S2), N/s."""
     drift_ramp_torque_nm_per_s: float = 0.0
+    drift_fixed_ramp_force_n_per_s: float = 0.0
+    """A deterministic ramp of every arm's F_x bias (S2), N/s, on top of the random ones (a
+    drift test: 0.1 N/min = 0.001667 N/s)."""
     command_delay_cycles: int = 0
     """Commands a joint command waits before it acts (S3): 0..3."""
     joint_backlash_rad: float = 0.0
@@ -234,7 +239,7 @@ class SceneConfig:
     def has_drift(self) -> bool:
         return any(getattr(self, f) > 0.0 for f in (
             "drift_walk_force_n", "drift_walk_torque_nm", "drift_ramp_force_n_per_s",
-            "drift_ramp_torque_nm_per_s"))
+            "drift_ramp_torque_nm_per_s")) or self.drift_fixed_ramp_force_n_per_s != 0.0
 
     def __post_init__(self):
         put = object.__setattr__  # frozen
@@ -294,6 +299,8 @@ class SceneConfig:
                   "drift_ramp_force_n_per_s", "drift_ramp_torque_nm_per_s",
                   "joint_backlash_rad"):
             put(self, f, _number(f, getattr(self, f), 0.0))
+        put(self, "drift_fixed_ramp_force_n_per_s",
+            _number("drift_fixed_ramp_force_n_per_s", self.drift_fixed_ramp_force_n_per_s))
         beta = _number("wall_relaxation_fraction", self.wall_relaxation_fraction, 0.0)
         if beta >= 1.0:
             raise _bad("wall_relaxation_fraction", self.wall_relaxation_fraction)

@@ -163,3 +163,27 @@ def test_bad_input_raises_value_error_naming_the_argument(kwargs, name):
     args.update(kwargs)
     with pytest.raises(ValueError, match=name):
         measure_fulcrum(**args)
+
+
+def test_trocar_friction_along_and_about_the_shaft_drops_out_of_eq3():
+    """The channel's friction (docs/SIMULATOR.md S1) acts along the shaft axis at a point ON the
+    axis, plus a torque about it: F_f = f·z at r = s·z gives M = s·z × f·z = 0, and τ·z. Eq. (3)
+    uses z × F (blind to f·z) and (z × F)·M (blind to τ·z): d and the point are unchanged to the
+    bit of arithmetic, only the residual shows the torsion. By hand: the wall's 2 N along x at
+    d = 0.2 m gives M = (0, 0.4, 0); 1.5 N of friction along z and 0.005 N·m about it leave
+    z × F = (0, 2, 0) and (z × F)·M = 0.8, so d = 0.8/4 = 0.2 m."""
+    wall = wrench_of_force_at(0.2, [2.0, 0.0, 0.0])
+    friction = np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.005])  # at s·z on the axis: no moment
+    m0, m = measure_fulcrum(wall, np.eye(4)), measure_fulcrum(wall + friction, np.eye(4))
+    assert m.distance_m == m0.distance_m == pytest.approx(0.2, abs=1e-15)
+    assert m.lateral_force_n == m0.lateral_force_n == 2.0
+    np.testing.assert_array_equal(m.point_world_m, m0.point_world_m)
+    assert m.residual_nm == pytest.approx(0.005, abs=1e-15)
+    # any friction force along z and torque about z, at any point of the axis, any pose
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        T = random_pose(rng)
+        w = wrench_of_force_at(rng.uniform(0.05, 0.35), [*rng.uniform(-3, 3, 2), 0.0])
+        f = np.array([0.0, 0.0, rng.uniform(-3, 3), 0.0, 0.0, rng.uniform(-0.01, 0.01)])
+        a, b = measure_fulcrum(w, T, 0.0), measure_fulcrum(w + f, T, 0.0)
+        assert b.distance_m == pytest.approx(a.distance_m, rel=1e-14, abs=1e-15)

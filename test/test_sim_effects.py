@@ -275,6 +275,21 @@ def test_scene_with_the_preset_has_finite_truth_and_channel_pivots_where_geometr
         assert np.any(scene.sensor_bias(1) != 0.0)
 
 
+def test_a_fixed_drift_ramp_is_exactly_rate_times_time_on_every_arms_fx():
+    """sensor.drift.fixed_ramp_force_n_per_s = 0.1 N/min with the random drift off: the true
+    bias of each arm after 2 s is (0.1/60·2, 0, 0, 0, 0, 0) N (the drift test's ramp)."""
+    from spas_sim.scene import SpasScene
+
+    rate = 0.1 / 60.0
+    with SpasScene({"sensor.drift.fixed_ramp_force_n_per_s": rate, "tissue.enabled": False,
+                    "sensor.bias": [0.0] * 6}) as scene:
+        assert scene.config.has_drift
+        scene.step(2000)
+        for arm in (1, 2):
+            np.testing.assert_allclose(scene.sensor_bias(arm), [rate * 2.0, 0, 0, 0, 0, 0],
+                                       atol=1e-15)
+
+
 def test_scene_command_acts_delay_cycles_later():
     from spas_sim.scene import SpasScene
 

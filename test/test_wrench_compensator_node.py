@@ -192,3 +192,35 @@ def test_the_executable_exits_2_naming_the_parameter():
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert "calibration_file" in run.stderr and "nope.yaml: cannot read" in run.stderr
+
+
+def test_the_bias_observer_re_zeroes_a_still_arm_and_holds_while_it_moves(ros_context, arm1):
+    """bias_observer on (τ = 0.15 s, no still time): a 0.2 N drift on F_x of a still arm comes
+    out as 0.2·a^k N after k samples, a = τ/(τ + dt) (spas_control.bias_observer); while a joint
+    moves at 0.1 rad/s (> 0.01 rad/s) the estimate is held and the output stays constant."""
+    q, _R, weight = arm1
+    dt, tau = 0.015, 0.15
+    rig = Rig(ros_context, [Parameter("bias_observer", value=True),
+                            Parameter("bias_time_constant_s", value=tau),
+                            Parameter("bias_still_time_s", value=0.0)])
+    drift = np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0])
+    try:
+        def sample(k, speed):
+            stamp = 15_000_000 * (k + 1)
+            msg = convert.joint_state_to_msg(frames.joint_names(ARM), stamp=stamp)
+            msg.position = [float(v) for v in (*q, 0.0)]
+            msg.velocity = [speed, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+            rig.js_pub.publish(msg)
+            rig.wrench(weight + drift, stamp)
+        for k in range(20):
+            sample(k, 0.0)
+        assert rig.spin_until(lambda: len(rig.received) == 20)
+        a = tau / (tau + dt)
+        fx = np.array([out.wrench[0] for out in rig.received])
+        np.testing.assert_allclose(fx, 0.2 * a ** np.arange(1, 21), rtol=1e-9, atol=1e-12)
+        for k in range(20, 25):
+            sample(k, 0.1)
+        assert rig.spin_until(lambda: len(rig.received) == 25)
+        np.testing.assert_allclose([o.wrench[0] for o in rig.received[20:]], fx[-1], rtol=1e-12)
+    finally:
+        rig.close()

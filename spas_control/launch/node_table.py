@@ -52,7 +52,7 @@ NODE_KINDS: tuple[NodeKind, ...] = (
     NodeKind("recorder", "spas_control.nodes.recorder", ("PARAMS",), False, None, (0, 0),
              lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="bag"),
     NodeKind("wrench_compensator", "spas_control.nodes.wrench_compensator", ("PARAMS",), True,
-             None, (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
+             "compensator", (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),
                                     (_t().wrench_raw(a), "sim_bridge"))),
     NodeKind("trajectory_generator", "spas_control.nodes.trajectory_generator", ("PARAMS",),
              True, "trajectory", (1, 0), lambda a, n: ((_t().joint_states(a), "sim_bridge"),

@@ -19,7 +19,7 @@ LAYOUTS = ("stack", "isolated", "composed")
 "Deployment layouts"); the first is the default."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
-            "trajectory", "safety", "actions", "faults")
+            "trajectory", "safety", "actions", "faults", "compensator")
 MODES = ("lockstep", "realtime")
 
 

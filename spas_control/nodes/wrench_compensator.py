@@ -11,11 +11,18 @@ state never comes, non-finite input, a reading beyond the sensor's rated range (
 `rated_torque_nm`: safety.wrench_fault), a wrong frame and a non-finite result are rejected and
 counted, never published.
 
+With `bias_observer` (default off) the compensated wrench also has the sensor's drift removed
+(spas_control.bias_observer: re-zeroed while every joint of the arm is still, by the joint
+state's velocities, and the residual is small). The tip state is not waited for (the
+compensator runs before the tissue detector): the observer's residual window is its only guard
+against absorbing a load.
+
 Parameters (validated before the first sample; a bad value exits with code 2): `arm`,
 `calibration_file` (YAML of spas-calibrate-ft; relative: under config/; empty: zero bias and the
 nominal instrument of config/platform.yaml), `mode`, `joint_state_buffer`, `rated_force_n`,
-`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m); `use_sim_time` is rclpy's (outputs carry
-the input stamp either way).
+`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m), `control_period_s`, `bias_observer` and
+the observer's `bias_*` tunables; `use_sim_time` is rclpy's (outputs carry the input stamp
+either way).
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from __future__ import annotations
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from spas_control.bias_observer import BiasObserver, BiasObserverParams
 from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
 from spas_control.streams import StampSync
 from spas_control.wrench import CompensationParams, compensate
@@ -51,6 +59,20 @@ PARAMS = (
               "beyond it is rejected, N", min=1.0, max=10000.0),
     ParamSpec("rated_torque_nm", RATED_TORQUE_NM, "sensor rated torque per axis; a raw reading "
               "beyond it is rejected, N*m", min=0.1, max=1000.0),
+    ParamSpec("control_period_s", 0.015, "control cycle (the bridge's): the bias observer's "
+              "dt", min=0.0005, max=0.1, unit="s"),
+    ParamSpec("bias_observer", False, "remove the sensor's drift online (spas_control."
+              "bias_observer); false: the calibrated bias only"),
+    ParamSpec("bias_time_constant_s", 10.0, "τ of the observer's re-zeroing low-pass",
+              min=0.01, max=3600.0, unit="s"),
+    ParamSpec("bias_still_speed_rad_s", 0.01, "the arm is still while every joint is slower "
+              "than this", min=0.0, max=1.0, unit="rad/s"),
+    ParamSpec("bias_still_time_s", 0.5, "still this long before re-zeroing", min=0.0,
+              max=60.0, unit="s"),
+    ParamSpec("bias_max_force_n", 0.5, "a residual force above this is a load, never "
+              "absorbed", min=0.0, max=10.0, unit="N"),
+    ParamSpec("bias_max_torque_nm", 0.05, "the same for the torque", min=0.0, max=1.0,
+              unit="N·m"),
 )
 
 
@@ -85,6 +107,14 @@ class WrenchCompensator(BurstRejects, Node):
                               repeat_on="wrench_raw")
         self.last_out: bytes | None = None  # CDR published for the last matched stamp
         self.rated = (p["rated_force_n"], p["rated_torque_nm"])
+        self.dt_s = p["control_period_s"]
+        self.observer = None
+        if p["bias_observer"]:
+            self.observer = BiasObserver(BiasObserverParams(
+                time_constant_s=p["bias_time_constant_s"],
+                still_speed_rad_s=p["bias_still_speed_rad_s"],
+                still_time_s=p["bias_still_time_s"], max_force_n=p["bias_max_force_n"],
+                max_torque_nm=p["bias_max_torque_nm"]))
         self.init_rejects()
         sensor = qos.profile_for(topics.ROLE_SENSOR, p["mode"])
         status = qos.profile_for(topics.ROLE_STATUS, p["mode"])
@@ -104,7 +134,11 @@ class WrenchCompensator(BurstRejects, Node):
     def on_joint_state(self, data: bytes) -> None:
         try:
             js = cdr.joint_state_from_cdr(data)
-            q = js.position[[js.names.index(n) for n in self.joint_names]]
+            order = [js.names.index(n) for n in self.joint_names]
+            q = js.position[order]
+            if self.observer is not None:  # (q, the arm's largest joint speed)
+                speeds = js.velocity[order] if len(js.velocity) else [float("nan")]
+                q = (q, float(max(abs(v) for v in speeds)))
         except ValueError as exc:
             return self.reject("joint_state", exc)
         self.match("joint_state", js.stamp_ns, q)
@@ -132,10 +166,15 @@ class WrenchCompensator(BurstRejects, Node):
                 if self.last_out is not None:
                     self.pub.publish(self.last_out)
                 continue
-            R_world_sensor = self.model.sensor_pose(m.values["joint_state"])[:3, :3]
+            q = m.values["joint_state"]
+            if self.observer is not None:
+                q, speed = q
+            R_world_sensor = self.model.sensor_pose(q)[:3, :3]
             try:
-                out = cdr.wrench_to_cdr(compensate(m.values["wrench_raw"], R_world_sensor,
-                                                   self.params), self.frame_id, m.stamp_ns)
+                w = compensate(m.values["wrench_raw"], R_world_sensor, self.params)
+                if self.observer is not None:  # a speed that is not finite: not still
+                    w = self.observer.step(w, speed if speed == speed else 1e9, True, self.dt_s)
+                out = cdr.wrench_to_cdr(w, self.frame_id, m.stamp_ns)
             except ValueError as exc:
                 self.last_out = None
                 self.reject("output", exc)
