@@ -233,7 +233,9 @@ def test_recorded_run_metrics_have_the_contract_shape_and_the_known_errors(recor
     assert m["safety"] == {"stops": None, "deadline_misses": 0}  # no monitor in this graph
     assert set(m["arms"]) == {"arm1", "arm2"}
     for arm in m["arms"].values():
-        assert set(arm) == {"peak_force_n", "steady_force_n", "est_error_mm", "tissue"}
+        assert set(arm) == {"peak_force_n", "steady_force_n", "est_error_mm", "tissue",
+                            "pivot_error_mm"}
+        assert arm["pivot_error_mm"] == {"end": None, "rms_hold": None}  # no port body
         assert set(arm["peak_force_n"]) == set(arm["steady_force_n"]) == {"true", "sensor"}
         assert set(arm["est_error_mm"]) == {"end", "rms_hold"}
         assert set(arm["tissue"]) == {"accuracy", "precision", "recall", "f1",

@@ -339,7 +339,12 @@ def channel_offsets(scenario: dict | None, n: int) -> np.ndarray | None:
 
 def arm_pivot_series(bag, n: int) -> tuple[np.ndarray, np.ndarray] | None:
     """(stamps, points m) of the point arm n pivots about: the fused estimate (+ its channel's
-    offset with the `channels` model); None without an estimate."""
+    offset with the `channels` model), or with Kalman estimation disabled its own eq. (3)-(4)
+    measurements; None without them."""
+    kalman = ((bag.scenario or {}).get("estimator") or {}).get("kalman", True)
+    if kalman is False:
+        data = bag.get(topics.fulcrum_measurement(n))
+        return None if data is None else (data.stamp_ns, data.values["point"])
     data = bag.get(topics.FULCRUM_ESTIMATE)
     if data is None:
         return None

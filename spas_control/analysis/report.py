@@ -209,6 +209,10 @@ def run_markdown(result) -> str:
     row("est. error end, mm", lambda a: a["est_error_mm"]["end"], 1, fused["end"])
     row("est. error RMS hold, mm", lambda a: a["est_error_mm"]["rms_hold"], 1,
         fused["rms_hold"])
+    if any(m["arms"][a].get("pivot_error_mm", {}).get("end") is not None for a in arm_names):
+        row("pivot error vs its channel, end, mm", lambda a: a["pivot_error_mm"]["end"], 1)
+        row("pivot error vs its channel, RMS hold, mm",
+            lambda a: a["pivot_error_mm"]["rms_hold"], 1)
     row("tissue accuracy", lambda a: a["tissue"]["accuracy"], 3)
     row("tissue precision", lambda a: a["tissue"]["precision"], 3)
     row("tissue recall", lambda a: a["tissue"]["recall"], 3)
