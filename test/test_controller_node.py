@@ -206,6 +206,24 @@ def test_without_kalman_the_arm_pivots_about_its_own_measurement_of_the_sample(r
         rig.close()
 
 
+def test_with_a_channel_offset_the_arm_pivots_about_the_estimate_plus_its_offset(ros_context):
+    """estimator.model channels: /fulcrum/estimate is the port centre c and arm 1's channel sits
+    at c + o_1; the controller's p̂_F is exactly estimate(t_k) + channel_offset_m."""
+    offset = [0.0, -0.01, 0.0]
+    rig = Rig(ros_context, overrides=(Parameter("channel_offset_m", value=offset),))
+    try:
+        assert rig.spin_until(lambda: rig.pubs["est"].get_subscription_count() > 0)
+        node, estimate = rig.controllers[0], F + np.array([0.001, 0.002, 0.003])
+        rig.sample(PERIOD_NS, reference=start_reference(1))
+        rig.pubs["est"].publish(convert.pose_with_covariance_to_msg(
+            estimate, np.eye(3) * 1e-4, frames.WORLD, PERIOD_NS))
+        assert rig.spin_until(lambda: len(rig.commands) == 1)
+        assert node.fulcrum_source == "estimate"
+        np.testing.assert_array_equal(node.p_F_hat, estimate + np.array(offset))
+    finally:
+        rig.close()
+
+
 def test_a_re_sent_sample_is_answered_again_without_integrating_twice(ros_context):
     rig = Rig(ros_context, overrides=LOCKSTEP_NO_ESTIMATOR)
     try:
@@ -260,6 +278,7 @@ def test_realtime_stale_sensor_input_gives_explicit_zero_commands(ros_context):
 @pytest.mark.parametrize("overrides, match", [
     ([Parameter("K_J", value=100.0)], "K_J"),
     ([Parameter("fulcrum_prior_m", value=[0.4, 0.0])], "fulcrum_prior_m"),
+    ([Parameter("channel_offset_m", value=[0.0, 0.01])], "channel_offset_m"),
     ([Parameter("F_small_n", value=2.0)], "F_small_n < F_medium_n"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),
 ])

@@ -259,6 +259,9 @@ def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning
     ([Parameter("Q_m2", value=-1.0)], "parameter 'Q_m2'"),
     ([Parameter("fulcrum_prior_m", value=[0.4, 0.0])], "parameter 'fulcrum_prior_m'"),
     ([Parameter("start_pivots_m", value=[0.4, 0.0, -0.4, 0.4])], "parameter 'start_pivots_m'"),
+    ([Parameter("model", value="channels"), Parameter("channel_offsets_m", value=[0.0, 0.01])],
+     "parameter 'channel_offsets_m'"),
+    ([Parameter("model", value="one")], "parameter 'model' = 'one' is not one of"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),
 ])
 def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):
