@@ -9,6 +9,9 @@
 # mode: lockstep (reliable QoS) or realtime (best effort), as the bridge.
 # joint_state_buffer: joint states kept to find the one with a wrench's stamp.
 # control_period_s: the bridge's cycle, the bias observer's dt (s).
+# friction_axial_coulomb_n, friction_axial_viscous_n_s_per_m, friction_axial_band_m_s: the
+#   trocar seal's identified friction along the shaft (spas_control/trocar_friction.py), removed
+#   from F_z at the shaft's axial speed. 0, 0: none (default).
 # bias_observer: remove the sensor's drift online (spas_control/bias_observer.py): re-zero
 #   while every joint is slower than bias_still_speed_rad_s for bias_still_time_s and the
 #   residual is below bias_max_force_n / bias_max_torque_nm, with the low-pass time constant
@@ -20,6 +23,9 @@
     mode: lockstep
     joint_state_buffer: 32
     control_period_s: 0.015
+    friction_axial_coulomb_n: 0.0
+    friction_axial_viscous_n_s_per_m: 0.0
+    friction_axial_band_m_s: 0.001
     bias_observer: false
     bias_time_constant_s: 10.0
     bias_still_speed_rad_s: 0.01
@@ -33,6 +39,9 @@
     mode: lockstep
     joint_state_buffer: 32
     control_period_s: 0.015
+    friction_axial_coulomb_n: 0.0
+    friction_axial_viscous_n_s_per_m: 0.0
+    friction_axial_band_m_s: 0.001
     bias_observer: false
     bias_time_constant_s: 10.0
     bias_still_speed_rad_s: 0.01

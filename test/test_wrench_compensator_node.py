@@ -19,6 +19,7 @@ from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import ConfigError
 
 ARM = 1
+PERIOD = 15_000_000
 NS = "/arm1"
 FRAME = frames.ft_sensor_frame(ARM)
 
@@ -222,5 +223,34 @@ def test_the_bias_observer_re_zeroes_a_still_arm_and_holds_while_it_moves(ros_co
             sample(k, 0.1)
         assert rig.spin_until(lambda: len(rig.received) == 25)
         np.testing.assert_allclose([o.wrench[0] for o in rig.received[20:]], fx[-1], rtol=1e-12)
+    finally:
+        rig.close()
+
+
+def test_the_seals_axial_friction_is_removed_from_fz_at_the_shafts_axial_speed(ros_context,
+                                                                               arm1):
+    """friction_axial_* of the preset's seal (1 N, 5 N·s/m, 1 mm/s): a raw reading of the weight
+    plus the seal's force along the shaft at the joint state's axial speed comes out as 0."""
+    from spas_control.trocar_friction import AxialFriction
+
+    q, _R, weight = arm1
+    setup = load_platform().arms["arm1"]
+    qdot = np.array([0.0, 0.05, -0.05, 0.0, 0.02, 0.0])
+    T = setup.model.sensor_pose(q)
+    v = float((setup.model.shaft_point_jacobian(q, 0.0) @ qdot)[:3] @ T[:3, 2])
+    seal = AxialFriction(1.0, 5.0, 0.001)
+    rig = Rig(ros_context, [Parameter("friction_axial_coulomb_n", value=1.0),
+                            Parameter("friction_axial_viscous_n_s_per_m", value=5.0)])
+    try:
+        msg = convert.joint_state_to_msg(frames.joint_names(ARM), stamp=PERIOD)
+        msg.position = [float(x) for x in (*q, 0.0)]
+        msg.velocity = [float(x) for x in (*qdot, 0.0)]
+        rig.js_pub.publish(msg)
+        rig.wrench(weight + np.array([0, 0, seal.force_n(v), 0, 0, 0]), PERIOD)
+        assert rig.spin_until(lambda: len(rig.received) == 1)
+        print(f"\naxial speed {v * 1e3:.2f} mm/s, seal force {seal.force_n(v):.3f} N -> "
+              f"{np.abs(rig.received[0].wrench).max():.1e} N max |component|")
+        assert abs(v) > 0.001 and abs(seal.force_n(v)) > 1.0  # sliding, beyond the band
+        np.testing.assert_allclose(rig.received[0].wrench, 0.0, atol=1e-9)
     finally:
         rig.close()

@@ -38,6 +38,8 @@ estimator:
   Q_m2: 1.0e-11
 compensator:
   bias_observer: true
+  friction_axial_coulomb_n: 1.0      # the seal's friction as identified (the preset's values)
+  friction_axial_viscous_n_s_per_m: 5.0
 controller:
   force_feedback: true
   pivot: along_shaft

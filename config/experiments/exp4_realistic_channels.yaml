@@ -4,8 +4,9 @@
 # geometry scenario.port.channel_offsets), a slower random walk of the port centre (the trocar's
 # friction drags the port body by mm along each sliding shaft; following that drag with the
 # pivot along the shaft feeds the slide back: the hold becomes a limit cycle at Q = 1e-9), and
-# the online bias observer in each wrench compensator. `--set estimator.model=paper` is the
-# paper's single-point fusion on the same run. Run: spas-launch exp4_realistic_channels [--bag B]
+# in each wrench compensator the online bias observer and the seal's identified axial friction
+# removed from F_z (the tissue detector's vertical and still observations).
+# `--set estimator.model=paper` is the paper's single-point fusion on the same run. Run: spas-launch exp4_realistic_channels [--bag B]
 scenario:
   name: exp4_realistic_channels
   description: "exp4 under the realistic preset, channel-model fusion and bias observer"
@@ -34,6 +35,8 @@ estimator:
   Q_m2: 1.0e-11                      # m^2 per cycle (tuned on dev seeds 1, 100, 101)
 compensator:
   bias_observer: true
+  friction_axial_coulomb_n: 1.0      # the seal's friction as identified (the preset's values)
+  friction_axial_viscous_n_s_per_m: 5.0
 controller:
   force_feedback: true
   pivot: along_shaft

@@ -11,28 +11,32 @@ state never comes, non-finite input, a reading beyond the sensor's rated range (
 `rated_torque_nm`: safety.wrench_fault), a wrong frame and a non-finite result are rejected and
 counted, never published.
 
-With `bias_observer` (default off) the compensated wrench also has the sensor's drift removed
-(spas_control.bias_observer: re-zeroed while every joint of the arm is still, by the joint
-state's velocities, and the residual is small). The tip state is not waited for (the
-compensator runs before the tissue detector): the observer's residual window is its only guard
-against absorbing a load.
+With `friction_axial_coulomb_n` or `friction_axial_viscous_n_s_per_m` > 0 (default 0) the
+trocar seal's identified axial friction is removed too (spas_control.trocar_friction: a pure
+F_z, from the shaft's axial speed, J times the joint speeds). With `bias_observer` (default off)
+the sensor's drift as well (spas_control.bias_observer: re-zeroed while every joint of the arm
+is still, by the joint state's velocities, and the residual is small). The tip state is not
+waited for (the compensator runs before the tissue detector): the observer's residual window is
+its only guard against absorbing a load.
 
 Parameters (validated before the first sample; a bad value exits with code 2): `arm`,
 `calibration_file` (YAML of spas-calibrate-ft; relative: under config/; empty: zero bias and the
 nominal instrument of config/platform.yaml), `mode`, `joint_state_buffer`, `rated_force_n`,
-`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m), `control_period_s`, `bias_observer` and
-the observer's `bias_*` tunables; `use_sim_time` is rclpy's (outputs carry the input stamp
-either way).
+`rated_torque_nm` (ATI Gamma SI-65-5: 65 N, 5 N*m), `control_period_s`, the seal's
+`friction_axial_*`, `bias_observer` and the observer's `bias_*` tunables; `use_sim_time` is
+rclpy's (outputs carry the input stamp either way).
 """
 
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from spas_control.bias_observer import BiasObserver, BiasObserverParams
 from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
 from spas_control.streams import StampSync
+from spas_control.trocar_friction import AxialFriction
 from spas_control.wrench import CompensationParams, compensate
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
@@ -61,6 +65,12 @@ PARAMS = (
               "beyond it is rejected, N*m", min=0.1, max=1000.0),
     ParamSpec("control_period_s", 0.015, "control cycle (the bridge's): the bias observer's "
               "dt", min=0.0005, max=0.1, unit="s"),
+    ParamSpec("friction_axial_coulomb_n", 0.0, "the trocar seal's Coulomb friction along the "
+              "shaft, removed from F_z (0: none)", min=0.0, max=20.0, unit="N"),
+    ParamSpec("friction_axial_viscous_n_s_per_m", 0.0, "its viscous part", min=0.0,
+              max=1000.0, unit="N·s/m"),
+    ParamSpec("friction_axial_band_m_s", 0.001, "its stiction band (linear ramp of the Coulomb "
+              "part)", min=1e-6, max=1.0, unit="m/s"),
     ParamSpec("bias_observer", False, "remove the sensor's drift online (spas_control."
               "bias_observer); false: the calibrated bias only"),
     ParamSpec("bias_time_constant_s", 10.0, "τ of the observer's re-zeroing low-pass",
@@ -108,6 +118,9 @@ class WrenchCompensator(BurstRejects, Node):
         self.last_out: bytes | None = None  # CDR published for the last matched stamp
         self.rated = (p["rated_force_n"], p["rated_torque_nm"])
         self.dt_s = p["control_period_s"]
+        self.friction = AxialFriction(p["friction_axial_coulomb_n"],
+                                      p["friction_axial_viscous_n_s_per_m"],
+                                      p["friction_axial_band_m_s"])
         self.observer = None
         if p["bias_observer"]:
             self.observer = BiasObserver(BiasObserverParams(
@@ -136,9 +149,8 @@ class WrenchCompensator(BurstRejects, Node):
             js = cdr.joint_state_from_cdr(data)
             order = [js.names.index(n) for n in self.joint_names]
             q = js.position[order]
-            if self.observer is not None:  # (q, the arm's largest joint speed)
-                speeds = js.velocity[order] if len(js.velocity) else [float("nan")]
-                q = (q, float(max(abs(v) for v in speeds)))
+            if self.observer is not None or self.friction.active:  # (q, q̇; NaN: none)
+                q = (q, js.velocity[order] if len(js.velocity) else np.full(len(order), np.nan))
         except ValueError as exc:
             return self.reject("joint_state", exc)
         self.match("joint_state", js.stamp_ns, q)
@@ -166,13 +178,17 @@ class WrenchCompensator(BurstRejects, Node):
                 if self.last_out is not None:
                     self.pub.publish(self.last_out)
                 continue
-            q = m.values["joint_state"]
-            if self.observer is not None:
-                q, speed = q
-            R_world_sensor = self.model.sensor_pose(q)[:3, :3]
+            q, qdot = m.values["joint_state"], None
+            if self.observer is not None or self.friction.active:
+                q, qdot = q
+            T_world_sensor = self.model.sensor_pose(q)
             try:
-                w = compensate(m.values["wrench_raw"], R_world_sensor, self.params)
+                w = compensate(m.values["wrench_raw"], T_world_sensor[:3, :3], self.params)
+                if self.friction.active:  # the shaft's axial speed: the sensor origin's
+                    v = self.model.shaft_point_jacobian(q, 0.0) @ qdot
+                    w = self.friction.remove(w, float(v[:3] @ T_world_sensor[:3, 2]))
                 if self.observer is not None:  # a speed that is not finite: not still
+                    speed = float(np.max(np.abs(qdot)))
                     w = self.observer.step(w, speed if speed == speed else 1e9, True, self.dt_s)
                 out = cdr.wrench_to_cdr(w, self.frame_id, m.stamp_ns)
             except ValueError as exc:
