@@ -2,8 +2,11 @@
 # preset"): exp4_realistic_channels' motion (0.5-2.0 s), then a 120 s hold while every arm's
 # F_x bias ramps at a fixed 0.1 N/min. The preset's random drift is off here (its ramps are
 # 0.6 N/min at one sigma and its walk 0.2 N in 2 min: they would hide the fixed ramp); every
-# other effect of the preset is on. `--set compensator.bias_observer=false` is the same hold
-# without the observer. Run: spas-launch drift_hold --lockstep --bag B
+# other effect of the preset is on. The position loop's gain K_J is halved to 5 1/s: at the
+# paper's 10 1/s joint backlash and the seal's friction keep the held shafts hunting in and out
+# (a limit cycle of ~0.5 N true abdominal force that a 1.5 s hold hides; docs/SIMULATOR.md).
+# `--set compensator.bias_observer=false` is the same hold without the observer.
+# Run: spas-launch drift_hold --lockstep --bag B
 scenario:
   name: drift_hold
   description: "exp4 motion, then a 120 s hold with a 0.1 N/min bias ramp (bias observer on)"
@@ -43,3 +46,4 @@ compensator:
 controller:
   force_feedback: true
   pivot: along_shaft
+  K_J: 5.0                           # 1/s (see above)
