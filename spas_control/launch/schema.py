@@ -20,7 +20,7 @@ LAYOUTS = ("stack", "isolated", "composed")
 "Deployment layouts"); the first is the default."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
-            "trajectory", "safety", "actions", "faults", "teleop")
+            "trajectory", "safety", "actions", "faults", "teleop", "compensator")
 MODES = ("lockstep", "realtime")
 
 
