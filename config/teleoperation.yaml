@@ -32,6 +32,7 @@
     clutch_source: buttons
     clutch_button: 0
     fulcrum_prior_m: [0.433, 0.0634, -0.4153]
+    channel_offset_m: [0.0, 0.0, 0.0]
     motion_scale: 0.3
     device_to_world_rpy_rad: [0.0, 0.0, 0.0]
     port_axis_world: [0.0, 0.0, -1.0]

@@ -45,6 +45,7 @@ ROUTES: tuple[Route, ...] = (
     # the channels fusion model: each channel's offset from the port axis (zeros with paper)
     Route("@channel_offsets_m", "fulcrum_estimator", "channel_offsets_m"),
     Route("@channel_offset_m", "force_position_controller", "channel_offset_m"),
+    Route("@channel_offset_m", "teleoperation", "channel_offset_m"),
     # tissue detector in the graph or not
     Route("detector.enabled", "fulcrum_estimator", "use_tissue_state"),
     Route("detector.enabled", "force_position_controller", "use_tissue_state"),

@@ -74,6 +74,9 @@ PARAMS = (
               min=0, max=63),
     ParamSpec("fulcrum_prior_m", list(PAPER_FULCRUM_M), "fulcrum estimate [x, y, z] before any "
               "/fulcrum/estimate, m, world"),
+    ParamSpec("channel_offset_m", [0.0, 0.0, 0.0], "the shaft passes through /fulcrum/estimate "
+              "plus this offset, m, world (estimator model channels: this arm's channel offset "
+              "from the port centre; 0: the paper's shared fulcrum)"),
     ParamSpec("motion_scale", 0.3, "tip displacement per stylus displacement, m/m",
               min=0.001, max=10.0),
     ParamSpec("device_to_world_rpy_rad", [0.0, 0.0, 0.0], "rotation of the device's base "
@@ -158,6 +161,8 @@ class TeleoperationNode(BurstRejects, Node):
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from exc
         self.prior = _vector3(p, "fulcrum_prior_m")
+        offset = _vector3(p, "channel_offset_m")
+        self.channel_offset = offset if offset.any() else None  # None: the estimate as it is
         self.tip_filter = TipForceFilter(p["tip_force_cutoff_hz"])
         from spas_description.platform import load_platform
 
@@ -331,7 +336,10 @@ class TeleoperationNode(BurstRejects, Node):
 
     def cycle(self, stamp: int, q, wrench, p_F, pose, buttons, problem: str) -> None:
         """One sample: mapping, tip force, feedback; publish and remember the answer."""
-        p_F = self.prior if p_F is None or isinstance(p_F, _Invalid) else p_F
+        if p_F is None or isinstance(p_F, _Invalid):
+            p_F = self.prior
+        elif self.channel_offset is not None:  # this arm's channel of the estimated port
+            p_F = p_F + self.channel_offset
         T_sensor = self.model.sensor_pose(q)
         T_tip = self.model.tip_pose(q)
         if self.mapping is None:
