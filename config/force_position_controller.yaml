@@ -22,6 +22,7 @@
 # force_feedback: Table III's "force feedback" column. K_J: position-loop gain, 1/s (Fig. 6).
 /arm1/force_position_controller:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 1
     mode: lockstep
     control_period_s: 0.015
@@ -51,6 +52,7 @@
     dt_max_s: 0.1
 /arm2/force_position_controller:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 2
     mode: lockstep
     control_period_s: 0.015

@@ -23,6 +23,7 @@
 #   config/kalman_tuning.yaml (spas-tune-kalman). Set them only to override the tuning.
 fulcrum_estimator:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm_count: 2
     mode: lockstep
     kalman: true

@@ -23,6 +23,7 @@
 #   estimate (the feedback takes the unfiltered one through its own filter).
 /**/teleoperation:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     master: 0
     mode: lockstep
     control_period_s: 0.015

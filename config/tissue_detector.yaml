@@ -22,6 +22,7 @@
 # mode: lockstep (reliable QoS) or realtime (best effort), as the bridge.
 /arm1/tissue_detector:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 1
     mode: lockstep
     model_file: tissue_hmm.yaml
@@ -35,6 +36,7 @@
     tip_velocity: jacobian
 /arm2/tissue_detector:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 2
     mode: lockstep
     model_file: tissue_hmm.yaml

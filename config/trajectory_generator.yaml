@@ -14,6 +14,7 @@
 #   or shaft (only its z counts; the roll is carried over by the minimal tilt).
 /**/trajectory_generator:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     mode: lockstep
     angular_velocity_rad_s: 1.0
     angular_acceleration_rad_s2: 3.0

@@ -18,6 +18,7 @@
 #   bias_time_constant_s. Off (default): the calibrated bias only.
 /arm1/wrench_compensator:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 1
     calibration_file: ""
     mode: lockstep
@@ -34,6 +35,7 @@
     bias_max_torque_nm: 0.05
 /arm2/wrench_compensator:
   ros__parameters:
+    platform_file: ""  # the robot description (empty: $SPAS_PLATFORM, else config/platform.yaml)
     arm: 2
     calibration_file: ""
     mode: lockstep

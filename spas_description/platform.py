@@ -34,7 +34,7 @@ from spas_control.geometry import (
     transform_to_pose_mm_zyz,
 )
 from spas_control.kinematics import ArmModel
-from spas_control.params import ConfigurationError
+from spas_control.params import ConfigError, ConfigurationError, ParamSpec
 from spas_msgs_py.paths import config_path, urdf_path
 
 CONFIG_NAME = "platform.yaml"
@@ -194,6 +194,27 @@ def load_platform(path=None) -> Platform:
             q_start=_finite(start["q_rad"], (6,), f"arms.{name}.start.q_rad"),
         )
     return Platform(fulcrum_m=fulcrum, arms=arms, source=source)
+
+
+PLATFORM_FILE = ParamSpec(
+    "platform_file", "", "the robot description: a platform YAML (each arm's URDF, base pose, "
+    "instrument, start joints; docs/ARCHITECTURE.md 'The robot description'); relative: under "
+    "the package config/; empty: $SPAS_PLATFORM, else config/platform.yaml")
+"""The parameter every node that needs the robot description declares (spas-launch sets it to
+the platform file of the run, so a params file names the description it was run with)."""
+
+
+def load_description(platform_file: str) -> Platform:
+    """The platform a node's `platform_file` parameter names (empty: the platform file in use,
+    `platform_file()`); ConfigError naming the parameter if it cannot be loaded."""
+    path = None
+    if platform_file:
+        path = Path(platform_file).expanduser()
+        path = path if path.is_absolute() else config_path(platform_file)
+    try:
+        return load_platform(path)
+    except (ConfigurationError, OSError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"parameter 'platform_file' = {platform_file!r}: {exc}") from exc
 
 
 def write_turned_copies(out_dir, path=None) -> Path:

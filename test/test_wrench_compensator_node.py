@@ -178,10 +178,30 @@ def test_a_calibration_file_replaces_the_nominal_values(ros_context, arm1, tmp_p
     ([Parameter("calibration_file", value="/nonexistent/arm1.yaml")],
      "parameter 'calibration_file': calibration file /nonexistent/arm1.yaml: cannot read"),
     ([Parameter("mode", value="fast")], "parameter 'mode' = 'fast' is not one of"),
+    ([Parameter("platform_file", value="/nonexistent/platform.yaml")],
+     "parameter 'platform_file' = '/nonexistent/platform.yaml': platform file "
+     "/nonexistent/platform.yaml: no such file"),
 ])
 def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):
     with pytest.raises(ConfigError, match=match):
         WrenchCompensator(context=ros_context, namespace=NS, parameter_overrides=overrides)
+
+
+def test_the_description_is_a_parameter_not_only_the_environment(ros_context, tmp_path):
+    """`platform_file` names the robot description: a platform of four arms (each arm's copy
+    turned about F) serves arm 3, which the package's two-arm platform has not."""
+    from spas_description.platform import write_turned_copies
+
+    path = write_turned_copies(tmp_path / "platform")
+    node = WrenchCompensator(context=ros_context, namespace="/arm3", parameter_overrides=[
+        Parameter("arm", value=3), Parameter("platform_file", value=str(path))])
+    try:
+        assert node.get_parameter("platform_file").value == str(path)
+    finally:
+        node.destroy_node()
+    with pytest.raises(ConfigError, match=r"parameter 'arm' = 3: \S*config/platform.yaml has no"):
+        WrenchCompensator(context=ros_context, namespace="/arm3",
+                          parameter_overrides=[Parameter("arm", value=3)])
 
 
 def test_the_executable_exits_2_naming_the_parameter():

@@ -99,6 +99,10 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
             return scenario.mode != "lockstep"
         if name == "@gui":
             return bool(gui)
+        if name == "@platform_file":  # $SPAS_PLATFORM or the package's: named in every params file
+            from spas_description.platform import platform_file
+
+            return str(platform_file())
         if name == "@wait_for_start":
             return True
         if name == "@bag_dir":

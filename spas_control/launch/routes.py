@@ -32,6 +32,7 @@ ROUTES: tuple[Route, ...] = (
     Route("@arm", "*", "arm"),
     Route("@arm_count", "*", "arms"),
     Route("@arm_count", "*", "arm_count"),
+    Route("@platform_file", "*", "platform_file"),  # the robot description of the run
     # Table III switches and the estimator's prior
     Route("estimator.kalman", "force_position_controller", "kalman"),
     Route("estimator.prior_error", "fulcrum_estimator", "prior_error_m"),

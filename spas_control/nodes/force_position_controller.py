@@ -46,10 +46,16 @@ from spas_control.geometry import axis_point_distance
 from spas_control.streams import BurstCounter, StampSync
 from spas_control.trajectory import insertion_depth
 from spas_description import PAPER_FULCRUM_M
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import (
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
 HISTORY = ("reference", "estimate", "measurement")  # looked up by stamp, not matched
@@ -83,6 +89,7 @@ PARAMS = (
     ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
               min=0.001, max=3600.0),
     *PARAMETER_SPEC,
+    PLATFORM_FILE,
 )
 _LAW_NAMES = tuple(s.name for s in PARAMETER_SPEC)
 
@@ -116,9 +123,7 @@ class ForcePositionControllerNode(Node):
             raise ConfigError(f"parameter 'channel_offset_m': expected [x, y, z] finite in m, "
                               f"got {p['channel_offset_m']}")
         self.channel_offset = offset if offset.any() else None
-        from spas_description.platform import load_platform
-
-        platform = load_platform()
+        platform = load_description(p["platform_file"])
         self.arm = p["arm"]
         setup = platform.arm(self.arm, f"parameter 'arm' = {self.arm}", ConfigError)
         self.model, self.L_tip_m = setup.model, setup.instrument.tip_distance_m

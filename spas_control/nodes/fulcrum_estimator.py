@@ -40,9 +40,16 @@ from spas_control.estimator import (
     parameter_spec,
 )
 from spas_description import PAPER_FULCRUM_M
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 NODE_PARAMS = (
     ParamSpec("arm_count", 2, "number of arms (/arm1 ... /armN)", min=1, max=64),
@@ -65,6 +72,7 @@ NODE_PARAMS = (
               "after a newer input", min=1, max=1000),
     ParamSpec("buffer_cycles", 10, "drop unmatched inputs older than the newest by this many "
               "cycles", min=1, max=10000),
+    PLATFORM_FILE,
 )
 
 
@@ -111,9 +119,7 @@ class FulcrumEstimatorNode(BurstRejects, Node):
                 {s.name: p[s.name] for s in parameter_spec()})
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from exc
-        from spas_description.platform import load_platform
-
-        platform = load_platform()
+        platform = load_description(p["platform_file"])
         n = p["arm_count"]
         setups = platform.arms_up_to(n, f"parameter 'arm_count' = {n}", ConfigError)
         prior, pivots = prior_parameters(p, n)

@@ -43,10 +43,16 @@ from spas_control.safety import (
     wrench_fault,
 )
 from spas_control.streams import BurstCounter
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import (
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 PARAMS = (
     ParamSpec("arm_count", 2, "number of arms watched (/arm1 ... /armN)", min=1, max=64),
@@ -76,6 +82,7 @@ PARAMS = (
               "every this many wall s (ROS diagnostics are periodic: a `spas-estop status` or "
               "`ros2 topic echo` started later still learns why), s; 0: only when it trips",
               min=0.0, max=60.0),
+    PLATFORM_FILE,
 )
 
 
@@ -88,9 +95,7 @@ class SafetyMonitor(Node):
     def __init__(self, **kwargs):
         super().__init__("safety_monitor", **kwargs)
         p = declare_all(self, PARAMS)
-        from spas_description.platform import load_platform
-
-        platform = load_platform()
+        platform = load_description(p["platform_file"])
         self.n_arms, self.mode = p["arm_count"], p["mode"]
         self.p = p
         self.limits = []

@@ -44,10 +44,17 @@ from spas_control.teleoperation import (
 )
 from spas_control.tip_force import TipForceFilter, estimate_tip_force
 from spas_description import PAPER_FULCRUM_M
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 BUFFER_CYCLES = 10  # protocol: drop entries older than the newest by more than 10 cycles
 HISTORY = ("estimate", "pose", "buttons", "wrench")  # looked up by stamp (newest at or before)
@@ -119,6 +126,7 @@ PARAMS = (
               "tip-force estimate (zeros), m", min=1e-4, max=0.1),
     ParamSpec("diagnostics_period_s", 0.5, "period of the /diagnostics entry, simulated s",
               min=0.001, max=3600.0),
+    PLATFORM_FILE,
 )
 
 
@@ -164,11 +172,9 @@ class TeleoperationNode(BurstRejects, Node):
         offset = _vector3(p, "channel_offset_m")
         self.channel_offset = offset if offset.any() else None  # None: the estimate as it is
         self.tip_filter = TipForceFilter(p["tip_force_cutoff_hz"])
-        from spas_description.platform import load_platform
-
         self.arm = p["arm"]
-        self.model = load_platform().arm(self.arm, f"parameter 'arm' = {self.arm}",
-                                         ConfigError).model
+        self.model = load_description(p["platform_file"]).arm(
+            self.arm, f"parameter 'arm' = {self.arm}", ConfigError).model
         self.master = p["master"] or self.arm
         self.p = p
         self.mode = p["mode"]

@@ -29,7 +29,7 @@ from spas_control.tissue_features import VELOCITY_METHODS, OnlineTableIIInputs
 from spas_control.tissue_hmm import CircularHMM
 from spas_control.tissue_quantizer import DETECTOR_THRESHOLDS, STILL_FORCES
 from spas_control.tissue_viterbi import DECODERS
-from spas_description.platform import load_platform
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import (
@@ -73,6 +73,7 @@ PARAMS = (
     ParamSpec("tip_velocity", "jacobian", "tip velocity from J_P(q)·qdot (jacobian) or the "
               "finite difference of FK (difference); must match the model's training",
               choices=VELOCITY_METHODS),
+    PLATFORM_FILE,
 )
 
 
@@ -110,7 +111,8 @@ class TissueDetector(BurstRejects, Node):
         p = declare_all(self, PARAMS)
         self.model = load_model(p)
         self.path = config_file(p["model_file"])
-        setup = load_platform().arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
+        setup = load_description(p["platform_file"]).arm(p["arm"], f"parameter 'arm' = {p['arm']}",
+                                                         ConfigError)
         self.features = OnlineTableIIInputs(setup.model, p["tip_velocity"])
         self.decoder = DECODERS[p["decoder"]](self.model, p["window"], p["prior"])
         self.joint_names = frames.arm_joint_names(p["arm"])

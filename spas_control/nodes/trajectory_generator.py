@@ -37,10 +37,17 @@ from spas_control.trajectory import (
     insertion_depth,
 )
 from spas_description import PAPER_FULCRUM_M
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.enums import DiagnosticLevel
 from spas_msgs_py.msg_types import message_class
-from spas_node.runtime import BurstRejects, ConfigError, ParamSpec, declare_all, run_node
+from spas_node.runtime import (
+    BurstRejects,
+    ConfigError,
+    ParamSpec,
+    declare_all,
+    run_node,
+)
 
 PARAMS = (
     ParamSpec("arm", 1, "1-based index of the arm (namespace /armN)", min=1, max=64),
@@ -65,6 +72,7 @@ PARAMS = (
     ParamSpec("goal_orientation", "full", "full: a goal point's rotation is the sensor frame's "
               "target (roll included); shaft: only its z counts, roll carried over",
               choices=("full", "shaft")),
+    PLATFORM_FILE,
 )
 PATH_CHECKS_PER_S = 200
 """Samples per second of motion at which the cone is checked along a goal's path."""
@@ -160,9 +168,7 @@ class TrajectoryGenerator(BurstRejects, Node):
         if prior.shape != (3,) or not np.all(np.isfinite(prior)):
             raise ConfigError(f"parameter 'fulcrum_prior_m': expected [x, y, z] in m, got "
                               f"{p['fulcrum_prior_m']}")
-        from spas_description.platform import load_platform
-
-        platform = load_platform()
+        platform = load_description(p["platform_file"])
         self.setup = platform.arm(p["arm"], f"parameter 'arm' = {p['arm']}", ConfigError)
         self.p, self.prior = p, prior
         self.limits = MotionLimits(p["angular_velocity_rad_s"], p["angular_acceleration_rad_s2"],

@@ -38,6 +38,7 @@ from spas_control.safety import RATED_FORCE_N, RATED_TORQUE_NM, wrench_fault
 from spas_control.streams import StampSync
 from spas_control.trocar_friction import AxialFriction
 from spas_control.wrench import CompensationParams, compensate
+from spas_description.platform import PLATFORM_FILE, load_description
 from spas_msgs_py import cdr, convert, frames, qos, topics
 from spas_msgs_py.msg_types import message_class
 from spas_node.runtime import (
@@ -83,14 +84,13 @@ PARAMS = (
               "absorbed", min=0.0, max=10.0, unit="N"),
     ParamSpec("bias_max_torque_nm", 0.05, "the same for the torque", min=0.0, max=1.0,
               unit="N·m"),
+    PLATFORM_FILE,
 )
 
 
-def load_arm(arm: int, calibration_file: str):
+def load_arm(arm: int, calibration_file: str, platform_file: str = ""):
     """(ArmModel, CompensationParams, where the parameters came from) of one arm."""
-    from spas_description.platform import load_platform
-
-    platform = load_platform()
+    platform = load_description(platform_file)
     setup = platform.arm(arm, f"parameter 'arm' = {arm}", ConfigError)
     if calibration_file:
         path = config_file(calibration_file)
@@ -109,7 +109,8 @@ class WrenchCompensator(BurstRejects, Node):
         p = declare_all(self, PARAMS)
         if self.get_parameter("use_sim_time").type_ != Parameter.Type.BOOL:
             raise ConfigError("parameter 'use_sim_time': expected a bool")
-        self.model, self.params, source = load_arm(p["arm"], p["calibration_file"])
+        self.model, self.params, source = load_arm(p["arm"], p["calibration_file"],
+                                                       p["platform_file"])
         self.frame_id = frames.ft_sensor_frame(p["arm"])
         self.joint_names = frames.arm_joint_names(p["arm"])
         # q (6,) rad and the raw wrench by stamp; a re-sent raw wrench gets the same answer
