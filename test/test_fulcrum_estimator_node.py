@@ -267,3 +267,24 @@ def test_the_shipped_parameter_file_loads_and_leaves_the_tuning_to_kalman_tuning
 def test_bad_parameters_stop_the_node_before_the_first_sample(ros_context, overrides, match):
     with pytest.raises(ConfigError, match=match):
         FulcrumEstimatorNode(context=ros_context, parameter_overrides=overrides)
+
+
+def test_the_channels_model_fuses_the_port_centre_each_arm_measuring_its_own_channel(
+        ros_context):
+    """estimator.model channels: each arm's eq. (4) point enters as the point minus its
+    channel's offset, so the fused estimate is the port centre. Both arms measure F exactly
+    here, through channels offset by o = +10 mm in y: the estimate goes to F − o, not F."""
+    o = np.array([0.0, 0.01, 0.0])
+    points = start_prior_points(load_platform().fulcrum_m, 0.035)
+    rig = Rig(ros_context, [Parameter("model", value="channels"),
+                            Parameter("channel_offsets_m", value=o.tolist()),
+                            Parameter("fulcrum_prior_m", value=(prior_mean(points) - o).tolist())])
+    try:
+        stamp = [rig.sample(k) for k in range(1, 21)][-1]
+        F = rig.platform.fulcrum_m
+        p = position(rig.estimates[stamp])
+        print(f"\nchannels: estimate {np.round(1e3 * (p - F), 2)} mm from F (the port centre "
+              f"F - o = {np.round(-1e3 * o, 1)} mm)")
+        assert np.linalg.norm(p - (F - o)) < 1e-3 and np.linalg.norm(p - F) > 9e-3
+    finally:
+        rig.close()
