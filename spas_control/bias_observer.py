@@ -23,32 +23,29 @@ must be re-calibrated offline: `saturated` says so).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
+
+from spas_control.params import ranged, validate_ranged_fields
 
 
 @dataclass(frozen=True)
 class BiasObserverParams:
-    """Tunables of the observer (module docstring), each with its unit."""
+    """Tunables of the observer (module docstring), each with its range and unit (the wrench
+    compensator's `bias_*` parameters); ValueError naming the field outside its range."""
 
-    time_constant_s: float = 10.0        # s, τ of the re-zeroing low-pass
-    still_speed_rad_s: float = 0.01      # rad/s, "still": every joint slower than this
-    still_time_s: float = 0.5            # s, still this long before re-zeroing
-    max_force_n: float = 0.5             # N, |F − b̂_F| above this is a load, not drift
-    max_torque_nm: float = 0.05          # N·m, same for the moment
-    max_correction_force_n: float = 5.0  # N, |b̂_F| saturation
-    max_correction_torque_nm: float = 0.5  # N·m, |b̂_M| saturation
+    time_constant_s: float = ranged(10.0, 0.01, 3600.0, "s", "τ of the re-zeroing low-pass")
+    still_speed_rad_s: float = ranged(0.01, 0.0, 1.0, "rad/s",
+                                      "still: every joint slower than this")
+    still_time_s: float = ranged(0.5, 0.0, 60.0, "s", "still this long before re-zeroing")
+    max_force_n: float = ranged(0.5, 0.0, 10.0, "N", "|F − b̂_F| above this is a load, not drift")
+    max_torque_nm: float = ranged(0.05, 0.0, 1.0, "N·m", "the same for the moment")
+    max_correction_force_n: float = ranged(5.0, 0.0, 50.0, "N", "|b̂_F| saturation")
+    max_correction_torque_nm: float = ranged(0.5, 0.0, 5.0, "N·m", "|b̂_M| saturation")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value < 0.0
-                    or (f.name == "time_constant_s" and value == 0.0)):
-                raise ValueError(f"{f.name}: expected a finite number >= 0 "
-                                 f"(> 0 for time_constant_s), got {value!r}")
-            object.__setattr__(self, f.name, float(value))
+        validate_ranged_fields(self)
 
 
 def _saturate(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:

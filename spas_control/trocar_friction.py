@@ -19,9 +19,11 @@ a tip pushing tissue.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
+
+from spas_control.params import ranged, validate_ranged_fields
 
 
 @dataclass(frozen=True)
@@ -29,18 +31,12 @@ class AxialFriction:
     """The seal's friction law (module docstring): Coulomb F_c (N), viscous b (N·s/m), stiction
     band v_s (m/s). F_c = b = 0: no friction (`active` False)."""
 
-    coulomb_n: float = 0.0
-    viscous_n_s_per_m: float = 0.0
-    band_m_s: float = 0.001
+    coulomb_n: float = ranged(0.0, 0.0, 20.0, "N", "Coulomb friction along the shaft")
+    viscous_n_s_per_m: float = ranged(0.0, 0.0, 1000.0, "N·s/m", "its viscous part")
+    band_m_s: float = ranged(0.001, 1e-6, 1.0, "m/s", "stiction band (linear ramp of F_c)")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value < 0.0
-                    or (f.name == "band_m_s" and value == 0.0)):
-                raise ValueError(f"{f.name}: expected a finite number >= 0 (> 0 for band_m_s), "
-                                 f"got {value!r}")
+        validate_ranged_fields(self)
 
     @property
     def active(self) -> bool:
