@@ -307,6 +307,27 @@ class VirtualMaster(Node):
         self.last_stamp = stamp_ns
 
 
+def _start(source, args):
+    """rclpy up and the VirtualMaster of `source` (a script or the keyboard); None, with the
+    reason on stderr and rclpy down again, for a bad parameter (the caller exits 2)."""
+    import rclpy
+
+    rclpy.init()
+    try:
+        return VirtualMaster(source, parameter_overrides=_overrides(args))
+    except ConfigError as exc:
+        print(f"spas-teleop: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return None
+
+
+def _stop(node) -> None:
+    import rclpy
+
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
 def _overrides(args) -> list:
     from rclpy.parameter import Parameter
 
@@ -335,15 +356,9 @@ def _keyboard(args) -> int:
     if not sys.stdin.isatty():
         print("spas-teleop: --keyboard needs a terminal on stdin", file=sys.stderr)
         return 2
-    import rclpy
-
     state = KeyboardState()
-    rclpy.init()
-    try:
-        node = VirtualMaster(state, parameter_overrides=_overrides(args))
-    except ConfigError as exc:
-        print(f"spas-teleop: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node = _start(state, args)
+    if node is None:
         return 2
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)
@@ -366,8 +381,7 @@ def _keyboard(args) -> int:
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         sys.stderr.write("\n")
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _stop(node)
     return 0
 
 
@@ -407,14 +421,8 @@ def main(argv=None) -> int:
     except ScriptError as exc:
         print(f"spas-teleop: {exc}", file=sys.stderr)
         return 2
-    import rclpy
-
-    rclpy.init()
-    try:
-        node = VirtualMaster(script, parameter_overrides=_overrides(args))
-    except ConfigError as exc:
-        print(f"spas-teleop: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node = _start(script, args)
+    if node is None:
         return 2
     end_ns = None if args.exit_after_s is None else round(args.exit_after_s * 1e9)
     try:
@@ -422,8 +430,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _stop(node)
     return 0
 
 
