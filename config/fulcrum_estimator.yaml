@@ -19,6 +19,15 @@
 # model: paper (one fulcrum shared by all arms, the paper's eqs. 6-7) or channels (each arm
 #   pivots in its own channel of a port centred at the fused point: arm i's measurement enters
 #   minus channel_offsets_m[i], 3 per arm, m, world; /fulcrum/estimate is the port centre).
+# tip_force_gate_n: a second touching cue (kalman): an arm whose compensated wrench, split into
+#   the wall's force and a tip force about its current pivot (spas_control/tip_force.py), puts
+#   more than this (N) on the tip is neither published nor fused; 0.0 = off (the detector only).
+#   tip_force_gate_after_s: armed this long after the first sample (s): about the prior's pivot
+#   the wall's force reads as a tip force.
+# lateral_dynamic_noise: add (sigma_F,dyn / K_a)^2 to the variance across the shaft (sigma_F,dyn:
+#   the instrument's un-compensated inertial force m*|a_COM|): the F_lat/K_a wall correction
+#   then does not take an accelerating shaft's inertia for the wall's deflection. false = R as
+#   in the paper's tuning (Table III).
 # Q_m2, R_scale, R_lateral_m2, min_lateral_force_n are NOT set here: their defaults come from
 #   config/kalman_tuning.yaml (spas-tune-kalman). Set them only to override the tuning.
 fulcrum_estimator:
@@ -39,6 +48,9 @@ fulcrum_estimator:
     abdomen_stiffness_n_m: 350.0
     measurement_min_lateral_force_n: 0.5
     R_floor_m2: 1.0e-08
+    tip_force_gate_n: 0.0
+    tip_force_gate_after_s: 0.3
+    lateral_dynamic_noise: false
     control_period_s: 0.015
     stale_cycles: 3
     buffer_cycles: 10

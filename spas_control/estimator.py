@@ -18,6 +18,14 @@ One cycle (`FulcrumEstimator.step`), for the sample stamped t_k of every arm i (
 
     R_i = (R_scale·σ_d² + R_floor)·z zᵀ + (R_lateral + R_floor)·(I − z zᵀ)   (m²)
     σ_d² = (σ_M² + d²·σ_F²) / |z × F|²,    Q = Q_m2·I per cycle (n·Q after a gap of n)
+    with `lateral_dynamic_noise`: R_lateral + (σ_F,dyn / K_a)² across the shaft
+
+`tip_force_gate_n` > 0 (kalman): the tissue detector's state is not the only touching cue; an
+arm whose wrench, split into wall and tip force about its current pivot (eq. (3) with F_P,
+tip_force.py), loads the tip with more than the gate is left out like a touching one (counted
+in `tip_gated`): it covers the samples the detector calls free while the tip presses. Armed
+`tip_force_gate_after_s` after the first sample (about a pivot δ off along the shaft, ~|F_m|·δ/
+(L − d) of the wall's force reads as tip force, and gating it would hold the prior).
 
 Out (`EstimatorOutput`): the measurements, the published points, the case, the fused mean and
 covariance, each arm's pivot. Parameters: `EstimatorParams` (tuned Q, R: config/
@@ -39,6 +47,7 @@ from spas_control.fulcrum import FulcrumMeasurement, fulcrum_point, measure_fulc
 from spas_control.fusion import FulcrumFusion
 from spas_control.params import ParamSpec, parameter_table, ranged, validate_ranged_fields
 from spas_control.streams import StampSync
+from spas_control.tip_force import estimate_tip_force
 from spas_msgs_py.enums import FusionCase
 
 TUNING_FILE = "kalman_tuning.yaml"
@@ -81,6 +90,18 @@ class EstimatorParams:
                                   "moves the prior points by it along each start shaft, +: into "
                                   "the body)")
     control_period_s: float = ranged(0.015, 1e-4, 1.0, "s", "control cycle (the stamps' spacing)")
+    tip_force_gate_n: float = ranged(0.0, 0.0, 100.0, "N", "a second touching cue: an arm "
+                                     "whose wrench, split by the tip-force solve about its "
+                                     "current pivot (tip_force.solve_tip_force), puts more than "
+                                     "this on the tip is neither published nor fused; 0: off")
+    tip_force_gate_after_s: float = ranged(0.3, 0.0, 60.0, "s", "the tip-force cue is armed "
+                                           "this long after the first sample (it needs a "
+                                           "settled pivot: about the prior, the wall's force "
+                                           "reads as a tip force)")
+    lateral_dynamic_noise: bool = ranged(False, None, None, "", "add (σ_F,dyn / K_a)² to the "
+                                         "variance across the shaft: the wall-deflection "
+                                         "correction F_lat/K_a is as uncertain as the "
+                                         "un-compensated inertial force (false: the paper's R)")
 
     def __post_init__(self):
         validate_ranged_fields(self)
@@ -314,6 +335,10 @@ class FulcrumEstimator:
         self.pivots_m = pivots.copy() if not p.kalman else self._arm_pivots(x0)
         self.last_stamp_ns: int | None = None
         self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
+        self.tip_gated = [0] * self.n  # samples left out by tip_force_gate_n, per arm
+        self.first_stamp_ns: int | None = None
+        self.elapsed_ns = 0  # sim time since the first sample
+        self._tip_armed_ns = int(round(params.tip_force_gate_after_s * 1e9))
 
     def _arm_pivots(self, centre) -> np.ndarray:
         """(n, 3) the point each arm pivots about for the fused `centre`: the centre itself
@@ -329,9 +354,11 @@ class FulcrumEstimator:
         s_F2 = p.sensor_noise_force_n ** 2 + sigma_dyn_f_n ** 2
         s_M2 = p.sensor_noise_torque_nm ** 2 + sigma_dyn_m_nm ** 2
         sigma_d2 = (s_M2 + distance_m ** 2 * s_F2) / lateral_force_n ** 2
+        lateral = p.R_lateral_m2 + p.R_floor_m2
+        if p.lateral_dynamic_noise and p.abdomen_stiffness_n_m > 0.0:
+            lateral += (sigma_dyn_f_n / p.abdomen_stiffness_n_m) ** 2
         zz = np.outer(z, z)
-        return ((p.R_scale * sigma_d2 + p.R_floor_m2) * zz
-                + (p.R_lateral_m2 + p.R_floor_m2) * (np.eye(3) - zz))
+        return ((p.R_scale * sigma_d2 + p.R_floor_m2) * zz + lateral * (np.eye(3) - zz))
 
     def _dynamic_sigmas(self, i: int, q, qdot, gap_cycles: int) -> tuple[float, float]:
         """(σ_F,dyn N, σ_M,dyn N·m) of arm i's un-compensated inertial wrench (docstring)."""
@@ -362,6 +389,9 @@ class FulcrumEstimator:
         gap = 1 if self.last_stamp_ns is None else max(
             1, round((stamp_ns - self.last_stamp_ns) / p.period_ns))
         self.last_stamp_ns = stamp_ns
+        if self.first_stamp_ns is None:
+            self.first_stamp_ns = stamp_ns
+        self.elapsed_ns = stamp_ns - self.first_stamp_ns
 
         measurements, published, touching, fused, R_used = [], [], [], [], []
         for i, (sample, q) in enumerate(zip(samples, qs)):
@@ -381,7 +411,7 @@ class FulcrumEstimator:
             m = measure_fulcrum(w, T, min(p.min_lateral_force_n,
                                           p.measurement_min_lateral_force_n), p.max_distance_m)
             measurements.append(m)
-            ok = m.valid and not t_i
+            ok = m.valid and not t_i and not self._tip_loaded(i, q, T, w)
             publish = ok and m.lateral_force_n >= p.measurement_min_lateral_force_n
             published.append(m.point_world_m.copy() if publish else None)
             fuse = ok and m.lateral_force_n >= p.min_lateral_force_n
@@ -419,6 +449,20 @@ class FulcrumEstimator:
         return EstimatorOutput(stamp_ns, tuple(measurements), tuple(published), tuple(touching),
                                case, tuple(used), mean, cov, self.pivots_m.copy(),
                                tuple(R_used), gap)
+
+    def _tip_loaded(self, i: int, q, T, w) -> bool:
+        """`tip_force_gate_n` (module docstring): |F_P| about arm i's current pivot > gate."""
+        p = self.params
+        if not (p.kalman and p.tip_force_gate_n > 0.0) or self.elapsed_ns < self._tip_armed_ns:
+            return False
+        p_tip = self.arms[i].model.tip_pose(q)[:3, 3]
+        solved = estimate_tip_force(w, T, self.pivots_m[i], p_tip,
+                                    max(p.sensor_noise_force_n, 1e-6),
+                                    max(p.sensor_noise_torque_nm, 1e-6)).solution
+        loaded = solved.valid and float(np.linalg.norm(solved.tip_force_sensor_n)) > \
+            p.tip_force_gate_n
+        self.tip_gated[i] += loaded
+        return loaded
 
     def _for_fusion(self, m: FulcrumMeasurement, T, w, s_dyn_f: float, s_dyn_m: float):
         """(point, R_i) of a valid measurement for the fusion: d noise-corrected, the point

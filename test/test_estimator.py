@@ -257,6 +257,46 @@ def test_a_jerk_of_the_arm_inflates_R_along_the_shaft(platform):
     assert z @ jerk @ z > 100 * quiet
 
 
+def test_lateral_dynamic_noise_adds_the_inertial_force_over_K_a_across_the_shaft(platform):
+    """σ_F,dyn = 0.7 N, K_a = 350 N/m: (0.7/350)² = 4e-6 m² more across the shaft, nothing along
+    it; off (the default) R is the paper's."""
+    off, _ = make(platform, abdomen_stiffness_n_m=350.0)
+    on, _ = make(platform, abdomen_stiffness_n_m=350.0, lateral_dynamic_noise=True)
+    R_off = off.measurement_covariance(Z, 0.2, 1.0, 0.7, 0.0)
+    R_on = on.measurement_covariance(Z, 0.2, 1.0, 0.7, 0.0)
+    np.testing.assert_allclose(R_on - R_off, np.diag([4e-6, 4e-6, 0.0]), rtol=1e-9, atol=1e-18)
+    assert np.array_equal(on.measurement_covariance(Z, 0.2, 1.0), off.measurement_covariance(
+        Z, 0.2, 1.0))  # at rest (σ_F,dyn = 0) the same R bit for bit
+
+
+def test_the_tip_force_cue_leaves_out_a_loaded_tip_the_detector_calls_free(platform):
+    """Arm 1 at the true fulcrum (prior error 0): a 1 N wall force at F, plus on arm 2 a 0.5 N
+    tip force at its tip. With tip_force_gate_n 0.3 N, armed from 0.3 s: before it arm 2 is
+    fused, after it not (tip_gated counts it); arm 1 (no tip force) is fused throughout."""
+    est, arms = make(platform, prior_error_m=0.0, R_floor_m2=1e-8, tip_force_gate_n=0.3,
+                     tip_force_gate_after_s=0.3)
+    F = platform.fulcrum_m
+
+    def samples():
+        out = exact_samples(arms, F)
+        arm = arms[1]
+        T = arm.model.sensor_pose(arm.q_start)
+        r_tip = T[:3, :3].T @ (arm.model.tip_pose(arm.q_start)[:3, 3] - T[:3, 3])
+        F_tip = np.array([0.0, 0.5, 0.0])
+        w = out[1].wrench.copy()
+        w[:3] += F_tip
+        w[3:] += np.cross(r_tip, F_tip)
+        out[1] = out[1]._replace(wrench=w)
+        return out
+
+    assert est.step(0, samples()).used == (True, True)  # not armed yet
+    out = est.step(20 * PERIOD_NS, samples())  # 0.3 s: armed
+    assert out.used == (True, False) and out.published[1] is None
+    assert est.tip_gated == [0, 1]
+    free = make(platform, prior_error_m=0.0, tip_force_gate_n=0.3, tip_force_gate_after_s=0.0)[0]
+    assert free.step(0, exact_samples(arms, F)).used == (True, True)  # no tip force: fused
+
+
 def test_parameters_are_validated_and_the_tuning_file_gives_the_defaults(tmp_path):
     with pytest.raises(ValueError, match="Q_m2 = -1.0 is outside the allowed range"):
         EstimatorParams(Q_m2=-1.0)
