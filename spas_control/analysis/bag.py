@@ -449,8 +449,10 @@ def read_raw_messages(path: str | Path, topic_names=None) -> RawBag:
             connections = {c.topic: RawConnection(c.topic, c.msgtype, c.msgdef.data)
                            for c in reader.connections if wanted is None or c.topic in wanted}
             conns = [c for c in reader.connections if c.topic in connections]
+            # rosbags reads every connection when given none: none wanted, none read
             messages = [(conn.topic, int(timestamp), bytes(raw))
-                        for conn, timestamp, raw in reader.messages(connections=conns)]
+                        for conn, timestamp, raw in reader.messages(connections=conns)
+                        ] if conns else []
         return RawBag(connections, messages)
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a bad bag
         files = _mcap_files(path)
@@ -563,7 +565,7 @@ def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
     is installed, else a one-line bar); `progress` forces it on or off."""
     paths = [Path(p) for p in paths]
     show = progress if progress is not None else len(paths) > 1
-    bar = _progress(len(paths)) if show else None
+    bar = progress_bar(len(paths), "reading bags", "bag") if show else None
     bags = []
     for i, p in enumerate(paths):
         try:
@@ -581,13 +583,15 @@ def read_bags(paths, scenario=None, progress: bool | None = None) -> list[Bag]:
     return bags
 
 
-def _progress(total: int):
+def progress_bar(total: int, desc: str, unit: str):
+    """update(done, label) drawing a bar of `total` steps on stderr (tqdm if installed, else
+    one line rewritten in place); update(None, "") ends it."""
     try:
         from tqdm import tqdm  # not in the venv today; used when present
     except ImportError:
         tqdm = None
     if tqdm is not None:
-        t = tqdm(total=total, desc="reading bags", unit="bag", file=sys.stderr)
+        t = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr)
 
         def update(done, label):
             if done is None:
@@ -604,7 +608,7 @@ def _progress(total: int):
         else:
             width = 30
             filled = round(width * done / total)
-            sys.stderr.write(f"\rreading bags [{'#' * filled}{'.' * (width - filled)}] "
+            sys.stderr.write(f"\r{desc} [{'#' * filled}{'.' * (width - filled)}] "
                              f"{done}/{total} {label[:40]:<40}")
         sys.stderr.flush()
 
@@ -613,4 +617,4 @@ def _progress(total: int):
 
 __all__ = ["Bag", "TopicData", "RawBag", "RawConnection", "read_bag", "read_bags",
            "read_raw_messages", "read_mcap_tolerant", "load_scenario", "verify_with_mcap",
-           "command_latency_topic", "FIELDS", "EVENT_TYPES"]
+           "command_latency_topic", "progress_bar", "FIELDS", "EVENT_TYPES"]

@@ -331,20 +331,28 @@ def _separator(x: float):
 # ---------------------------------------------------------------------------- the video
 
 
-def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
-                 size_px=DEFAULT_SIZE_PX, scenario=None, progress=None) -> VideoSummary:
-    """Render the bag at `bag_path` to `out` (.gif or .mp4); module docstring. progress(k, n)
-    is called after each frame. VideoError when it cannot (no markers, no encoder)."""
-    from spas_control.analysis.bag import read_bag
-
-    t_wall = time.monotonic()
-    out = Path(out)
-    check_output(out, fps, speed, size_px)
+def marker_arrays(bag_path) -> list:
+    """The bag's marker arrays (markers.read_marker_arrays); VideoError if it has none."""
     arrays = mk.read_marker_arrays(bag_path)
     if not arrays:
         raise VideoError(f"bag {bag_path}: no {mk.MARKERS} messages to draw: record the run "
                          "with the visualizer on (spas-launch SCENARIO --set "
                          "visualizer.enabled=true --bag DIR)")
+    return arrays
+
+
+def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
+                 size_px=DEFAULT_SIZE_PX, scenario=None, progress=None,
+                 arrays=None) -> VideoSummary:
+    """Render the bag at `bag_path` to `out` (.gif or .mp4); module docstring. progress(k, n)
+    is called after each frame; arrays: the bag's marker_arrays when already read. VideoError
+    when it cannot (no markers, no encoder)."""
+    from spas_control.analysis.bag import read_bag
+
+    t_wall = time.monotonic()
+    out = Path(out)
+    check_output(out, fps, speed, size_px)
+    arrays = marker_arrays(bag_path) if arrays is None else arrays
     wanted = [topics.CLOCK, topics.SIM_FULCRUM, topics.FULCRUM_ESTIMATE]
     for a in range(1, 9):
         wanted += [topics.sim_abdominal_force(a), topics.wrench(a), topics.tissue_state(a),
@@ -409,6 +417,6 @@ class _Mp4Sink:
         self.writer.finish()
 
 
-__all__ = ["render_video", "check_output", "frame_times_ns", "gif_delays_ms", "scene_bounds",
-           "Overlay", "SceneDrawer", "View", "default_views", "VideoError", "VideoSummary",
-           "DEFAULT_FPS", "DEFAULT_SIZE_PX"]
+__all__ = ["render_video", "marker_arrays", "check_output", "frame_times_ns", "gif_delays_ms",
+           "scene_bounds", "Overlay", "SceneDrawer", "View", "default_views", "VideoError",
+           "VideoSummary", "DEFAULT_FPS", "DEFAULT_SIZE_PX"]

@@ -4,10 +4,12 @@ when the runs are exp1-exp4, then every run, with the teleoperation goals of tel
 runs) or as JSON, and Figs. 9 and 10 (and the teleoperation figure) as PNG.
 
     spas-analyze BAG... [--json] [--plots DIR] [--out DIR] [--scenario FILE] [--hold-start S]
+    spas-analyze BAG --video OUT.gif|OUT.mp4 [--speed X] [--fps N] [--video-size WxH]
 
 Each BAG is a rosbag2 directory (the recorder's, or `ros2 bag record -s mcap`'s) or an .mcap file.
+`--video` also renders the run's recorded `/spas/markers` (analysis.video) to a GIF or an mp4.
 Exit code 0 (also for a bag cut short: read up to the cut, with a warning); 2 when a bag cannot
-be read or a scenario file is unusable (the message names it).
+be read, a scenario file is unusable or a video cannot be made (the message names it).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import argparse
 import os
 import sys
 from pathlib import Path
+
+from spas_control.analysis.video import DEFAULT_FPS, DEFAULT_SIZE_PX
 
 EXIT_USAGE = 2
 
@@ -49,8 +53,31 @@ def build_parser() -> argparse.ArgumentParser:
                              "project's mcap_ros2, compare the field values and say so "
                              "(exit 1 on a difference)")
     parser.add_argument("--no-progress", action="store_true",
-                        help="no progress bar on stderr while reading several bags")
+                        help="no progress bar on stderr while reading several bags or "
+                             "rendering a video")
+    video = parser.add_argument_group(
+        "video", "render the run as the visualizer showed it: the bag's /spas/markers (record "
+        "with spas-launch ... --set visualizer.enabled=true --bag DIR), the whole scene and the "
+        "port, with sim time, |F| true and sensed per arm, tissue state and the fused fulcrum "
+        "error as overlay")
+    video.add_argument("--video", metavar="OUT", help="write OUT.gif (Pillow) or OUT.mp4 "
+                       "(needs ffmpeg on PATH) of the one BAG given")
+    video.add_argument("--speed", type=float, default=1.0, metavar="X",
+                       help="playback speed, x real time (simulated s per video s; default 1)")
+    video.add_argument("--fps", type=float, default=DEFAULT_FPS, metavar="N",
+                       help=f"frames per second of video (default {DEFAULT_FPS:g})")
+    video.add_argument("--video-size", type=_size, default=DEFAULT_SIZE_PX, metavar="WxH",
+                       help="frame size in pixels (default {}x{})".format(*DEFAULT_SIZE_PX))
     return parser
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH in pixels (e.g. 640x360), got {text!r}"
+                                         ) from None
+    return w, h
 
 
 def analyze(paths, scenario=None, hold_start_s=None, progress=None) -> list:
@@ -110,6 +137,19 @@ def main(argv=None) -> int:
             return EXIT_USAGE
     if args.verify_mcap:
         return _verify(args.bags)
+    if args.video is not None:
+        from spas_control.analysis.video import VideoError, check_output, marker_arrays
+
+        if len(args.bags) != 1:
+            print(f"spas-analyze: --video {args.video}: makes one video: give one BAG, not "
+                  f"{len(args.bags)}", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            check_output(args.video, args.fps, args.speed, args.video_size)
+            arrays = marker_arrays(args.bags[0])
+        except (VideoError, OSError, ValueError) as exc:
+            print(f"spas-analyze: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     try:
         results = analyze(args.bags, args.scenario, args.hold_start,
                           False if args.no_progress else None)
@@ -147,6 +187,36 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"spas-analyze: cannot write: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.video is not None:
+        return _video(args, arrays)
+    return 0
+
+
+def _video(args, arrays) -> int:
+    from spas_control.analysis.bag import progress_bar
+    from spas_control.analysis.video import VideoError, render_video
+
+    bars = []
+
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(progress_bar(total, "rendering", "frame"))
+        bars[0](done, f"frame {done}/{total}")
+
+    show = not args.no_progress and sys.stderr.isatty()
+    try:
+        summary = render_video(args.bags[0], args.video, fps=args.fps, speed=args.speed,
+                               size_px=args.video_size, scenario=args.scenario,
+                               progress=progress if show else None, arrays=arrays)
+    except (VideoError, OSError, ValueError) as exc:
+        print(f"spas-analyze: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        if bars:
+            bars[0](None, "")
+    print(f"video: {summary.path} ({summary.frames} frames at {summary.fps:g} fps, "
+          f"{summary.sim_s:.2f} s simulated at x{summary.speed:g}, {summary.bytes / 1e6:.2f} MB, "
+          f"{summary.wall_s:.1f} s wall)", file=sys.stderr)
     return 0
 
 
