@@ -124,6 +124,7 @@ def test_the_default_stack_layout_runs_the_bridge_apart_and_every_other_node_in_
     print("\n".join(line for line in run.lines if line.startswith("[launch]")))
     assert code == 0, run.text
     assert set(run.pids()) == {"sim_bridge", "stack"}  # the recorder is in the stack
+    assert "\r" not in run.text  # a pipe: no live line (test_launch_progress: a TTY)
     assert "[launch] scenario complete: sim_bridge exited 0 at the end of the scenario" \
         in run.text
     assert re.search(r"\[stack\] .*\[experiment\]: .*scenario complete at t = 1\.0\d\d s",

@@ -39,6 +39,7 @@ from spas_control.launch.supervisor import (
     EXIT_OK,
     LoopReport,
     Printer,
+    Progress,
     RunPlan,
     RunResult,
     compose_stack,
@@ -140,21 +141,28 @@ def run_composed(plan: RunPlan, *, network: bool = False, printer: Printer | Non
             say(f"all {len(nodes)} nodes constructed in {startup:.2f} s")
             t_run = time.monotonic()
             deadline = t_run + timeout_s
-            try:
-                while context.ok():
-                    executor.spin_once(timeout_sec=0.1)
-                    if bridge is not None and bridge.finished:
-                        _drain(executor, nodes)  # the last sample's answers reach the bag
-                        break
-                    if time.monotonic() > deadline:
-                        reason = f"timeout: not complete after {timeout_s:g} s wall"
-                        break
-            except ExternalShutdownException:
-                pass  # a node shut the context down inside spin_once: the end of the run
-            except KeyboardInterrupt:
-                code, reason = EXIT_INTERRUPTED, "interrupted"
-            except Exception:
-                reason = "a node raised in a callback:\n" + traceback.format_exc()
+            progress = Progress(printer, scn)
+            with printer.around_status():  # node logs go above the live line
+                try:
+                    while context.ok():
+                        executor.spin_once(timeout_sec=0.1)
+                        if progress.due():
+                            progress.show(_sim_time(nodes),
+                                          getattr(bridge, "deadline_misses", None))
+                        if bridge is not None and bridge.finished:
+                            _drain(executor, nodes)  # the last sample's answers reach the bag
+                            break
+                        if time.monotonic() > deadline:
+                            reason = f"timeout: not complete after {timeout_s:g} s wall"
+                            break
+                except ExternalShutdownException:
+                    pass  # a node shut the context down inside spin_once: the end of the run
+                except KeyboardInterrupt:
+                    code, reason = EXIT_INTERRUPTED, "interrupted"
+                except Exception:
+                    reason = "a node raised in a callback:\n" + traceback.format_exc()
+                finally:
+                    progress.end()
             run_s = time.monotonic() - t_run
             sim_time = _sim_time(nodes)
             if not reason:

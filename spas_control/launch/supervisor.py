@@ -50,6 +50,8 @@ START_SETTLE_S = 0.5  # after the last stage matched, before /sim/start
 DEATH_GRACE_S = 1.0  # a node died mid-run: wall time the stack gets to react before the stop
 """Wall time between the graph showing everything matched and the stage that starts the loop."""
 LAUNCHER_NODE = "_spas_launch"
+PROGRESS_PERIOD_S = 0.25  # wall s between two rewrites of the live line (a TTY only)
+CLEAR_LINE = "\r\033[K"  # carriage return, erase to the end of the line
 _COLOURS = ("36", "33", "32", "35", "34", "31", "96", "93", "92", "95", "94", "91")
 
 
@@ -363,29 +365,141 @@ def _signal_name(code: int) -> str:
 
 
 class Printer:
-    """Line-wise output of the launcher and its children, `[name] line`, coloured on a TTY."""
+    """Line-wise output of the launcher and its children, `[name] line`, coloured on a TTY;
+    on a TTY also one live line below them (`status`), rewritten in place."""
 
-    def __init__(self, out: TextIO | None = None, colour: bool | None = None):
+    def __init__(self, out: TextIO | None = None, colour: bool | None = None,
+                 live: bool | None = None):
         self.out = out if out is not None else sys.stdout
-        self.colour = self.out.isatty() if colour is None else colour
+        tty = _isatty(self.out)
+        self.colour = tty if colour is None else colour
+        self.live = tty if live is None else live
         self.lock = threading.Lock()
         self.colours: dict[str, str] = {}
+        self._status = ""  # the live line shown now ("": none)
 
-    def line(self, name: str, text: str) -> None:
+    def _prefix(self, name: str) -> str:
         prefix = f"[{name}]"
         if self.colour:
             code = "1" if name == "launch" else self.colours.setdefault(
                 name, _COLOURS[len(self.colours) % len(_COLOURS)])
             prefix = f"\033[{code}m{prefix}\033[0m"
-        with self.lock:
-            try:
-                self.out.write(f"{prefix} {text}\n")
-                self.out.flush()
-            except (ValueError, OSError):  # closed output: keep running
-                pass
+        return prefix
+
+    def _write(self, text: str) -> None:
+        try:
+            self.out.write(text)
+            self.out.flush()
+        except (ValueError, OSError):  # closed output: keep running
+            pass
+
+    def line(self, name: str, text: str) -> None:
+        with self.lock:  # the live line is cleared, the line printed, the live line redrawn
+            self._write(f"{CLEAR_LINE if self._status else ''}{self._prefix(name)} {text}\n"
+                        f"{self._status}")
 
     def launch(self, text: str) -> None:
         self.line("launch", text)
+
+    def status(self, text: str) -> None:
+        """Show `text` as the live line (on a TTY only; cut to the terminal's width, since a
+        wrapped line cannot be rewritten in place)."""
+        if not self.live:
+            return
+        width = shutil.get_terminal_size((100, 24)).columns - 1
+        line = f"{self._prefix('launch')} {text[:max(width - 9, 10)]}"
+        with self.lock:
+            if line != self._status:
+                self._status = line
+                self._write(CLEAR_LINE + line)
+
+    @contextlib.contextmanager
+    def around_status(self, fd: int = 2):
+        """While the live line is on (a TTY), what this process writes to `fd` below Python
+        (the rcutils log lines of composed nodes) passes through the printer, so that each
+        line goes above the live line instead of onto it; else nothing changes."""
+        if not self.live:
+            yield
+            return
+        saved = os.dup(fd)
+        read_end, write_end = os.pipe()
+        os.dup2(write_end, fd)
+        os.close(write_end)
+
+        def pump() -> None:
+            with os.fdopen(read_end, "rb", buffering=0) as pipe:
+                for chunk in iter(lambda: pipe.read(65536), b""):
+                    with self.lock:
+                        self._write(CLEAR_LINE if self._status else "")
+                        with contextlib.suppress(OSError):
+                            os.write(saved, chunk)
+                        self._write(self._status if chunk.endswith(b"\n") else "")
+
+        thread = threading.Thread(target=pump, daemon=True, name=f"fd{fd}")
+        thread.start()
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)  # closes the pipe's last write end: the pump reads to its end
+            thread.join(timeout=2.0)
+            os.close(saved)
+
+    def end_status(self) -> None:
+        """Remove the live line (the lines after it are ordinary output again)."""
+        with self.lock:
+            if self._status:
+                self._status = ""
+                self._write(CLEAR_LINE)
+
+
+def _isatty(out) -> bool:
+    try:
+        return bool(out.isatty())
+    except (AttributeError, ValueError):  # no isatty, or closed
+        return False
+
+
+def progress_text(sim_s: float | None, duration_s: float, rtf: float | None,
+                  misses: int | None, mode: str) -> str:
+    """The live line: simulated time of the duration, the real-time factor, and in realtime
+    the deadline misses the bridge reported."""
+    text = f"t = {'-' if sim_s is None else f'{sim_s:.2f}'} / {duration_s:.2f} s simulated"
+    if rtf is not None:
+        text += f", {rtf:.2f}x real time"
+    if mode == "realtime":
+        text += f", {'-' if misses is None else misses} deadline misses"
+    return text
+
+
+class Progress:
+    """The run phase's live line on a Printer: `due()` at most every PROGRESS_PERIOD_S of wall
+    time, then `show(sim_s, misses)`; the real-time factor is the simulated time since the start
+    over the wall time since the start, both at the moment the simulated time was last seen to
+    change (the bridge reports it once a second in lockstep)."""
+
+    def __init__(self, printer: Printer, scenario: Scenario, sim_start_s: float = 0.0):
+        self.printer, self.scenario, self.sim_start_s = printer, scenario, sim_start_s
+        self.t_run = self._next = time.monotonic()
+        self._sim, self._rtf = None, None
+
+    def due(self) -> bool:
+        if not self.printer.live:
+            return False
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + PROGRESS_PERIOD_S
+        return True
+
+    def show(self, sim_s: float | None, misses: int | None) -> None:
+        if sim_s is not None and sim_s != self._sim:
+            self._sim, wall = sim_s, time.monotonic() - self.t_run
+            self._rtf = (sim_s - self.sim_start_s) / wall if wall > 0.1 else None
+        self.printer.status(progress_text(self._sim, self.scenario.duration_s, self._rtf, misses,
+                                          self.scenario.mode))
+
+    def end(self) -> None:
+        self.printer.end_status()
 
 
 # ================================================================================= processes
@@ -703,8 +817,19 @@ class Supervisor:
         self.printer.launch(f"all {len(plan.nodes)} nodes up and matched in {startup:.2f} s")
         t_run = time.monotonic()
         deadline = t_run + self.timeout_s
+        progress = Progress(self.printer, plan.scenario, self.sim_start_s)
+        try:
+            return self._run_phase(startup, t_run, deadline, progress)
+        finally:
+            progress.end()
+
+    def _run_phase(self, startup: float, t_run: float, deadline: float,
+                   progress: Progress) -> RunResult:
+        """Spin until the run ends (a child exits, a signal, the timeout)."""
         while True:
             self.probe.spin(0.05)
+            if progress.due():
+                progress.show(self.probe.sim_time_s, self.probe.loop.deadline_misses)
             if self.interrupts:
                 return self._result(EXIT_INTERRUPTED, False, "interrupted", startup_s=startup,
                                     run_s=time.monotonic() - t_run)
@@ -873,4 +998,4 @@ __all__ = ["RunPlan", "RunResult", "prepare_run", "compose_stack", "refuse_proce
            "resolve_bag_dir", "default_run_dir", "ros_domain", "ros_environment", "command_for",
            "Printer", "Supervisor",
            "run_processes", "EXIT_OK", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_STOPPED",
-           "LoopReport", "finish_result"]
+           "LoopReport", "finish_result", "Progress", "progress_text"]
