@@ -141,6 +141,13 @@ class ArmModel:
         pin.forwardKinematics(self.model, self.data, self._load(q))
         return pin.updateFramePlacement(self.model, self.data, fid).homogeneous
 
+    def frame_poses(self, q, frames) -> np.ndarray:
+        """(n, 4, 4) poses in `world` of several frames at joint angles q, from one FK pass."""
+        fids = [self.frame_id(f) for f in frames]
+        pin.forwardKinematics(self.model, self.data, self._load(q))
+        return np.array([pin.updateFramePlacement(self.model, self.data, f).homogeneous
+                         for f in fids])
+
     def flange_pose(self, q) -> np.ndarray:
         """^B0 T_H: the flange {H} in `world`."""
         return self.fk(q, f"{self.prefix}_flange")

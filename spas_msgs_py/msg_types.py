@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from spas_msgs_py import topics
 
@@ -36,6 +37,7 @@ _CLASSES = {
     topics.BOOL_TYPE: Bool,
     topics.JOY_TYPE: Joy,
     topics.TRIGGER_TYPE: Trigger,
+    topics.MARKER_ARRAY_TYPE: MarkerArray,
     "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,
 }

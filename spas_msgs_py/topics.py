@@ -94,6 +94,7 @@ SIM_FRICTION = "friction"
 SIM_SENSOR_BIAS = "sensor_bias"
 SIM_FAULT_FULCRUM_OFFSET = "/sim/fault/fulcrum_offset"  # fault injection: the patient moves
 SIM_START = "/sim/start"  # the launcher says the graph has matched: sample 0 goes, the clock runs
+MARKERS = "/spas/markers"  # the visualizer's 3D scene (docs/visualization.md)
 
 
 def joint_states(arm: "int | str") -> str:
@@ -251,6 +252,7 @@ DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 BOOL_TYPE = "std_msgs/msg/Bool"
 TRIGGER_TYPE = "std_srvs/srv/Trigger"
 JOY_TYPE = "sensor_msgs/msg/Joy"
+MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 
 RECEIPT_STAMP_TYPES = frozenset({TRAJECTORY_TYPE})
 """Types whose zero header stamp means "on receipt" (a goal: "start on receipt", as in
@@ -308,6 +310,12 @@ _GLOBAL = (
               "the graph has matched, so sample 0 may go and simulated time start"),
 )
 
+# reliable (ROLE_STATUS), so the default subscriptions of RViz and Foxglove match it in realtime
+VISUALIZER_TOPICS = (TopicSpec(MARKERS, MARKER_ARRAY_TYPE, ROLE_STATUS, "the run's 3D scene "
+                               "for Foxglove / RViz (visualizer), world; docs/visualization.md"),)
+"""The visualizer's output: part of `topic_table` only when asked (`visualizer=True`), as the
+visualizer runs only when a scenario turns it on (`visualizer.enabled`)."""
+
 #: Services of the graph: (name, ROS type name, meaning).
 SERVICES = ((ESTOP_RESET, TRIGGER_TYPE, "clear the protective stop once its cause is gone"),)
 
@@ -336,9 +344,11 @@ def teleop_topic_table(arms=(1, 2)) -> tuple[TopicSpec, ...]:
                  for name, type_, role, text in _TELEOP_PER_ARM)
 
 
-def topic_table(n_arms: int = 2, teleop_arms=()) -> tuple[TopicSpec, ...]:
+def topic_table(n_arms: int = 2, teleop_arms=(), visualizer: bool = False
+                ) -> tuple[TopicSpec, ...]:
     """Every topic of a graph with `n_arms` arms: global ones first, then arm by arm, then the
-    teleoperation topics of `teleop_arms` (none by default: `teleop_topic_table`)."""
+    teleoperation topics of `teleop_arms` (none by default: `teleop_topic_table`), then with
+    `visualizer` its `/spas/markers`."""
     if isinstance(n_arms, bool) or not isinstance(n_arms, int) or n_arms < 1:
         raise ValueError(f"n_arms: expected an integer >= 1, got {n_arms!r}")
     rows = list(_GLOBAL)
@@ -348,13 +358,14 @@ def topic_table(n_arms: int = 2, teleop_arms=()) -> tuple[TopicSpec, ...]:
     if outside:
         raise ValueError(f"teleop_arms: {outside} not among the arms 1..{n_arms}")
     rows.extend(teleop_topic_table(teleop_arms) if teleop_arms else ())
+    rows.extend(VISUALIZER_TOPICS if visualizer else ())
     return tuple(rows)
 
 
 #: The paper's graph: two arms.
 TOPICS = topic_table(2)
 
-_GLOBAL_BY_NAME = {spec.name: spec for spec in _GLOBAL}
+_GLOBAL_BY_NAME = {spec.name: spec for spec in _GLOBAL + VISUALIZER_TOPICS}
 _PER_ARM_NAME = re.compile(r"^/(sim/)?arm([1-9][0-9]*)/(.+)$")
 
 

@@ -69,6 +69,8 @@ def selected_kinds(scenario: Scenario, *, bag: bool, nodes: Sequence[str] | None
             continue
         if k.when == "detector" and not scenario.detector_enabled:
             continue
+        if k.when == "visualizer" and not scenario.visualizer_enabled:
+            continue
         if k.when == "bag" and not bag:
             continue
         if k.when == "faults" and not scenario.data.get("faults"):
@@ -108,12 +110,13 @@ def node_parameters(scenario: Scenario, *, run_dir: Path, bag_dir: Path | None =
         if name == "@bag_dir":
             return str(bag_dir) if bag_dir is not None else None
         if name == "@recorder_topics":  # the contract's, plus the teleoperated arms' topics
-            if not scenario.teleop_arms:  # but the unstamped clutch (Bool), the stamped
-                return None  # buttons carry it: a bag's records are all stamped by sample
-            from spas_msgs_py import topics
+            if not scenario.teleop_arms and "visualizer" not in kinds:  # but the unstamped
+                return None  # clutch (Bool), the stamped buttons carry it: a bag's records
+            from spas_msgs_py import topics  # are all stamped by sample; and the markers
 
             return ["all", *(t.name for t in topics.teleop_topic_table(scenario.teleop_arms)
-                             if t.type != topics.BOOL_TYPE)]
+                             if t.type != topics.BOOL_TYPE),
+                    *(t.name for t in topics.VISUALIZER_TOPICS if "visualizer" in kinds)]
         if name == "@script_file":
             return scenario.teleop_scripts[arm]
         if name in ("@fulcrum_prior_m", "@start_pivots_m") and "points" not in derived_cache:

@@ -24,7 +24,8 @@ class NodeKind:
     inputs(arm, arm_count): (topic,
     producer kind) of what it may subscribe (readiness: each one it does subscribe is matched
     to a publisher when the producer is part of the run); when: "always", "detector"
-    (detector.enabled), "bag" (--bag), "faults" (the scenario has a `faults:` list).
+    (detector.enabled), "visualizer" (visualizer.enabled), "bag" (--bag), "faults" (the
+    scenario has a `faults:` list).
     arms (per-arm kinds): "all", "driven" (the arms not teleoperated: their goals come from the
     experiment), "teleop" (the arms of `teleop.arms`), "scripted" (those of `teleop.scripts`);
     namespace: the prefix of a per-arm node's namespace, "arm" (/armN) or "master" (/masterN).
@@ -103,6 +104,11 @@ NODE_KINDS: tuple[NodeKind, ...] = (
              + ((_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),)),
     NodeKind("fault_injector", "spas_control.nodes.fault_injector", ("PARAMS",), False, None,
              (0, 0), lambda a, n: ((_t().CLOCK, "sim_bridge"),), when="faults"),
+    # a consumer only: its inputs are listed for readiness, no node waits for its output
+    NodeKind("visualizer", "spas_control.nodes.visualizer", ("PARAMS",), False, "visualizer",
+             (1, 0), lambda a, n: _per_arm(n, (_t().joint_states, "sim_bridge"),
+                                           (_t().wrench, "wrench_compensator"))
+             + ((_t().FULCRUM_ESTIMATE, "fulcrum_estimator"),), when="visualizer"),
     NodeKind("experiment", "spas_control.nodes.experiment", ("PARAMS",), False, None, (1, 0),
              lambda a, n: _per_arm(n, (_t().trajectory_reference, "trajectory_generator"),
                                    (_t().trajectory_reference, "teleoperation"))),

@@ -51,6 +51,9 @@ ROUTES: tuple[Route, ...] = (
     Route("detector.enabled", "fulcrum_estimator", "use_tissue_state"),
     Route("detector.enabled", "force_position_controller", "use_tissue_state"),
     Route("detector.enabled", "safety_monitor", "watch_tissue_state"),
+    # the visualizer draws the simulator's tissue surface
+    Route("tissue.enabled", "visualizer", "tissue_enabled"),
+    Route("tissue.depth", "visualizer", "tissue_depth_m"),
     Route("@plan_file", "fault_injector", "plan_file"),
     # the run
     Route("@plan_file", "experiment", "plan_file"),

@@ -85,6 +85,10 @@ class Scenario:
         return bool(self.data.get("detector", {}).get("enabled", False))
 
     @property
+    def visualizer_enabled(self) -> bool:
+        return bool((self.data.get("visualizer") or {}).get("enabled", False))
+
+    @property
     def teleop_arms(self) -> tuple[int, ...]:
         """The arms driven by a master (`teleop.arms`), () without teleoperation."""
         return tuple((self.data.get("teleop") or {}).get("arms") or ())

@@ -2,8 +2,8 @@
 key (docs/launcher.md).
 
 Every other key belongs to a node (`routes.section_target`); the launcher validates only these:
-`scenario.name`, `description`, `mode`, `duration`, `detector.enabled`, `teleop.arms` and
-`teleop.scripts` (their rules across sections: `scenario_checks.check_teleop`).
+`scenario.name`, `description`, `mode`, `duration`, `detector.enabled`, `visualizer.enabled`,
+`teleop.arms` and `teleop.scripts` (their rules across sections: `scenario_checks.check_teleop`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ LAYOUTS = ("stack", "isolated", "composed")
 "Deployment layouts"); the first is the default."""
 
 SECTIONS = ("scenario", "sim", "sensor", "tissue", "estimator", "controller", "detector",
-            "trajectory", "safety", "actions", "faults", "teleop", "compensator")
+            "trajectory", "safety", "actions", "faults", "teleop", "compensator", "visualizer")
 MODES = ("lockstep", "realtime")
 
 
@@ -52,6 +52,9 @@ LAUNCHER_KEYS = {
     "scenario.duration": LauncherKey("float", "simulated duration of the run, s", None,
                                      minimum=0.0, minimum_open=True),
     "detector.enabled": LauncherKey("bool", "run a tissue_detector per arm", False),
+    "visualizer.enabled": LauncherKey("bool", "run the visualizer (/spas/markers for Foxglove "
+                                      "or RViz; docs/visualization.md), recorded with --bag",
+                                      False),
     "scenario.preset": LauncherKey("str", "simulator effects preset: off or realistic "
                                    "(spas_sim.effects.PRESETS, docs/SIMULATOR.md)"),
     "teleop.arms": LauncherKey("arms", "the arms driven by a master (a teleoperation node each, "
