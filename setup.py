@@ -20,6 +20,7 @@ NODES = {
     "safety_monitor": "spas_control.nodes.safety_monitor:main",
     "fault_injector": "spas_control.nodes.fault_injector:main",
     "teleoperation": "spas_control.nodes.teleoperation:main",
+    "visualizer": "spas_control.nodes.visualizer:main",
 }
 TOOLS = {
     "spas-calibrate-ft": "spas_control.tools.calibrate_ft:main",

@@ -137,6 +137,7 @@ NODES_UP = BLOCKED + textwrap.dedent('''
         ("safety_monitor", "SafetyMonitor", "/", {}),
         ("fault_injector", "FaultInjector", "/", {}),
         ("recorder", "Recorder", "/", {}),
+        ("visualizer", "Visualizer", "/", {}),
     ]
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -200,7 +201,7 @@ def test_control_nodes_come_up_without_pybullet(tmp_path):
     assert result.returncode == 0, out
     for fqn in ("/arm1/wrench_compensator", "/arm1/tissue_detector", "/fulcrum_estimator",
                 "/arm1/trajectory_generator", "/arm1/force_position_controller", "/experiment",
-                "/safety_monitor", "/fault_injector", "/recorder"):
+                "/safety_monitor", "/fault_injector", "/recorder", "/visualizer"):
         assert f"up {fqn}\n" in result.stdout, out
     assert "answered 15000000" in result.stdout and "no pybullet" in result.stdout, out
 
