@@ -1,16 +1,18 @@
 """A recorded run as a video (`spas-analyze BAG --video OUT.gif|OUT.mp4`), on the CPU.
 
-The scene is the visualizer's: the bag's `/spas/markers` replayed (analysis.markers) and drawn
-with matplotlib's 3D axes (Agg) from a fixed camera, with an overlay per frame: simulated
+The scene is the visualizer's: the bag's `/spas/markers` (each message a whole scene, read back
+by spas_msgs_py.markers) drawn with matplotlib's 3D axes (Agg) from a fixed orthographic camera,
+the whole scene and, beside it, the port close up; with an overlay per frame: simulated
 time, per arm |F| true (`/sim/armN/abdominal_force`) and sensed (|F_H| of
 `/armN/ft_sensor/wrench`), the tissue state (`/armN/tissue/state`, with the truth of
 `/sim/armN/tip_contact`), and the fused fulcrum estimate's error |`/fulcrum/estimate` −
 `/sim/fulcrum`| in mm (metrics.estimate_error_series: the value held between samples).
 
-Frame k shows simulated time t_0 + k·speed/fps (real-time playback at speed 1), each overlay
-value the latest sample at or before it. GIF: Pillow, one palette for the whole video, frame
-delays on the GIF's 10 ms grid with the rounding carried so that the total is exact; mp4:
-matplotlib's FFMpegWriter (needs ffmpeg on PATH). Docs: docs/tools.md "spas-analyze --video".
+Frame k shows simulated time t_0 + k·speed/fps (real-time playback at speed 1): the latest
+scene recorded at or before it, each overlay value the latest sample at or before it.
+GIF: Pillow, one palette for the whole video, frame delays on the GIF's 10 ms grid with the
+rounding carried so that the total is exact; mp4: matplotlib's FFMpegWriter (needs ffmpeg).
+Docs: docs/tools.md "spas-analyze --video".
 """
 
 from __future__ import annotations
@@ -22,15 +24,20 @@ from pathlib import Path
 
 import numpy as np
 
-from spas_control.analysis import markers as mk
 from spas_control.analysis import metrics
 from spas_msgs_py import topics
 from spas_msgs_py.enums import STATE_ABBREVS
+from spas_msgs_py.rotations import quaternion_to_rotation
 
 DEFAULT_FPS = 15.0
 DEFAULT_SIZE_PX = (640, 360)
 DPI = 80
 GIF_COLOURS = 64
+LEGEND = (("fulcrum/true", "true fulcrum"), ("fulcrum/estimate", "estimate (3 sigma)"),
+          ("arm1/abdominal_force", "F_H, sensed (arrow, N)"), ("arm1/tip", "tip: tissue state"))
+"""Namespaces named in the legend, each in its marker's own colour (when the scene has it)."""
+BACKGROUND = (0.19, 0.19, 0.19)  # RViz's: the visualizer's labels are white
+FOREGROUND = "0.85"
 PORT_HALF_M = 0.05
 FORMATS = (".gif", ".mp4")
 NS_PER_S = 1_000_000_000
@@ -148,11 +155,10 @@ def _n(value) -> str:
 # ---------------------------------------------------------------------------- the scene
 
 
-def scene_bounds(arrays) -> tuple[np.ndarray, float]:
+def scene_bounds(scenes) -> tuple[np.ndarray, float]:
     """(centre, half side) of a cube holding every marker's position and points over the run."""
-    pts = [p.points for _t, prims in arrays for p in prims if len(p.points)]
-    pts += [p.position[None] for _t, prims in arrays for p in prims
-            if p.action not in (mk.DELETE, mk.DELETEALL)]
+    pts = [p.points for _t, prims in scenes for p in prims if len(p.points)]
+    pts += [p.position[None] for _t, prims in scenes for p in prims if not len(p.points)]
     if not pts:
         return np.zeros(3), 0.5
     allp = np.concatenate(pts)
@@ -168,15 +174,15 @@ class View:
     rect: tuple[float, float, float, float]
     centre: np.ndarray
     half_m: float
-    elev: float = 25.0
-    azim: float = -80.0
+    elev: float = 20.0
+    azim: float = -160.0  # from beside the port: the arms either side, the shafts crossing
     title: str = ""
 
 
-def default_views(arrays, port_m=None) -> list[View]:
+def default_views(scenes, port_m=None) -> list[View]:
     """The whole scene on the left, and on the right the port: a cube of 2·PORT_HALF_M about
     `port_m` (the true fulcrum at the start) when it is known."""
-    centre, half = scene_bounds(arrays)
+    centre, half = scene_bounds(scenes)
     if port_m is None:
         return [View((0.0, 0.0, 1.0, 1.0), centre, half)]
     return [View((0.0, 0.0, 0.58, 1.0), centre, half),
@@ -194,11 +200,11 @@ class SceneDrawer:
         from matplotlib.figure import Figure
 
         w, h = size_px
-        self.fig = Figure(figsize=(w / DPI, h / DPI), dpi=DPI)
+        self.fig = Figure(figsize=(w / DPI, h / DPI), dpi=DPI, facecolor=BACKGROUND)
         FigureCanvasAgg(self.fig)
         self.axes, self.px_per_m = [], []
         for v in views:
-            ax = self.fig.add_axes(v.rect, projection="3d")
+            ax = self.fig.add_axes(v.rect, projection="3d", facecolor=BACKGROUND)
             ax.set_proj_type("ortho")
             ax.set_box_aspect((1, 1, 1), zoom=1.3)
             for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), v.centre):
@@ -207,7 +213,7 @@ class SceneDrawer:
             ax.set_axis_off()
             if v.title:
                 self.fig.text(v.rect[0] + v.rect[2] / 2, 0.02, v.title, ha="center",
-                              va="bottom", fontsize=8, color="0.35")
+                              va="bottom", fontsize=8, color="0.6")
             self.axes.append(ax)
             # pixels per metre: the cube's side spans about the smaller side of the rectangle
             side_px = min(v.rect[2] * w, v.rect[3] * h)
@@ -216,9 +222,10 @@ class SceneDrawer:
             for v in views[1:]:
                 self.fig.add_artist(_separator(v.rect[0]))
         self.ax, self.scale = self.axes[0], self.px_per_m[0]
+        self.views, self.legend = list(views), None
         self.artists: list = []
         self.text = self.fig.text(0.01, 0.99, "", ha="left", va="top", family="monospace",
-                                  fontsize=8, zorder=10)
+                                  fontsize=8, zorder=10, color=FOREGROUND)
         self.skipped: set[int] = set()
 
     def _pt(self, width_m: float, lo=0.8, hi=14.0) -> float:
@@ -238,50 +245,57 @@ class SceneDrawer:
                     artist.set_clip_on(True)
                     self.artists.append(artist)
         self.text.set_text("\n".join(overlay_lines))
+        if self.legend is None:
+            self._add_legend(items)
 
-    def _primitive(self, p: mk.Primitive) -> list:
-        ax, c = self.ax, np.clip(p.color, 0, 1)
-        if p.type in (mk.LINE_STRIP, mk.ARROW_STRIP) and len(p.points) >= 2:
-            x, y, z = p.points.T
-            return ax.plot(x, y, z, color=c, lw=self._pt(p.scale[0]), solid_capstyle="round")
-        if p.type == mk.LINE_LIST and len(p.points) >= 2:
-            from mpl_toolkits.mplot3d.art3d import Line3DCollection
+    def _add_legend(self, items) -> None:
+        colours = {}
+        for p in items:  # a namespace's first marker (an arrow's, not its label's)
+            colours.setdefault(p.ns, np.clip(p.rgba[:3], 0, 1))
+        x = self.views[-1].rect[0] + 0.01
+        self.legend = [self.fig.text(x, 0.97 - 0.045 * i, f"\u25cf {label}", color=colours[ns],
+                                     fontsize=8, va="top")
+                       for i, (ns, label) in enumerate((ns, label) for ns, label in LEGEND
+                                                       if ns in colours)]
 
-            segs = p.points[: len(p.points) // 2 * 2].reshape(-1, 2, 3)
-            return [ax.add_collection3d(Line3DCollection(segs, colors=[c],
-                                                         linewidths=self._pt(p.scale[0])))]
-        if p.type in (mk.POINTS, mk.SPHERE_LIST, mk.CUBE_LIST) and len(p.points):
-            colours = p.colors if p.colors is not None else [c]
-            size = self._pt(max(p.scale[0], 1e-4), lo=2.0, hi=20.0) ** 2
-            return [ax.scatter(*p.points.T, s=size, c=colours, depthshade=False)]
-        if p.type == mk.TRIANGLE_LIST and len(p.points) >= 3:
-            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-            tris = p.points[: len(p.points) // 3 * 3].reshape(-1, 3, 3)
-            return [ax.add_collection3d(Poly3DCollection(tris, facecolors=[c],
-                                                         edgecolors="none"))]
-        if p.type == mk.CYLINDER:
+    def _primitive(self, p) -> list:
+        """Artists of one spas_msgs_py.markers.Primitive in the current view."""
+        ax, c = self.ax, np.clip(p.rgba, 0, 1)
+        if p.kind == "line_strip" and len(p.points) >= 2:
+            return ax.plot(*p.points.T, color=c, lw=self._pt(p.scale[0]), solid_capstyle="round")
+        if p.kind == "sphere_list" and len(p.points):
+            d_pt = float(np.clip(p.scale[0] * self.scale, 2.0, 40.0)) * 72.0 / DPI
+            return [ax.scatter(*p.points.T, s=d_pt ** 2, color=c[:3], alpha=c[3],
+                               depthshade=False, edgecolors="none")]
+        if p.kind == "cylinder":
             return self._cylinder(p, c)
-        if p.type in (mk.SPHERE, mk.CUBE):
+        if p.kind == "sphere":
             return self._sphere(p, c)
-        if p.type == mk.ARROW:
+        if p.kind == "cube":
+            return self._cube(p, c)
+        if p.kind == "arrow" and len(p.points) >= 2:
             return self._arrow(p, c)
-        if p.type == mk.TEXT and p.text:
-            size = float(np.clip(p.scale[2] * self.scale * 72.0 / DPI, 7.0, 14.0))
-            return [ax.text(*p.position, p.text, color=c[:3], fontsize=size, ha="center",
+        if p.kind == "text" and p.text:
+            size = float(np.clip(p.scale[2] * self.scale * 72.0 / DPI, 7.0, 12.0))
+            return [ax.text(*p.position, p.text, color=c[:3], fontsize=size, ha="left",
                             va="bottom")]
-        self.skipped.add(p.type)  # meshes, or a list without points
+        self.skipped.add(p.kind)
         return []
 
+    @staticmethod
+    def _rotation(p) -> np.ndarray:
+        return quaternion_to_rotation(*p.orientation)
+
     def _cylinder(self, p, c) -> list:
-        axis = p.pose[:3, 2]
+        R = self._rotation(p)
+        axis = R[:, 2]
         d, length = max(p.scale[0], p.scale[1]), p.scale[2]
         if length < 0.5 * d:  # a disc (the port): its rim as a filled polygon
             from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
             a = np.linspace(0, 2 * np.pi, 25)
-            ring = (p.position + 0.5 * np.outer(np.cos(a), p.pose[:3, 0] * p.scale[0])
-                    + 0.5 * np.outer(np.sin(a), p.pose[:3, 1] * p.scale[1]))
+            ring = (p.position + 0.5 * np.outer(np.cos(a), R[:, 0] * p.scale[0])
+                    + 0.5 * np.outer(np.sin(a), R[:, 1] * p.scale[1]))
             return [self.ax.add_collection3d(Poly3DCollection(
                 [ring], facecolors=[c], edgecolors=[np.r_[c[:3] * 0.6, 1.0]], linewidths=0.8))]
         ends = np.array([p.position - 0.5 * length * axis, p.position + 0.5 * length * axis])
@@ -289,32 +303,42 @@ class SceneDrawer:
 
     def _sphere(self, p, c) -> list:
         r = 0.5 * p.scale
-        if r.max() <= 1.25 * r.min():  # a sphere (or cube): a disc of its diameter
+        if r.max() <= 1.25 * r.min():  # a sphere: a disc of its diameter
             d_pt = float(np.clip(2 * r.max() * self.scale, 3.0, 120.0)) * 72.0 / DPI
             return [self.ax.scatter(*p.position, s=d_pt ** 2, color=c[:3], alpha=c[3],
                                     depthshade=False, edgecolors="none")]
         # an ellipsoid (an estimate's uncertainty): its three principal ellipses
         a = np.linspace(0, 2 * np.pi, 33)
         out = []
-        R = p.pose[:3, :3]
+        R = self._rotation(p)
         for i, j in ((0, 1), (1, 2), (0, 2)):
             ring = (p.position + np.outer(np.cos(a), R[:, i] * r[i])
                     + np.outer(np.sin(a), R[:, j] * r[j]))
             out += self.ax.plot(*ring.T, color=c[:3], alpha=max(c[3], 0.5), lw=0.9)
         return out
 
+    def _cube(self, p, c) -> list:
+        """A box (the tissue plate): its six faces."""
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+        R, h = self._rotation(p), 0.5 * p.scale
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        corners = p.position + (signs * h) @ R.T
+        faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4],
+                 [1, 3, 7, 5]]
+        return [self.ax.add_collection3d(Poly3DCollection(
+            [corners[f] for f in faces], facecolors=[c], edgecolors="none"))]
+
     def _arrow(self, p, c) -> list:
-        if len(p.points) >= 2:
-            start, end = p.points[0], p.points[1]
-            shaft = p.scale[0]
-        else:  # pose + scale: x is the length, along the pose's x axis
-            start, end = p.position, p.position + p.pose[:3, 0] * p.scale[0]
-            shaft = p.scale[1]
+        """points = start, end; scale = shaft diameter, head diameter, head length."""
+        start, end = p.points[0], p.points[1]
         v = end - start
-        if not np.linalg.norm(v) > 0:
+        length = float(np.linalg.norm(v))
+        if not length > 0:
             return []
-        return [self.ax.quiver(*start, *v, color=c[:3], lw=self._pt(shaft, lo=1.2, hi=4.0),
-                               arrow_length_ratio=0.25)]
+        ratio = float(np.clip(p.scale[2] / length, 0.1, 0.5))
+        return [self.ax.quiver(*start, *v, color=c[:3], lw=self._pt(p.scale[0], lo=1.2, hi=4.0),
+                               arrow_length_ratio=ratio)]
 
     def rgb(self) -> np.ndarray:
         """The rendered frame as (h, w, 3) uint8."""
@@ -325,34 +349,40 @@ class SceneDrawer:
 def _separator(x: float):
     from matplotlib.lines import Line2D
 
-    return Line2D([x, x], [0.04, 0.96], color="0.8", lw=0.8)
+    return Line2D([x, x], [0.04, 0.96], color="0.4", lw=0.8)
 
 
 # ---------------------------------------------------------------------------- the video
 
 
-def marker_arrays(bag_path) -> list:
-    """The bag's marker arrays (markers.read_marker_arrays); VideoError if it has none."""
-    arrays = mk.read_marker_arrays(bag_path)
-    if not arrays:
-        raise VideoError(f"bag {bag_path}: no {mk.MARKERS} messages to draw: record the run "
-                         "with the visualizer on (spas-launch SCENARIO --set "
+def marker_scenes(bag_path) -> list:
+    """[(bag timestamp ns, [Primitive, ...])] of every `/spas/markers` message of the bag, in
+    time order (each one the whole scene); VideoError if it has none."""
+    from spas_control.analysis.bag import read_raw_messages
+    from spas_msgs_py.markers import marker_array_from_cdr
+
+    raw = read_raw_messages(bag_path, [topics.MARKERS])
+    scenes = sorted(((t, marker_array_from_cdr(data).primitives)
+                     for _topic, t, data in raw.messages), key=lambda item: item[0])
+    if not scenes:
+        raise VideoError(f"bag {bag_path}: no {topics.MARKERS} messages to draw: record the "
+                         "run with the visualizer on (spas-launch SCENARIO --set "
                          "visualizer.enabled=true --bag DIR)")
-    return arrays
+    return scenes
 
 
 def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
                  size_px=DEFAULT_SIZE_PX, scenario=None, progress=None,
-                 arrays=None) -> VideoSummary:
+                 scenes=None) -> VideoSummary:
     """Render the bag at `bag_path` to `out` (.gif or .mp4); module docstring. progress(k, n)
-    is called after each frame; arrays: the bag's marker_arrays when already read. VideoError
+    is called after each frame; scenes: the bag's marker_scenes when already read. VideoError
     when it cannot (no markers, no encoder)."""
     from spas_control.analysis.bag import read_bag
 
     t_wall = time.monotonic()
     out = Path(out)
     check_output(out, fps, speed, size_px)
-    arrays = marker_arrays(bag_path) if arrays is None else arrays
+    scenes = marker_scenes(bag_path) if scenes is None else scenes
     wanted = [topics.CLOCK, topics.SIM_FULCRUM, topics.FULCRUM_ESTIMATE]
     for a in range(1, 9):
         wanted += [topics.sim_abdominal_force(a), topics.wrench(a), topics.tissue_state(a),
@@ -360,19 +390,19 @@ def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
     bag = read_bag(bag_path, wanted, scenario=scenario)
     clock = bag.get(topics.CLOCK)
     t0, t1 = ((int(clock.stamp_ns[0]), int(clock.stamp_ns[-1])) if clock is not None
-              else (arrays[0][0], arrays[-1][0]))
+              else (scenes[0][0], scenes[-1][0]))
     times = frame_times_ns(t0, t1, fps, speed)
     overlay = Overlay(bag)
     fulcrum = bag.get(topics.SIM_FULCRUM)
-    drawer = SceneDrawer(default_views(arrays, None if fulcrum is None
+    drawer = SceneDrawer(default_views(scenes, None if fulcrum is None
                                        else fulcrum.values["point"][0]), size_px)
-    scene, k = mk.MarkerScene(), 0
+    k = 0
     sink = _GifSink(out, fps) if out.suffix.lower() == ".gif" else _Mp4Sink(out, fps, drawer)
     for i, t in enumerate(times):
-        while k < len(arrays) and arrays[k][0] <= t:
-            scene.apply(arrays[k][1])
+        while k + 1 < len(scenes) and scenes[k + 1][0] <= t:
             k += 1
-        drawer.draw(scene.items.values(), overlay.lines(int(t), t0, t1, speed))
+        shown = scenes[k][1] if scenes[k][0] <= t else []
+        drawer.draw(shown, overlay.lines(int(t), t0, t1, speed))
         sink.add(drawer)
         if progress is not None:
             progress(i + 1, len(times))
@@ -417,6 +447,6 @@ class _Mp4Sink:
         self.writer.finish()
 
 
-__all__ = ["render_video", "marker_arrays", "check_output", "frame_times_ns", "gif_delays_ms",
+__all__ = ["render_video", "marker_scenes", "check_output", "frame_times_ns", "gif_delays_ms",
            "scene_bounds", "Overlay", "SceneDrawer", "View", "default_views", "VideoError",
            "VideoSummary", "DEFAULT_FPS", "DEFAULT_SIZE_PX"]

@@ -138,7 +138,7 @@ def main(argv=None) -> int:
     if args.verify_mcap:
         return _verify(args.bags)
     if args.video is not None:
-        from spas_control.analysis.video import VideoError, check_output, marker_arrays
+        from spas_control.analysis.video import VideoError, check_output, marker_scenes
 
         if len(args.bags) != 1:
             print(f"spas-analyze: --video {args.video}: makes one video: give one BAG, not "
@@ -146,7 +146,7 @@ def main(argv=None) -> int:
             return EXIT_USAGE
         try:
             check_output(args.video, args.fps, args.speed, args.video_size)
-            arrays = marker_arrays(args.bags[0])
+            scenes = marker_scenes(args.bags[0])
         except (VideoError, OSError, ValueError) as exc:
             print(f"spas-analyze: {exc}", file=sys.stderr)
             return EXIT_USAGE
@@ -188,11 +188,11 @@ def main(argv=None) -> int:
         print(f"spas-analyze: cannot write: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if args.video is not None:
-        return _video(args, arrays)
+        return _video(args, scenes)
     return 0
 
 
-def _video(args, arrays) -> int:
+def _video(args, scenes) -> int:
     from spas_control.analysis.bag import progress_bar
     from spas_control.analysis.video import VideoError, render_video
 
@@ -207,7 +207,7 @@ def _video(args, arrays) -> int:
     try:
         summary = render_video(args.bags[0], args.video, fps=args.fps, speed=args.speed,
                                size_px=args.video_size, scenario=args.scenario,
-                               progress=progress if show else None, arrays=arrays)
+                               progress=progress if show else None, scenes=scenes)
     except (VideoError, OSError, ValueError) as exc:
         print(f"spas-analyze: {exc}", file=sys.stderr)
         return EXIT_USAGE
