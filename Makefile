@@ -7,7 +7,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spas-installed
 
-.PHONY: venv test lint unit demo experiments clean-venv bench
+.PHONY: venv test lint unit demo gif experiments clean-venv bench
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,21 +32,32 @@ test: $(STAMP) lint
 	  bench test > /dev/null
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# The paper's control experiment (Table III, exp. 4) in lockstep, in the default layout,
-# recorded under runs/demo; prints our exp4 row beside the paper's.
+# The paper's control experiment (Table III, exp. 4) in lockstep, in the default layout, with
+# the visualizer on (a consumer only: the run and its row are the same without it), recorded
+# under runs/demo; prints our exp4 row beside the paper's and renders the run to exp4.gif.
 DEMO := runs/demo
 demo: $(STAMP)
 	@rm -rf $(DEMO)
-	$(VENV)/bin/spas-launch exp4 --lockstep --run-dir $(DEMO)/run --bag $(DEMO)/exp4
+	$(VENV)/bin/spas-launch exp4 --lockstep --run-dir $(DEMO)/run --bag $(DEMO)/exp4 \
+	  --set visualizer.enabled=true
 	@$(VENV)/bin/spas-analyze $(DEMO)/exp4 --plots $(DEMO) --out $(DEMO) --no-progress \
-	  | sed -n '/^| Exp/,/^$$/p'
-	@echo "bag: $(DEMO)/exp4"
+	  --video $(DEMO)/exp4.gif | sed -n '/^| Exp/,/^$$/p'
+	@echo "bag: $(DEMO)/exp4, video: $(DEMO)/exp4.gif"
+
+# The README's GIF (docs/exp4.gif): the demo's run, recorded under runs/gif, rendered.
+GIF := runs/gif
+gif: $(STAMP)
+	@rm -rf $(GIF)
+	$(VENV)/bin/spas-launch exp4 --lockstep --run-dir $(GIF)/run --bag $(GIF)/exp4 \
+	  --set visualizer.enabled=true
+	$(VENV)/bin/spas-analyze $(GIF)/exp4 --no-progress --video docs/exp4.gif > /dev/null
 
 # All of Table III (exp1-exp4) and the grasp run of Fig. 9, recorded under runs/experiments.
 EXPERIMENTS := runs/experiments
 experiments: $(STAMP)
 	@rm -rf $(EXPERIMENTS)
-	@for e in exp1 exp2 exp3 exp4 grasp; do \
+	@set -- exp1 exp2 exp3 exp4 grasp; i=0; for e in "$$@"; do i=$$((i + 1)); \
+	  echo "[$$i/$$#] $$e"; \
 	  $(VENV)/bin/spas-launch $$e --lockstep --run-dir $(EXPERIMENTS)/runs/$$e \
 	    --bag $(EXPERIMENTS)/$$e || exit 1; done
 	$(VENV)/bin/spas-analyze $(EXPERIMENTS)/exp1 $(EXPERIMENTS)/exp2 $(EXPERIMENTS)/exp3 \

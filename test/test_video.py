@@ -114,8 +114,9 @@ def test_a_gif_of_the_markers_plays_in_real_time_with_the_overlay(bag, tmp_path)
     # the port close up: the sphere at y = 0 only (0.2 and 0.4 m are outside it: clipped)
     assert right[0] > 20 and right[1:] == [0, 0, 0]
     lines = video.Overlay(_read(bag)).lines(150 * MS, 0, 300 * MS, 1.0)
-    assert lines[1].startswith("arm1 |F| true 5.00 N  sensed 2.00 N  tissue no detector")
-    assert lines[2] == "fulcrum error 5.0 mm (fused estimate)"
+    assert lines[1] == "arm1 |F| true 5.00 N  sensed 2.00 N"
+    assert lines[2] == "tissue (said/true) arm1 off"  # no detector, no truth in the bag
+    assert lines[3] == "fulcrum error 5.0 mm (fused estimate)"
 
 
 def _read(path):

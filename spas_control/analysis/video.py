@@ -37,7 +37,7 @@ LEGEND = (("fulcrum/true", "true fulcrum"), ("fulcrum/estimate", "estimate (3 si
           ("arm1/abdominal_force", "F_H, sensed (arrow, N)"), ("arm1/tip", "tip: tissue state"))
 """Namespaces named in the legend, each in its marker's own colour (when the scene has it)."""
 BACKGROUND = (0.19, 0.19, 0.19)  # RViz's: the visualizer's labels are white
-FOREGROUND = "0.85"
+FOREGROUND_RGB = (217, 217, 217)
 PORT_HALF_M = 0.05
 FORMATS = (".gif", ".mp4")
 NS_PER_S = 1_000_000_000
@@ -124,11 +124,13 @@ class Overlay:
         head = f"t = {(t_ns - t0_ns) / 1e9:5.2f} s / {(t_end_ns - t0_ns) / 1e9:.2f} s"
         name = self.bag.scenario_name
         out = [(f"{name}  " if name else "") + head + (f"  (x{speed:g})" if speed != 1 else "")]
+        tissue = []
         for a in self.arms:
             s = self.series[a]
             true, sensed = (_held(d, v, t_ns) for d, v in (s["true"], s["sensed"]))
-            text = (f"arm{a} |F| true {_n(true)}  sensed {_n(sensed)}")
-            out.append(text + "  " + self._tissue(s, t_ns))
+            out.append(f"arm{a} |F| true {_n(true)}  sensed {_n(sensed)}")
+            tissue.append(f"arm{a} {self._tissue(s, t_ns)}")
+        out.append("tissue (said/true) " + ", ".join(tissue))
         if self.error is not None:
             t, e = self.error
             i = int(np.searchsorted(t, t_ns, side="right")) - 1
@@ -138,14 +140,14 @@ class Overlay:
 
     @staticmethod
     def _tissue(s, t_ns) -> str:
+        """"NT/free": the detector's Table I state (- before its first, "off" without one) and
+        the simulator's truth (contact/free; omitted without it)."""
         state = s["state"]
         v = None if state is None else _held(state, state.values["velocity"], t_ns)
-        said = "no detector" if state is None else (
-            "-" if v is None else STATE_ABBREVS[int(np.argmax(v))])
+        said = "off" if state is None else ("-" if v is None else STATE_ABBREVS[int(np.argmax(v))])
         contact = s["contact"]
         c = None if contact is None else _held(contact, contact.values["position"], t_ns)
-        truth = "" if c is None else (" (true: contact)" if c[0] > 0.5 else " (true: free)")
-        return f"tissue {said}{truth}"
+        return said + ("" if c is None else "/contact" if c[0] > 0.5 else "/free")
 
 
 def _n(value) -> str:
@@ -211,9 +213,6 @@ class SceneDrawer:
                 set_lim(c - v.half_m, c + v.half_m)
             ax.view_init(elev=v.elev, azim=v.azim)
             ax.set_axis_off()
-            if v.title:
-                self.fig.text(v.rect[0] + v.rect[2] / 2, 0.02, v.title, ha="center",
-                              va="bottom", fontsize=8, color="0.6")
             self.axes.append(ax)
             # pixels per metre: the cube's side spans about the smaller side of the rectangle
             side_px = min(v.rect[2] * w, v.rect[3] * h)
@@ -222,11 +221,13 @@ class SceneDrawer:
             for v in views[1:]:
                 self.fig.add_artist(_separator(v.rect[0]))
         self.ax, self.scale = self.axes[0], self.px_per_m[0]
-        self.views, self.legend = list(views), None
+        self.views, self.size_px = list(views), (w, h)
+        self.legend: list = []  # [(text, rgb)] of the port panel
         self.artists: list = []
-        self.text = self.fig.text(0.01, 0.99, "", ha="left", va="top", family="monospace",
-                                  fontsize=8, zorder=10, color=FOREGROUND)
-        self.skipped: set[int] = set()
+        self.labels: list = []  # (axes, xyz, text, rgb, height px) of this frame's text markers
+        self.overlay: list[str] = []
+        self.fonts = _fonts()
+        self.skipped: set[str] = set()
 
     def _pt(self, width_m: float, lo=0.8, hi=14.0) -> float:
         """A width in m as a matplotlib line width (points) in the current view."""
@@ -235,7 +236,7 @@ class SceneDrawer:
     def draw(self, items, overlay_lines=()) -> None:
         for a in self.artists:
             a.remove()
-        self.artists = []
+        self.artists, self.labels = [], []
         items = list(items)
         for ax, scale in zip(self.axes, self.px_per_m):
             self.ax, self.scale = ax, scale
@@ -244,19 +245,11 @@ class SceneDrawer:
                     artist.set_clip_box(ax.bbox)
                     artist.set_clip_on(True)
                     self.artists.append(artist)
-        self.text.set_text("\n".join(overlay_lines))
-        if self.legend is None:
-            self._add_legend(items)
-
-    def _add_legend(self, items) -> None:
+        self.overlay = list(overlay_lines)
         colours = {}
         for p in items:  # a namespace's first marker (an arrow's, not its label's)
-            colours.setdefault(p.ns, np.clip(p.rgba[:3], 0, 1))
-        x = self.views[-1].rect[0] + 0.01
-        self.legend = [self.fig.text(x, 0.97 - 0.045 * i, f"\u25cf {label}", color=colours[ns],
-                                     fontsize=8, va="top")
-                       for i, (ns, label) in enumerate((ns, label) for ns, label in LEGEND
-                                                       if ns in colours)]
+            colours.setdefault(p.ns, tuple(int(255 * v) for v in np.clip(p.rgba[:3], 0, 1)))
+        self.legend = [(f"\u25cf {label}", colours[ns]) for ns, label in LEGEND if ns in colours]
 
     def _primitive(self, p) -> list:
         """Artists of one spas_msgs_py.markers.Primitive in the current view."""
@@ -264,9 +257,7 @@ class SceneDrawer:
         if p.kind == "line_strip" and len(p.points) >= 2:
             return ax.plot(*p.points.T, color=c, lw=self._pt(p.scale[0]), solid_capstyle="round")
         if p.kind == "sphere_list" and len(p.points):
-            d_pt = float(np.clip(p.scale[0] * self.scale, 2.0, 40.0)) * 72.0 / DPI
-            return [ax.scatter(*p.points.T, s=d_pt ** 2, color=c[:3], alpha=c[3],
-                               depthshade=False, edgecolors="none")]
+            return self._dots(p.points, p.scale[0], c)
         if p.kind == "cylinder":
             return self._cylinder(p, c)
         if p.kind == "sphere":
@@ -275,12 +266,19 @@ class SceneDrawer:
             return self._cube(p, c)
         if p.kind == "arrow" and len(p.points) >= 2:
             return self._arrow(p, c)
-        if p.kind == "text" and p.text:
-            size = float(np.clip(p.scale[2] * self.scale * 72.0 / DPI, 7.0, 12.0))
-            return [ax.text(*p.position, p.text, color=c[:3], fontsize=size, ha="left",
-                            va="bottom")]
+        if p.kind == "text" and p.text:  # drawn on the frame by Pillow (rgb)
+            height = float(np.clip(p.scale[2] * self.scale, 9.0, 14.0))
+            self.labels.append((ax, p.position, p.text, tuple(int(255 * v) for v in c[:3]),
+                                height))
+            return []
         self.skipped.add(p.kind)
         return []
+
+    def _dots(self, points, diameter_m: float, c, lo: float = 2.0) -> list:
+        """Discs of a diameter (a line of markers: a tenth of a scatter's cost to draw)."""
+        d_pt = float(np.clip(diameter_m * self.scale, lo, 120.0)) * 72.0 / DPI
+        return self.ax.plot(*np.asarray(points).T, ls="none", marker="o", ms=d_pt,
+                            mfc=c[:3], mec="none", alpha=c[3])
 
     @staticmethod
     def _rotation(p) -> np.ndarray:
@@ -304,9 +302,7 @@ class SceneDrawer:
     def _sphere(self, p, c) -> list:
         r = 0.5 * p.scale
         if r.max() <= 1.25 * r.min():  # a sphere: a disc of its diameter
-            d_pt = float(np.clip(2 * r.max() * self.scale, 3.0, 120.0)) * 72.0 / DPI
-            return [self.ax.scatter(*p.position, s=d_pt ** 2, color=c[:3], alpha=c[3],
-                                    depthshade=False, edgecolors="none")]
+            return self._dots(p.position[None], 2 * r.max(), c, lo=3.0)
         # an ellipsoid (an estimate's uncertainty): its three principal ellipses
         a = np.linspace(0, 2 * np.pi, 33)
         out = []
@@ -341,9 +337,43 @@ class SceneDrawer:
                                arrow_length_ratio=ratio)]
 
     def rgb(self) -> np.ndarray:
-        """The rendered frame as (h, w, 3) uint8."""
+        """The rendered frame as (h, w, 3) uint8: the 3D scene by matplotlib, then the text
+        by Pillow (a tenth of what matplotlib's text costs per frame)."""
+        from mpl_toolkits.mplot3d import proj3d
+        from PIL import Image, ImageDraw
+
         self.fig.canvas.draw()
-        return np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+        image = Image.fromarray(np.asarray(self.fig.canvas.buffer_rgba())[..., :3])
+        pen = ImageDraw.Draw(image)
+        w, h = self.size_px
+        small, mono = self.fonts
+        for ax, xyz, text, rgb, height in self.labels:
+            x, y, _ = proj3d.proj_transform(*xyz, ax.get_proj())
+            px, py = ax.transData.transform((x, y))
+            if ax.bbox.contains(px, py):
+                pen.text((px + 2, h - py), text, fill=rgb, font=small.font_variant(
+                    size=round(height)), anchor="ls")
+        pen.multiline_text((5, 4), "\n".join(self.overlay), fill=FOREGROUND_RGB, font=mono,
+                           spacing=2)
+        if len(self.views) > 1:
+            v = self.views[-1]
+            x0 = round(v.rect[0] * w)
+            for i, (text, rgb) in enumerate(self.legend):
+                pen.text((x0 + 6, 4 + 14 * i), text, fill=rgb, font=small)
+            if v.title:
+                pen.text((x0 + round(v.rect[2] * w / 2), h - 4), v.title, fill=(150, 150, 150),
+                         font=small, anchor="ms")
+        return np.asarray(image)
+
+
+def _fonts():
+    """(DejaVu Sans 11 px, DejaVu Sans Mono 11 px) as Pillow fonts, from matplotlib's own."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+
+    sans = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
+    mono = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans Mono"))
+    return ImageFont.truetype(sans, 11), ImageFont.truetype(mono, 11)
 
 
 def _separator(x: float):
@@ -355,39 +385,47 @@ def _separator(x: float):
 # ---------------------------------------------------------------------------- the video
 
 
-def marker_scenes(bag_path) -> list:
-    """[(bag timestamp ns, [Primitive, ...])] of every `/spas/markers` message of the bag, in
-    time order (each one the whole scene); VideoError if it has none."""
-    from spas_control.analysis.bag import read_raw_messages
-    from spas_msgs_py.markers import marker_array_from_cdr
-
-    raw = read_raw_messages(bag_path, [topics.MARKERS])
-    scenes = sorted(((t, marker_array_from_cdr(data).primitives)
-                     for _topic, t, data in raw.messages), key=lambda item: item[0])
-    if not scenes:
-        raise VideoError(f"bag {bag_path}: no {topics.MARKERS} messages to draw: record the "
-                         "run with the visualizer on (spas-launch SCENARIO --set "
-                         "visualizer.enabled=true --bag DIR)")
-    return scenes
+OVERLAY_TOPICS = (topics.CLOCK, topics.SIM_FULCRUM, topics.FULCRUM_ESTIMATE)
+OVERLAY_ARM_TOPICS = (topics.sim_abdominal_force, topics.wrench, topics.tissue_state,
+                      topics.sim_tip_contact)
 
 
-def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
-                 size_px=DEFAULT_SIZE_PX, scenario=None, progress=None,
-                 scenes=None) -> VideoSummary:
-    """Render the bag at `bag_path` to `out` (.gif or .mp4); module docstring. progress(k, n)
-    is called after each frame; scenes: the bag's marker_scenes when already read. VideoError
-    when it cannot (no markers, no encoder)."""
+def read_video_bag(path, scenario=None):
+    """The bag at `path` read for a video: the markers and the overlay's topics (bag.Bag)."""
     from spas_control.analysis.bag import read_bag
 
+    wanted = [topics.MARKERS, *OVERLAY_TOPICS]
+    wanted += [f(a) for a in range(1, 65) for f in OVERLAY_ARM_TOPICS]
+    return read_bag(path, wanted, scenario=scenario)
+
+
+def marker_scenes(bag) -> list:
+    """[(bag timestamp ns, [Primitive, ...])] of every `/spas/markers` message of a bag.Bag, in
+    time order (each one the whole scene); VideoError if it has none."""
+    from spas_msgs_py.markers import markers_from_msg
+
+    data = bag.topics.get(topics.MARKERS)
+    scenes = ([] if data is None or not data.messages else
+              [(int(t), markers_from_msg(m).primitives)
+               for t, m in zip(data.log_ns.tolist(), data.messages)])
+    if not scenes:
+        raise VideoError(f"bag {bag.path}: no {topics.MARKERS} messages to draw: record the "
+                         "run with the visualizer on (spas-launch SCENARIO --set "
+                         "visualizer.enabled=true --bag DIR)")
+    return sorted(scenes, key=lambda item: item[0])
+
+
+def render_video(bag, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
+                 size_px=DEFAULT_SIZE_PX, scenario=None, progress=None) -> VideoSummary:
+    """Render a bag (a bag.Bag, or the path of one: read_video_bag) to `out` (.gif or .mp4);
+    module docstring. progress(k, n) is called after each frame. VideoError when it cannot
+    (no markers, no encoder)."""
     t_wall = time.monotonic()
     out = Path(out)
     check_output(out, fps, speed, size_px)
-    scenes = marker_scenes(bag_path) if scenes is None else scenes
-    wanted = [topics.CLOCK, topics.SIM_FULCRUM, topics.FULCRUM_ESTIMATE]
-    for a in range(1, 9):
-        wanted += [topics.sim_abdominal_force(a), topics.wrench(a), topics.tissue_state(a),
-                   topics.sim_tip_contact(a)]
-    bag = read_bag(bag_path, wanted, scenario=scenario)
+    if not hasattr(bag, "topics"):
+        bag = read_video_bag(bag, scenario)
+    scenes = marker_scenes(bag)
     clock = bag.get(topics.CLOCK)
     t0, t1 = ((int(clock.stamp_ns[0]), int(clock.stamp_ns[-1])) if clock is not None
               else (scenes[0][0], scenes[-1][0]))
@@ -397,7 +435,7 @@ def render_video(bag_path, out, *, fps: float = DEFAULT_FPS, speed: float = 1.0,
     drawer = SceneDrawer(default_views(scenes, None if fulcrum is None
                                        else fulcrum.values["point"][0]), size_px)
     k = 0
-    sink = _GifSink(out, fps) if out.suffix.lower() == ".gif" else _Mp4Sink(out, fps, drawer)
+    sink = _GifSink(out, fps) if out.suffix.lower() == ".gif" else _Mp4Sink(out, fps, size_px)
     for i, t in enumerate(times):
         while k + 1 < len(scenes) and scenes[k + 1][0] <= t:
             k += 1
@@ -433,20 +471,29 @@ class _GifSink:
 
 
 class _Mp4Sink:
-    def __init__(self, out: Path, fps: float, drawer: SceneDrawer):
-        from matplotlib.animation import FFMpegWriter
+    """Frames piped to ffmpeg as raw RGB (H.264, yuv420p: plays everywhere)."""
+
+    def __init__(self, out: Path, fps: float, size_px):
+        import subprocess
 
         out.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-        self.writer.setup(drawer.fig, str(out), dpi=DPI)
+        w, h = size_px
+        self.proc = subprocess.Popen(
+            [shutil.which("ffmpeg") or "ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo",
+             "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-",
+             "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+             str(out)], stdin=subprocess.PIPE)
 
     def add(self, drawer: SceneDrawer) -> None:
-        self.writer.grab_frame()
+        self.proc.stdin.write(np.ascontiguousarray(drawer.rgb()).tobytes())
 
     def close(self) -> None:
-        self.writer.finish()
+        self.proc.stdin.close()
+        if self.proc.wait() != 0:
+            raise VideoError(f"ffmpeg exited with code {self.proc.returncode} (its message is "
+                             "above)")
 
 
-__all__ = ["render_video", "marker_scenes", "check_output", "frame_times_ns", "gif_delays_ms",
-           "scene_bounds", "Overlay", "SceneDrawer", "View", "default_views", "VideoError",
-           "VideoSummary", "DEFAULT_FPS", "DEFAULT_SIZE_PX"]
+__all__ = ["render_video", "read_video_bag", "marker_scenes", "check_output",
+           "frame_times_ns", "gif_delays_ms", "scene_bounds", "Overlay", "SceneDrawer", "View",
+           "default_views", "VideoError", "VideoSummary", "DEFAULT_FPS", "DEFAULT_SIZE_PX"]

@@ -138,7 +138,7 @@ def main(argv=None) -> int:
     if args.verify_mcap:
         return _verify(args.bags)
     if args.video is not None:
-        from spas_control.analysis.video import VideoError, check_output, marker_scenes
+        from spas_control.analysis.video import VideoError, check_output
 
         if len(args.bags) != 1:
             print(f"spas-analyze: --video {args.video}: makes one video: give one BAG, not "
@@ -146,8 +146,7 @@ def main(argv=None) -> int:
             return EXIT_USAGE
         try:
             check_output(args.video, args.fps, args.speed, args.video_size)
-            scenes = marker_scenes(args.bags[0])
-        except (VideoError, OSError, ValueError) as exc:
+        except VideoError as exc:
             print(f"spas-analyze: {exc}", file=sys.stderr)
             return EXIT_USAGE
     try:
@@ -156,6 +155,14 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as exc:
         print(f"spas-analyze: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.video is not None:  # the bag has markers, or nothing is printed
+        from spas_control.analysis.video import VideoError, marker_scenes
+
+        try:
+            marker_scenes(results[0].bag)
+        except VideoError as exc:
+            print(f"spas-analyze: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     for r in results:
         if r.bag.truncated:
             print(f"spas-analyze: warning: {r.bag.path}: {r.bag.truncated}", file=sys.stderr)
@@ -188,11 +195,11 @@ def main(argv=None) -> int:
         print(f"spas-analyze: cannot write: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if args.video is not None:
-        return _video(args, scenes)
+        return _video(args, results[0].bag)
     return 0
 
 
-def _video(args, scenes) -> int:
+def _video(args, bag) -> int:
     from spas_control.analysis.bag import progress_bar
     from spas_control.analysis.video import VideoError, render_video
 
@@ -205,9 +212,8 @@ def _video(args, scenes) -> int:
 
     show = not args.no_progress and sys.stderr.isatty()
     try:
-        summary = render_video(args.bags[0], args.video, fps=args.fps, speed=args.speed,
-                               size_px=args.video_size, scenario=args.scenario,
-                               progress=progress if show else None, scenes=scenes)
+        summary = render_video(bag, args.video, fps=args.fps, speed=args.speed,
+                               size_px=args.video_size, progress=progress if show else None)
     except (VideoError, OSError, ValueError) as exc:
         print(f"spas-analyze: {exc}", file=sys.stderr)
         return EXIT_USAGE
