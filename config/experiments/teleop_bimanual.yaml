@@ -26,6 +26,10 @@ detector:
 estimator:
   kalman: true
   prior_error: 0.035                 # m
+  lateral_dynamic_noise: true        # the teleop reference aims the shaft through the estimate:
+                                     # inertia read as wall deflection would feed back (docs/teleoperation.md)
+  tip_force_gate_n: 0.3              # N: a tip the detector calls free but the tip-force solve
+                                     # loads is not fused (docs/teleoperation.md)
 controller:
   force_feedback: true
 teleop:
