@@ -33,6 +33,8 @@ TOOLS = {
     "spas-estop": "spas_control.tools.estop:main",
     "spas-tissue-dataset": "spas_control.tools.tissue_dataset:main",
     "spas-teleop": "spas_control.tools.teleop:main",
+    "spas-sweep": "spas_control.tools.sweep:main",
+    "spas-tune": "spas_control.tools.tune:main",
 }
 
 

@@ -2,6 +2,8 @@
 
 import argparse
 import math
+import sys
+from pathlib import Path
 
 
 def number_type(lo: float, lo_open: bool = False, kind=float):
@@ -16,3 +18,10 @@ def number_type(lo: float, lo_open: bool = False, kind=float):
                                              f" {lo:g}, got {text!r}")
         return x
     return parse
+
+
+def tool_command(script: str, module: str) -> list[str]:
+    """The command of a spas console script: the venv's `script` beside this Python, else
+    `python -m module`."""
+    exe = Path(sys.executable).parent / script
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]

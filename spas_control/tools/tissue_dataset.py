@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from spas_control.tools import tool_command
+
 EXIT_BAD_INPUT = 2
 ACTIONS = ("grasp", "push", "free_motion")
 SPLITS = ("train", "heldout", "heldout_ff")
@@ -200,8 +202,7 @@ tip touches, which is what a fixed pivot at the true fulcrum reproduces."""
 
 
 def _launcher() -> list:
-    exe = Path(sys.executable).parent / "spas-launch"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "spas_control.launch.cli"]
+    return tool_command("spas-launch", "spas_control.launch.cli")
 
 
 def launch_command(run: RunSpec, root: Path) -> list:
