@@ -42,16 +42,33 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
     return Client(cluster), cluster
 
 
-def close(client, cluster) -> None:
-    try:
-        client.close(timeout=10)
-    finally:
-        if cluster is not None:
-            cluster.close(timeout=10)
+class Pool:
+    """The client of `open_client(workers, scheduler)`, opened on first use, closed on exit."""
 
+    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+        self.workers, self.scheduler = workers, scheduler
+        self._client = self._cluster = None
 
-def worker_count(client) -> int:
-    return len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    def client(self):
+        if self._client is None:
+            self._client, self._cluster = open_client(self.workers, self.scheduler)
+        return self._client
+
+    def size(self) -> int:
+        """How many workers the pool has (opens it)."""
+        return len(self.client().scheduler_info(n_workers=-1).get("workers", {})) or 1
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            if self._client is not None:
+                self._client.close(timeout=10)
+        finally:
+            if self._cluster is not None:
+                self._cluster.close(timeout=10)
+        self._client = self._cluster = None
 
 
 def _raise_interrupt(_signum, _frame):
@@ -142,11 +159,11 @@ def stop_leftovers(out_dir: Path, grace_s: float = 15.0) -> list[int]:
     return list(pids)
 
 
-def execute_runs(client_factory, tasks: list[dict], out_dir: Path, report=None) -> list[dict]:
+def execute_runs(pool: Pool, tasks: list[dict], out_dir: Path, report=None) -> list[dict]:
     """Every task's result in task order: cached ones read back (`cached: true`), the others
-    run on the client `client_factory()` opens (only when something is left to run);
-    `report(result, done, total)` is called as each finishes. Interrupted carries the results
-    so far, in task order."""
+    run on the pool (opened only when something is left to run); `report(result, done,
+    total)` is called as each finishes. Interrupted carries the results so far, in task
+    order."""
     from spas_control.sweep.runs import cached
 
     results: dict[str, dict] = {}
@@ -157,19 +174,18 @@ def execute_runs(client_factory, tasks: list[dict], out_dir: Path, report=None) 
                                  "group": t["group"]}
     todo = list({t["key"]: t for t in tasks if t["key"] not in results}.values())
     stop_leftovers(out_dir)
-    if todo:
-        client, cluster = client_factory()
-        def on_result(r):
-            results[r["key"]] = {**r, "cached": False}
-            if report is not None:
-                report(r, sum(not x["cached"] for x in results.values()), len(todo))
+    if not todo:
+        return [results[t["key"]] for t in tasks]
 
-        try:
-            run_tasks(client, todo, out_dir, on_result)
-        except Interrupted as exc:
-            for r in exc.results:
-                results[r["key"]] = {**r, "cached": False}
-            raise Interrupted([results[t["key"]] for t in tasks if t["key"] in results]) from None
-        finally:
-            close(client, cluster)
+    def on_result(r):
+        results[r["key"]] = {**r, "cached": False}
+        if report is not None:
+            report(r, sum(not x["cached"] for x in results.values()), len(todo))
+
+    try:
+        run_tasks(pool.client(), todo, out_dir, on_result)
+    except Interrupted as exc:
+        for r in exc.results:
+            results[r["key"]] = {**r, "cached": False}
+        raise Interrupted([results[t["key"]] for t in tasks if t["key"] in results]) from None
     return [results[t["key"]] for t in tasks]

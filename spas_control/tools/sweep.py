@@ -124,8 +124,8 @@ def main(argv: list[str] | None = None) -> int:
 
     status = 0
     try:
-        results = executor.execute_runs(
-            lambda: executor.open_client(args.workers, args.scheduler), tasks, out, report)
+        with executor.Pool(args.workers, args.scheduler) as pool:
+            results = executor.execute_runs(pool, tasks, out, report)
     except executor.Interrupted as exc:
         results, status = exc.results, EXIT_INTERRUPTED
         print(f"spas-sweep: interrupted: {len(results)} of {len(tasks)} runs kept; rerun to "
