@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sys
 import time
 import uuid
 from pathlib import Path
@@ -30,12 +31,19 @@ class Interrupted(Exception):
         self.results = results
 
 
+class SchedulerError(RuntimeError):
+    """The scheduler address given does not answer."""
+
+
 def open_client(workers: int | None = None, scheduler: str | None = None):
     """(client, cluster or None): module docstring."""
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout="20s"), None
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except OSError as exc:
+            raise SchedulerError(f"no dask scheduler at {scheduler}: {exc}") from None
     cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                            processes=True, dashboard_address=None,
                            silence_logs=logging.ERROR)
@@ -77,7 +85,7 @@ def _raise_interrupt(_signum, _frame):
 
 def run_tasks(client, tasks: list[dict], out_dir: Path, on_result) -> None:
     """Run the tasks, calling on_result(result) as each finishes (module docstring)."""
-    from distributed import Event, as_completed, wait
+    from distributed import Event, as_completed
 
     from spas_control.sweep.runs import dask_task, failed_result
 
@@ -88,7 +96,8 @@ def run_tasks(client, tasks: list[dict], out_dir: Path, on_result) -> None:
         futures[client.submit(dask_task, {**t, "stop": name}, key=f"spas-run-{t['key']}-{name}",
                               pure=False)] = t
     finished = []
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT,
+                                                                      signal.SIGTERM)}
     try:
         for fut in as_completed(futures):
             try:
@@ -99,15 +108,15 @@ def run_tasks(client, tasks: list[dict], out_dir: Path, on_result) -> None:
             on_result(result)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C would leave orphans
-        stop.set()
-        pending = [f for f in futures if f not in finished]
-        wait(pending, timeout=STOP_WAIT_S)
-        done = [f.result() for f in pending if f.status == "finished"]
-        client.cancel(pending)
-        stop_leftovers(out_dir)
-        raise Interrupted([r for r in done if r["status"] != "interrupted"]) from None
+        print("stopping the runs (their launchers shut down in order) ...", file=sys.stderr,
+              flush=True)
+        stop.set()  # running tasks stop their launchers; cancelled ones never start
+        client.cancel([f for f in futures if f not in finished])
+        stop_leftovers(out_dir, wait_s=STOP_WAIT_S)
+        raise Interrupted([]) from None
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _alive(pid: int) -> bool:
@@ -120,43 +129,54 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def stop_leftovers(out_dir: Path, grace_s: float = 15.0) -> list[int]:
-    """Stop every launcher (or analysis) still running from an attempt directory under
-    out_dir/attempts/ (SIGINT to its process group, SIGKILL after grace_s), and remove the
-    attempt directories of runs that no longer run. The pids it had to stop."""
+def _launchers(root: Path, here: str) -> dict[int, Path]:
+    """{pid: attempt dir} of the live launchers / analyses of this machine's attempts."""
+    pids = {}
+    for pid_file in root.glob(f"*{here}*/pid"):
+        try:
+            pid = int(pid_file.read_text())
+        except (OSError, ValueError):
+            continue
+        if _alive(pid):
+            pids[pid] = pid_file.parent
+    return pids
+
+
+def stop_leftovers(out_dir: Path, wait_s: float = 0.0, grace_s: float = 15.0) -> list[int]:
+    """Stop every launcher (or analysis) still running from an attempt directory of this
+    machine under out_dir/attempts/: wait up to wait_s for them to end (none seen for 2 s),
+    then SIGINT to their process groups, SIGKILL after grace_s more; remove the attempt
+    directories of runs that no longer run. The pids it saw."""
     import shutil
     import socket
 
     root = Path(out_dir) / "attempts"
     here = f"-{socket.gethostname()}-"
-    pids = {}
-    for pid_file in root.glob(f"*{here}*/pid"):
-        try:
-            pids[int(pid_file.read_text())] = pid_file.parent
-        except (OSError, ValueError):
-            continue
-    live = [p for p in pids if _alive(p)]
-    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, 5.0)):
+    seen: set[int] = set()
+    end, quiet = time.monotonic() + wait_s, time.monotonic()
+    while time.monotonic() < end:
+        live = _launchers(root, here)
+        seen |= set(live)
+        if live:
+            quiet = time.monotonic()
+        elif time.monotonic() - quiet > 2.0:
+            break
+        time.sleep(0.2)
+    for sig, limit_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, 5.0)):
+        live = _launchers(root, here)
+        seen |= set(live)
         for p in live:
             try:
                 os.killpg(p, sig)
             except (ProcessLookupError, PermissionError):
                 pass
-        end = time.monotonic() + wait_s
-        while any(_alive(p) for p in live) and time.monotonic() < end:
+        stop_at = time.monotonic() + limit_s
+        while _launchers(root, here) and time.monotonic() < stop_at:
             time.sleep(0.2)
-        live = [p for p in live if _alive(p)]
-        if not live:
-            break
     for attempt in root.glob(f"*{here}*"):
-        pid_file = attempt / "pid"
-        try:
-            running = _alive(int(pid_file.read_text()))
-        except (OSError, ValueError):
-            running = False
-        if not running:
+        if not any(d == attempt for d in _launchers(root, here).values()):
             shutil.rmtree(attempt, ignore_errors=True)
-    return list(pids)
+    return sorted(seen)
 
 
 def execute_runs(pool: Pool, tasks: list[dict], out_dir: Path, report=None) -> list[dict]:
@@ -184,8 +204,9 @@ def execute_runs(pool: Pool, tasks: list[dict], out_dir: Path, report=None) -> l
 
     try:
         run_tasks(pool.client(), todo, out_dir, on_result)
-    except Interrupted as exc:
-        for r in exc.results:
-            results[r["key"]] = {**r, "cached": False}
+    except Interrupted:
+        for t in todo:  # what finished, also while the sweep was stopping
+            if t["key"] not in results and (hit := cached(out_dir, t["key"])) is not None:
+                results[t["key"]] = {**hit, "cached": False}
         raise Interrupted([results[t["key"]] for t in tasks if t["key"] in results]) from None
     return [results[t["key"]] for t in tasks]

@@ -130,8 +130,8 @@ def main(argv: list[str] | None = None) -> int:
         results, status = exc.results, EXIT_INTERRUPTED
         print(f"spas-sweep: interrupted: {len(results)} of {len(tasks)} runs kept; rerun to "
               "resume", file=sys.stderr)
-    except OSError as exc:  # no scheduler at the address
-        print(f"spas-sweep: {args.scheduler}: {exc}", file=sys.stderr)
+    except executor.SchedulerError as exc:
+        print(f"spas-sweep: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     info["wall_s"] = time.monotonic() - started
     for path in write_outputs(out, spec, results, info):

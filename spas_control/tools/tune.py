@@ -246,8 +246,8 @@ def main(argv: list[str] | None = None) -> int:
     except executor.Interrupted:
         print("spas-tune: interrupted; rerun to continue the study", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except OSError as exc:
-        print(f"spas-tune: {args.scheduler}: {exc}", file=sys.stderr)
+    except executor.SchedulerError as exc:
+        print(f"spas-tune: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     for path in write_outputs(out, spec, study, defaults, best, held):
         print(f"spas-tune: wrote {path}")
