@@ -91,7 +91,7 @@ KEYS = {"scenario": "base scenario: a name in config/experiments/ or a YAML path
                    "grid axes)"}
 
 
-def _mapping(value, key: str) -> dict:
+def as_mapping(value, key: str) -> dict:
     if not isinstance(value, dict):
         raise SpecError(f"expected a mapping, got {value!r}", key)
     return value
@@ -118,7 +118,7 @@ def _axis(key: str, values) -> Axis:
     return Axis(key, tuple(values), tuple(_label(v) for v in values))
 
 
-def _number(value, where: str, integer: bool = False):
+def as_number(value, where: str, integer: bool = False):
     ok = isinstance(value, int) if integer else isinstance(value, (int, float))
     if isinstance(value, bool) or not ok:
         raise SpecError(f"expected {'an integer' if integer else 'a number'}, got {value!r}",
@@ -127,16 +127,16 @@ def _number(value, where: str, integer: bool = False):
 
 
 def _random(value) -> tuple[tuple, int, int]:
-    value = _mapping(value, "random")
+    value = as_mapping(value, "random")
     unknown = sorted(set(value) - {"n", "seed", "keys"})
     if unknown:
         raise SpecError("unknown key (known: n, seed, keys)", f"random.{unknown[0]}")
-    n = _number(value.get("n", 0), "random.n", integer=True)
-    seed = _number(value.get("seed", 0), "random.seed", integer=True)
+    n = as_number(value.get("n", 0), "random.n", integer=True)
+    seed = as_number(value.get("seed", 0), "random.seed", integer=True)
     keys = []
-    for key, dist in _mapping(value.get("keys", {}), "random.keys").items():
+    for key, dist in as_mapping(value.get("keys", {}), "random.keys").items():
         where = f"random.keys.{_dotted(key, 'random.keys')}"
-        dist = _mapping(dist, where)
+        dist = as_mapping(dist, where)
         if len(dist) != 1 or next(iter(dist)) not in DISTRIBUTIONS:
             raise SpecError(f"expected one of {{{', '.join(DISTRIBUTIONS)}: ...}}, got {dist!r}",
                             where)
@@ -147,7 +147,7 @@ def _random(value) -> tuple[tuple, int, int]:
         else:
             if not isinstance(args, list) or len(args) != 2:
                 raise SpecError(f"{name}: expected [low, high], got {args!r}", where)
-            lo, hi = (_number(a, f"{where}.{name}", integer=name == "integers") for a in args)
+            lo, hi = (as_number(a, f"{where}.{name}", integer=name == "integers") for a in args)
             if not lo <= hi or (name == "loguniform" and lo <= 0):
                 raise SpecError(f"{name}: need {'0 < ' if name == 'loguniform' else ''}low <= "
                                 f"high, got {args!r}", where)
@@ -163,12 +163,12 @@ def _seeds(value) -> tuple[int, ...]:
         unknown = sorted(set(value) - {"first", "last"})
         if unknown or set(value) != {"first", "last"}:
             raise SpecError("expected {first: A, last: B}", "seeds")
-        a = _number(value["first"], "seeds.first", integer=True)
-        b = _number(value["last"], "seeds.last", integer=True)
+        a = as_number(value["first"], "seeds.first", integer=True)
+        b = as_number(value["last"], "seeds.last", integer=True)
         value = list(range(a, b + 1))
     if not isinstance(value, list) or not value:
         raise SpecError(f"expected a non-empty list of integers, got {value!r}", "seeds")
-    seeds = tuple(_number(s, "seeds", integer=True) for s in value)
+    seeds = tuple(as_number(s, "seeds", integer=True) for s in value)
     if len(set(seeds)) != len(seeds):
         raise SpecError(f"a seed is given twice: {list(seeds)}", "seeds")
     return seeds
@@ -176,7 +176,7 @@ def _seeds(value) -> tuple[int, ...]:
 
 def parse_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> SweepSpec:
     """A validated SweepSpec from the spec's mapping (module docstring; KEYS)."""
-    data = _mapping(data, "spec")
+    data = as_mapping(data, "spec")
     unknown = sorted(set(data) - set(KEYS))
     if unknown:
         raise SpecError(f"unknown key (known: {', '.join(KEYS)})", unknown[0])
@@ -185,9 +185,9 @@ def parse_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> Sw
         raise SpecError(f"expected a scenario name or path, got {scenario!r}", "scenario")
     if base_dir is not None and (base_dir / scenario).is_file():
         scenario = str((base_dir / scenario).resolve())
-    base = tuple((_dotted(k, "set"), v) for k, v in _mapping(data.get("set", {}), "set").items())
+    base = tuple((_dotted(k, "set"), v) for k, v in as_mapping(data.get("set", {}), "set").items())
     axes = tuple(_axis(_dotted(k, "grid"), v)
-                 for k, v in _mapping(data.get("grid", {}), "grid").items())
+                 for k, v in as_mapping(data.get("grid", {}), "grid").items())
     random, n, rseed = _random(data.get("random", {}))
     taken = [k for k, _v in base] + [a.key for a in axes] + [k for k, _d, _a in random]
     for key in taken:
@@ -198,7 +198,7 @@ def parse_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> Sw
     layout = data.get("layout", "composed")
     if layout not in LAYOUTS:
         raise SpecError(f"expected one of {list(LAYOUTS)}, got {layout!r}", "layout")
-    keep = _mapping(data.get("keep", {}), "keep")
+    keep = as_mapping(data.get("keep", {}), "keep")
     if set(keep) - {"bags"}:
         raise SpecError("unknown key (known: bags)", f"keep.{sorted(set(keep) - {'bags'})[0]}")
     if not isinstance(keep.get("bags", False), bool):
@@ -207,7 +207,7 @@ def parse_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> Sw
     if not isinstance(output, str) or not output:
         raise SpecError(f"expected a directory, got {output!r}", "output")
     timeout = data.get("timeout_s")
-    if timeout is not None and _number(timeout, "timeout_s") <= 0:
+    if timeout is not None and as_number(timeout, "timeout_s") <= 0:
         raise SpecError(f"expected a number > 0, got {timeout!r}", "timeout_s")
     heatmap = _heatmap(data.get("heatmap", {}), axes)
     return SweepSpec(source, scenario, base, axes, random, n, rseed, _seeds(data.get("seeds", [1])),
@@ -217,7 +217,7 @@ def parse_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> Sw
 def _heatmap(value, axes) -> dict:
     from spas_control.sweep.summary import METRICS
 
-    value = _mapping(value, "heatmap")
+    value = as_mapping(value, "heatmap")
     if set(value) - {"metric", "x", "y"}:
         raise SpecError("unknown key (known: metric, x, y)",
                         f"heatmap.{sorted(set(value) - {'metric', 'x', 'y'})[0]}")
@@ -234,8 +234,8 @@ def _heatmap(value, axes) -> dict:
     return out
 
 
-def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a spec file; SpecError names the file and the key."""
+def read_spec(path: str | Path, parse):
+    """parse(data, source, base_dir) of the YAML file at path; SpecError names the file."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
@@ -244,9 +244,14 @@ def load_spec(path: str | Path) -> SweepSpec:
     except yaml.YAMLError as exc:
         raise SpecError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
     try:
-        return parse_spec(data, str(path), path.parent)
+        return parse(data, str(path), path.parent)
     except SpecError as exc:
         raise SpecError(f"{path}: {exc}") from None
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and validate a spec file; SpecError names the file and the key."""
+    return read_spec(path, parse_spec)
 
 
 def draws(spec: SweepSpec) -> list[tuple]:

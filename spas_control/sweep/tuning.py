@@ -16,9 +16,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from spas_control.sweep.spec import SpecError, SweepSpec, _mapping, _number, expand, parse_spec
+from spas_control.sweep.spec import (
+    SpecError,
+    SweepSpec,
+    as_mapping,
+    as_number,
+    expand,
+    parse_spec,
+    read_spec,
+)
 from spas_control.sweep.summary import METRICS
 
 KEYS = ("scenario", "set", "parameters", "objective", "train", "heldout", "trials", "batch",
@@ -57,7 +64,7 @@ def _parameter(key: str, value) -> Parameter:
     from spas_control.launch.routes import owner_spec
 
     where = f"parameters.{key}"
-    value = _mapping(value if value is not None else {}, where)
+    value = as_mapping(value if value is not None else {}, where)
     if set(value) - {"low", "high", "log"}:
         raise SpecError("unknown key (known: low, high, log)",
                         f"{where}.{sorted(set(value) - {'low', 'high', 'log'})[0]}")
@@ -77,7 +84,7 @@ def _parameter(key: str, value) -> Parameter:
     high = value.get("high", spec.max)
     if low is None or high is None:
         raise SpecError("its declaration has no range: give low and high", where)
-    low, high = (_number(v, f"{where}.{k}") for k, v in (("low", low), ("high", high)))
+    low, high = (as_number(v, f"{where}.{k}") for k, v in (("low", low), ("high", high)))
     lo_ok = spec.min is None or low >= spec.min
     hi_ok = spec.max is None or high <= spec.max
     if not (lo_ok and hi_ok and low < high):
@@ -93,26 +100,26 @@ def _parameter(key: str, value) -> Parameter:
 
 
 def parse_tune_spec(data, source: str = "<dict>", base_dir: Path | None = None) -> TuneSpec:
-    data = _mapping(data, "spec")
+    data = as_mapping(data, "spec")
     unknown = sorted(set(data) - set(KEYS))
     if unknown:
         raise SpecError(f"unknown key (known: {', '.join(KEYS)})", unknown[0])
-    params = _mapping(data.get("parameters"), "parameters")
+    params = as_mapping(data.get("parameters"), "parameters")
     if not params:
         raise SpecError("no parameters to tune", "parameters")
     parameters = tuple(_parameter(k, v) for k, v in params.items())
-    objective = _mapping(data.get("objective"), "objective")
+    objective = as_mapping(data.get("objective"), "objective")
     for name, w in objective.items():
         if name not in METRICS:
             raise SpecError(f"not a metric (metrics: {', '.join(METRICS)})", f"objective.{name}")
-        if _number(w, f"objective.{name}") < 0:
+        if as_number(w, f"objective.{name}") < 0:
             raise SpecError(f"a weight >= 0, got {w}", f"objective.{name}")
     if not objective or not any(objective.values()):
         raise SpecError("give a weight > 0 to at least one metric", "objective")
     common = {k: data[k] for k in ("scenario", "set", "layout", "timeout_s") if k in data}
     sets = {}
     for part in ("train", "heldout"):
-        sub = _mapping(data.get(part), part)
+        sub = as_mapping(data.get(part), part)
         bad = sorted(set(sub) - set(RUN_KEYS))
         if bad:
             raise SpecError(f"unknown key (known: {', '.join(RUN_KEYS)})", f"{part}.{bad[0]}")
@@ -130,9 +137,9 @@ def parse_tune_spec(data, source: str = "<dict>", base_dir: Path | None = None) 
         if (r.group, r.seed) in train_runs:
             raise SpecError(f"held-out run ({r.group_label}, seed {r.seed}) is also a training "
                             "run", "heldout")
-    trials = _number(data.get("trials", 20), "trials", integer=True)
+    trials = as_number(data.get("trials", 20), "trials", integer=True)
     batch = data.get("batch")
-    if batch is not None and _number(batch, "batch", integer=True) < 1:
+    if batch is not None and as_number(batch, "batch", integer=True) < 1:
         raise SpecError(f"expected an integer >= 1, got {batch}", "batch")
     if trials < 1:
         raise SpecError(f"expected an integer >= 1, got {trials}", "trials")
@@ -140,22 +147,12 @@ def parse_tune_spec(data, source: str = "<dict>", base_dir: Path | None = None) 
     if not isinstance(output, str) or not output:
         raise SpecError(f"expected a directory, got {output!r}", "output")
     return TuneSpec(source, parameters, dict(objective), sets["train"], sets["heldout"], trials,
-                    batch, _number(data.get("sampler_seed", 0), "sampler_seed", integer=True),
+                    batch, as_number(data.get("sampler_seed", 0), "sampler_seed", integer=True),
                     output)
 
 
 def load_tune_spec(path: str | Path) -> TuneSpec:
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SpecError(f"cannot read {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise SpecError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
-    try:
-        return parse_tune_spec(data, str(path), path.parent)
-    except SpecError as exc:
-        raise SpecError(f"{path}: {exc}") from None
+    return read_spec(path, parse_tune_spec)
 
 
 def suggest(trial, p: Parameter):
