@@ -209,4 +209,5 @@ def execute_runs(pool: Pool, tasks: list[dict], out_dir: Path, report=None) -> l
             if t["key"] not in results and (hit := cached(out_dir, t["key"])) is not None:
                 results[t["key"]] = {**hit, "cached": False}
         raise Interrupted([results[t["key"]] for t in tasks if t["key"] in results]) from None
+    stop_leftovers(out_dir)  # a lost worker's launcher, if it outlived its worker
     return [results[t["key"]] for t in tasks]
