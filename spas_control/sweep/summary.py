@@ -121,8 +121,9 @@ def heatmap(results: list[dict], metric: str, x: str, y: str | None, path: Path)
     others = sorted({k for r in results for k, _l, _v in r["group"]} - {x, y})
     panels = list(dict.fromkeys(tuple(label(r, k) for k in others) for r in results))
     xs, ys = order(x), (order(y) if y else [""])
-    fig, axes = plt.subplots(1, len(panels), figsize=(1.2 + 1.1 * len(xs) * len(panels),
-                                                      1.4 + 0.55 * len(ys)), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(1.6 + 1.1 * len(xs) * len(panels),
+                                                      1.9 + 0.55 * len(ys)), squeeze=False,
+                             layout="constrained")
     vmax = max(r["metrics"][metric] or 0.0 for r in ok)
     bound = GOALS.get(metric)
     for ax, panel in zip(axes[0], panels):
@@ -135,14 +136,15 @@ def heatmap(results: list[dict], metric: str, x: str, y: str | None, path: Path)
         im = ax.imshow(grid, cmap="viridis", vmin=0.0, vmax=vmax, aspect="auto")
         for (i, j), v in np.ndenumerate(grid):
             over = bound is not None and v > bound
+            ink = "white" if np.isnan(v) or v < 0.6 * vmax else "black"  # legible on viridis
             ax.text(j, i, "fail" if np.isnan(v) else f"{v:.2f}", ha="center", va="center",
-                    fontsize=8, color="red" if over or np.isnan(v) else "white")
+                    fontsize=8, color="red" if over or np.isnan(v) else ink)
         ax.set_xticks(range(len(xs)), xs, fontsize=8)
         ax.set_yticks(range(len(ys)), ys, fontsize=8)
         ax.set_xlabel(x, fontsize=8)
         ax.set_ylabel(y or "", fontsize=8)
-        ax.set_title(", ".join(f"{k.split('.')[-1]}={v}" for k, v in zip(others, panel)),
-                     fontsize=8)
+        ax.set_title(", ".join(f"{k.removeprefix('scenario.')}={v}"
+                               for k, v in zip(others, panel)), fontsize=8)
     label_, unit = METRICS[metric]
     fig.colorbar(im, ax=axes[0].tolist(), label=f"{label_}, {unit} (worst over seeds)")
     fig.suptitle(f"{label_}, worst over seeds" + (f" (exp4 goal <= {bound:g} {unit}: red "
