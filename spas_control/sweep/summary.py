@@ -156,7 +156,8 @@ def heatmap(results: list[dict], metric: str, x: str, y: str | None, path: Path)
 
 
 def boxplots(results: list[dict], path: Path) -> Path | None:
-    """One panel per Table III metric: a box per group over its runs (seeds)."""
+    """One panel per Table III metric: a box per group over its runs (seeds); the exp4 goal
+    dashed when the runs come within half of it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,10 +175,13 @@ def boxplots(results: list[dict], path: Path) -> Path | None:
         data = [[r["metrics"][name] for r in runs if r["metrics"][name] is not None]
                 for runs in by_group.values()]
         ax.boxplot(data)
-        if name in GOALS:
-            ax.axhline(GOALS[name], color="red", lw=0.8, ls="--", label="exp4 goal")
+        goal = GOALS.get(name)
+        top = max((max(d) for d in data if d), default=0.0)
+        if goal is not None and top >= 0.5 * goal:  # else the line would flatten the boxes
+            ax.axhline(goal, color="red", lw=0.8, ls="--", label="exp4 goal")
             ax.legend(fontsize=7, loc="upper right")
-        ax.set_ylabel(f"{METRICS[name][0]}\n{METRICS[name][1]}", fontsize=8)
+        ax.set_ylabel(f"{METRICS[name][0]}\n{METRICS[name][1]}"
+                      + (f"\n(goal <= {goal:g})" if goal is not None else ""), fontsize=8)
     axes[-1].set_xticks(range(1, len(by_group) + 1), list(by_group), rotation=80, fontsize=6)
     fig.suptitle("Table III metrics over seeds, per group (worst arm of each run)", fontsize=9)
     fig.tight_layout()
