@@ -96,6 +96,7 @@ def test_a_two_run_sweep_on_a_local_cluster(tmp_path, capsys):
     assert [r["seed"] for r in data["runs"]] == [1, 2]
     for r in data["runs"]:
         assert r["metrics"]["peak_sensor"] > 0.0 and r["metrics"]["error_end"] is not None
+        assert isinstance(r["domain"], int)  # the ROS domain the run's launcher reserved
     assert "| base | 2/2 |" in (tmp_path / "out" / "sweep.md").read_text()
     assert sweep.main([path]) == 0  # the rerun: both from the cache, no cluster
     assert "2 cached, 0 to run" in capsys.readouterr().out

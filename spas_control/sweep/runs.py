@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -166,7 +167,7 @@ RESULT_KEYS = ("key", "group", "group_label", "seed", "overrides")
 def _result(task: dict, status: str, reason: str | None = None) -> dict:
     return {**{k: task[k] for k in RESULT_KEYS}, "status": status, "exit_code": None,
             "reason": reason, "metrics": None, "analysis": None, "host": socket.gethostname(),
-            "log_tail": None, "wall_s": None}
+            "log_tail": None, "wall_s": None, "domain": None}
 
 
 def failed_result(task: dict, reason: str) -> dict:
@@ -189,6 +190,8 @@ def execute(task: dict, should_stop=lambda: False) -> dict:
     started = time.monotonic()
     code = _run(launch_command(task, attempt), log, should_stop)
     result["exit_code"] = code
+    found = re.search(r"ROS_DOMAIN_ID=(\d+)", log.read_text(errors="replace"))
+    result["domain"] = int(found.group(1)) if found else None  # the one the launcher reserved
     if code is None:
         shutil.rmtree(attempt, ignore_errors=True)
         return {**result, "status": "interrupted", "reason": "stopped by the sweep",
