@@ -44,9 +44,15 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
             return Client(scheduler, timeout="20s"), None
         except OSError as exc:
             raise SchedulerError(f"no dask scheduler at {scheduler}: {exc}") from None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    # The workers are in the terminal's process group: started with SIGINT ignored, a Ctrl-C
+    # reaches only this process, which stops them (run_tasks) instead of each dying loudly.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 

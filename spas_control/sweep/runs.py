@@ -7,7 +7,8 @@ directory, then `spas-analyze --json` on its bag, and moves the attempt to `runs
 one atomic rename: a task run twice (a lost worker's, retried) never mixes two attempts.
 A stop request (`should_stop()` true) sends SIGINT to the launcher's process group (its own
 shutdown escalation stops the nodes), SIGKILL after STOP_GRACE_S. With util-linux `setpriv` the
-launcher also gets SIGINT when the worker thread that started it dies (kill -9 of a worker).
+launcher also gets SIGINT when the worker thread that started it dies (kill -9 of a worker);
+with coreutils' `env --default-signal` it never inherits an ignored SIGINT.
 
 The cache key (`run_key`) hashes the scenario after overrides (`Scenario.data`), the layout and
 the code version (`code_version`); a finished `ok` run is found again under `runs/<key>/`.
@@ -112,10 +113,25 @@ def _stop_group(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> None:
             continue
 
 
+@lru_cache(maxsize=1)
+def _wrappers() -> tuple[str, ...]:
+    """setpriv --pdeathsig INT (SIGINT when the worker thread dies) and env --default-signal
+    (SIGINT not ignored even if the worker ignores it), where this machine has them."""
+    out: tuple[str, ...] = ()
+    if shutil.which("setpriv"):
+        out += ("setpriv", "--pdeathsig", "INT", "--")
+    try:
+        subprocess.run(["env", "--default-signal=INT", "true"], check=True, timeout=10,
+                       capture_output=True)
+        out += ("env", "--default-signal=INT")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
 def _run(cmd: list[str], log: Path, should_stop, timeout_s: float | None = None) -> int | None:
     """Run cmd in its own session with output to log; its exit code, None when stopped."""
-    if shutil.which("setpriv"):
-        cmd = ["setpriv", "--pdeathsig", "INT", "--", *cmd]
+    cmd = [*_wrappers(), *cmd]
     env = dict(os.environ)
     env.pop("ROS_DOMAIN_ID", None)  # the launcher reserves a free domain per run
     with open(log, "ab") as out:
