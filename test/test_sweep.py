@@ -82,6 +82,11 @@ def test_a_failed_run_is_recorded_with_its_reason(tmp_path, monkeypatch):
     assert kept["status"] == "failed" and "died" in kept["log_tail"]
     assert runs.cached(tmp_path, task["key"]) is None
     assert not list((tmp_path / "attempts").iterdir())
+    monkeypatch.setattr(runs, "_analyze", lambda attempt, should_stop: {"bag": "bag"})
+    monkeypatch.setattr(runs, "launch_command", lambda task, attempt: [sys.executable, "-c", ""])
+    monkeypatch.setattr("spas_control.sweep.summary.table_iii", lambda analysis, data: {})
+    assert runs.execute(task)["status"] == "ok"  # the rerun succeeds: it replaces the failure
+    assert runs.cached(tmp_path, task["key"])["status"] == "ok"
 
 
 @pytest.mark.graph
@@ -100,3 +105,24 @@ def test_a_two_run_sweep_on_a_local_cluster(tmp_path, capsys):
     assert "| base | 2/2 |" in (tmp_path / "out" / "sweep.md").read_text()
     assert sweep.main([path]) == 0  # the rerun: both from the cache, no cluster
     assert "2 cached, 0 to run" in capsys.readouterr().out
+
+
+def _run(peak: float, status: str = "ok") -> dict:
+    metrics = {"peak_sensor": peak, "peak_true": peak - 0.1, "steady_sensor": 0.2,
+               "steady_true": 0.1, "error_end": 0.5, "error_rms_hold": 0.4}
+    return {"group_label": "K_a=1000", "group": [], "seed": 1, "status": status,
+            "reason": None if status == "ok" else "spas-launch exit 1",
+            "metrics": metrics if status == "ok" else None}
+
+
+def test_group_statistics_and_the_exp4_goals():
+    from spas_control.sweep import summary
+
+    s = summary.stats([_run(1.0), _run(2.0), _run(3.0)])
+    assert s["peak_sensor"] == {"n": 3, "mean": 2.0, "worst": 3.0, "std": 1.0}
+    assert s["goals"] == {"peak_sensor": True, "steady_sensor": True, "error_end": True}
+    assert summary.stats([_run(1.0), _run(3.5)])["goals"]["peak_sensor"] is False  # > 3.18 N
+    assert summary.stats([_run(1.0), _run(0.0, "failed")])["goals"]["peak_sensor"] is False
+    text = summary.markdown(["# t"], [_run(1.0), _run(3.5)])
+    assert "| K_a=1000 | 2/2 | 2.25 / 3.50 / 1.77 |" in text
+    assert "- K_a=1000: peak |F_H| worst 3.50 N > 3.18" in text

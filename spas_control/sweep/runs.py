@@ -166,8 +166,8 @@ def _finish(attempt: Path, final: Path, result: dict, keep_bags: bool) -> dict:
     tmp.write_text(json.dumps(result, indent=1, allow_nan=True))
     os.replace(tmp, attempt / "result.json")
     final.parent.mkdir(parents=True, exist_ok=True)
-    if result["status"] != "ok" and final.exists():
-        shutil.rmtree(final, ignore_errors=True)  # a failed run's logs: the latest attempt's
+    if final.exists() and cached(final.parent.parent, final.name) is None:
+        shutil.rmtree(final, ignore_errors=True)  # an earlier failure: the latest attempt wins
     try:
         os.rename(attempt, final)
     except OSError:  # another attempt of the same task got there first: keep it

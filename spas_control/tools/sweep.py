@@ -110,11 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"spas-sweep: {len(tasks)} runs of {spec.scenario} ({spec.layout}), {hits} cached, "
           f"{len(tasks) - hits} to run; output {out}", flush=True)
     if args.list:
-        for t in tasks:
-            hit = "cached" if runs.cached(out, t["key"]) else "to run"
-            print(f"  {t['key']}  {t['group_label']}, seed {t['seed']}: {hit}")
+        try:
+            for t in tasks:
+                hit = "cached" if runs.cached(out, t["key"]) else "to run"
+                print(f"  {t['key']}  {t['group_label']}, seed {t['seed']}: {hit}")
+        except BrokenPipeError:  # `spas-sweep --list ... | head`
+            sys.stdout = open(os.devnull, "w")
         return 0
-    where = args.scheduler or f"LocalCluster, {args.workers or os.cpu_count()} workers"
+    where = (args.scheduler or f"LocalCluster, {args.workers or os.cpu_count()} workers"
+             if hits < len(tasks) else "nothing to run (all cached)")
     info = {"spec": spec.source, "scenario": spec.scenario, "layout": spec.layout,
             "code_version": runs.code_version(), "executor": where}
     started = time.monotonic()
