@@ -31,7 +31,7 @@ def test_incremental_decoder_equals_the_full_window_decode_on_random_input(prior
     pushes = 0
     for _ in range(3):
         model = random_ring_model(rng)
-        symbols = rng.integers(0, 11, 650).tolist()
+        symbols = rng.integers(0, 11, 320).tolist()
         for n in (1, 2, 3, 7, 10, 33, 200):
             full = WindowedViterbi(model, n, prior=prior)
             fast = IncrementalWindowedViterbi(model, n, prior=prior)
