@@ -49,6 +49,10 @@ GROUPS = (
           "where a graph of several processes spends its time: CPU per thread wake-up on this "
           "machine, per cross-process message, and per process of exp4 lockstep recording in "
           "the stack and isolated layouts (CPU and wake-ups per cycle)", "wake-ups"),
+    Group("visualizer", "bench.visualizer",
+          "the visualizer's CPU per /spas/markers publication and per 15 ms cycle (no ROS, "
+          "beside rclpy message classes and the harness baselines), and the realtime 15 ms "
+          "exp4 loop with it on against off", "visualizer: not slowing the control path"),
     Group("levers", "bench.levers",
           "what each speed lever bought: exp4 lockstep recording on clean snapshots of the "
           "commits where the levers landed, CPU per cycle, real-time factor, deliveries and "

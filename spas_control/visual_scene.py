@@ -121,13 +121,6 @@ def force_arrow(anchor, force, scale_m_per_n: float) -> tuple[np.ndarray, float]
     return np.array([anchor, anchor + scale_m_per_n * force]), float(np.linalg.norm(force))
 
 
-def _rot_z_to(z: np.ndarray) -> np.ndarray:
-    """A rotation whose z axis is the unit vector z."""
-    x = np.cross([0.0, 1.0, 0.0] if abs(z[1]) < 0.9 else [1.0, 0.0, 0.0], z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
 class VisualScene:
     """The primitives of a scene (module docstring). arms: per arm (ArmModel placed in world,
     shaft diameter m), arm 1 first."""
@@ -182,8 +175,7 @@ class VisualScene:
         T = model.frame_poses(arm.q, frames)
         chain, p_s, R_s, p_tip = T[:-1, :3, 3], T[-2, :3, 3], T[-2, :3, :3], T[-1, :3, 3]
         rgba = np.array(ARM_RGBA[i % len(ARM_RGBA)])
-        shaft = p_tip - p_s
-        length = float(np.linalg.norm(shaft))
+        length = float(np.linalg.norm(p_tip - p_s))  # the tip is on the sensor's z axis
         tissue = getattr(arm.tissue, "state", None)
         out = [
             Primitive("line_strip", f"{ns}/links", 0, scale=np.array([s.link_width_m, 0, 0]),
@@ -191,7 +183,7 @@ class VisualScene:
             Primitive("sphere_list", f"{ns}/joints", 0, scale=np.full(3, s.joint_diameter_m),
                       rgba=rgba, points=chain[1:7].copy(), stamp_ns=stamp),
             Primitive("cylinder", f"{ns}/shaft", 0, 0.5 * (p_s + p_tip),
-                      np.array(matrix_quaternion(_rot_z_to(shaft / length))),
+                      np.array(matrix_quaternion(R_s)),
                       np.array([diameter, diameter, length]), np.array(SHAFT_RGBA),
                       stamp_ns=stamp),
             Primitive("sphere", f"{ns}/tip", 0, p_tip.copy(), _IDENTITY_Q,
