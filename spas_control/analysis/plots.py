@@ -88,6 +88,18 @@ def _figure_legend(fig, axes) -> float:
     return min(0.3, (rows * FONT_PT * 1.6 + 6) / 72 / fig.get_figheight())
 
 
+def _finish(fig, plt, axes, result, title: str, path):
+    """The end every figure shares (its axes share x): the protective stops on every axis, the
+    time axis, the title, one legend below, saved to `path`."""
+    axes = list(axes)
+    _mark_stops(axes, result)
+    _time_axis(axes[0], result)
+    fig.suptitle(_title(result, title))
+    bottom = _figure_legend(fig, axes)
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    return _save(fig, plt, path)
+
+
 def _t(result, stamps_ns) -> np.ndarray:
     """Seconds from the first sample of the run."""
     return (np.asarray(stamps_ns, dtype=np.int64) - result.t_start_ns) / 1e9
@@ -151,13 +163,9 @@ def _fig10(plt, result, path) -> Path:
         ax.set_ylabel(f"arm {n}\nest. error (mm)")
         _mark_hold(ax, result)
         ax.grid(alpha=0.3)
-    _mark_stops(list(axes), result)
-    _time_axis(axes[-1], result)
     axes[-1].set_xlabel("simulated time (s)")
-    fig.suptitle(_title(result, "Fig. 10: abdominal force and fulcrum estimation error"))
-    bottom = _figure_legend(fig, axes)
-    fig.tight_layout(rect=(0, bottom, 1, 1))
-    return _save(fig, plt, path)
+    return _finish(fig, plt, axes, result, "Fig. 10: abdominal force and fulcrum estimation error",
+                   path)
 
 
 def _save(fig, plt, path) -> Path:
@@ -247,13 +255,7 @@ def _fig9(plt, result, path, arms) -> Path:
                 ax.axvspan(a, b, color="tab:orange", alpha=0.2,
                            label="true contact" if i == 0 and ax is ax_z else None)
             ax.grid(alpha=0.3)
-    flat = list(axes.ravel())
-    _mark_stops(flat, result)
-    _time_axis(flat[0], result)
-    fig.suptitle(_title(result, "Fig. 9: interaction with tissue"))
-    bottom = _figure_legend(fig, flat)
-    fig.tight_layout(rect=(0, bottom, 1, 1))
-    return _save(fig, plt, path)
+    return _finish(fig, plt, axes.ravel(), result, "Fig. 9: interaction with tissue", path)
 
 
 def teleop_figure(result, path) -> Path | None:
@@ -305,13 +307,7 @@ def teleop_figure(result, path) -> Path | None:
                                label="clutch closed" if i == 0 and col == 0 and ax is ax_p
                                else None)
                 ax.grid(alpha=0.3)
-        flat = list(axes.ravel())
-        _mark_stops(flat, result)
-        _time_axis(flat[0], result)
-        fig.suptitle(_title(result, "Teleoperation"))
-        bottom = _figure_legend(fig, flat)
-        fig.tight_layout(rect=(0, bottom, 1, 1))
-        return _save(fig, plt, path)
+        return _finish(fig, plt, axes.ravel(), result, "Teleoperation", path)
 
 
 __all__ = ["fig9", "fig10", "teleop_figure"]
