@@ -336,9 +336,7 @@ class FulcrumEstimator:
         self.last_stamp_ns: int | None = None
         self._v_com = [None] * self.n  # last COM twist J_com·q̇ (6,) per arm
         self.tip_gated = [0] * self.n  # samples left out by tip_force_gate_n, per arm
-        self.first_stamp_ns: int | None = None
-        self.elapsed_ns = 0  # sim time since the first sample
-        self._tip_armed_ns = int(round(params.tip_force_gate_after_s * 1e9))
+        self._tip_armed_ns: int | None = None  # stamp from which the tip-force cue acts
 
     def _arm_pivots(self, centre) -> np.ndarray:
         """(n, 3) the point each arm pivots about for the fused `centre`: the centre itself
@@ -389,9 +387,8 @@ class FulcrumEstimator:
         gap = 1 if self.last_stamp_ns is None else max(
             1, round((stamp_ns - self.last_stamp_ns) / p.period_ns))
         self.last_stamp_ns = stamp_ns
-        if self.first_stamp_ns is None:
-            self.first_stamp_ns = stamp_ns
-        self.elapsed_ns = stamp_ns - self.first_stamp_ns
+        if self._tip_armed_ns is None:
+            self._tip_armed_ns = stamp_ns + int(round(p.tip_force_gate_after_s * 1e9))
 
         measurements, published, touching, fused, R_used = [], [], [], [], []
         for i, (sample, q) in enumerate(zip(samples, qs)):
@@ -411,7 +408,7 @@ class FulcrumEstimator:
             m = measure_fulcrum(w, T, min(p.min_lateral_force_n,
                                           p.measurement_min_lateral_force_n), p.max_distance_m)
             measurements.append(m)
-            ok = m.valid and not t_i and not self._tip_loaded(i, q, T, w)
+            ok = m.valid and not t_i and not self._tip_loaded(i, T, w)
             publish = ok and m.lateral_force_n >= p.measurement_min_lateral_force_n
             published.append(m.point_world_m.copy() if publish else None)
             fuse = ok and m.lateral_force_n >= p.min_lateral_force_n
@@ -450,12 +447,12 @@ class FulcrumEstimator:
                                case, tuple(used), mean, cov, self.pivots_m.copy(),
                                tuple(R_used), gap)
 
-    def _tip_loaded(self, i: int, q, T, w) -> bool:
+    def _tip_loaded(self, i: int, T, w) -> bool:
         """`tip_force_gate_n` (module docstring): |F_P| about arm i's current pivot > gate."""
         p = self.params
-        if not (p.kalman and p.tip_force_gate_n > 0.0) or self.elapsed_ns < self._tip_armed_ns:
+        if not (p.kalman and p.tip_force_gate_n > 0.0) or self.last_stamp_ns < self._tip_armed_ns:
             return False
-        p_tip = self.arms[i].model.tip_pose(q)[:3, 3]
+        p_tip = T[:3, 3] + self.arms[i].length_m * T[:3, 2]  # the tip is on the shaft axis
         solved = estimate_tip_force(w, T, self.pivots_m[i], p_tip,
                                     max(p.sensor_noise_force_n, 1e-6),
                                     max(p.sensor_noise_torque_nm, 1e-6)).solution
